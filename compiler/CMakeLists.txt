@@ -1,0 +1,10 @@
+add_library(taxel_compiler
+  materialize_graph.cc
+  normalize_graph.cc
+  fold_batch_norm.cc
+  fuse_pool_into_conv.cc
+  choose_conv_order.cc
+  lower_to_plan.cc
+  pipeline.cc)
+target_include_directories(taxel_compiler PRIVATE ${CXSPARSE_INCLUDE_DIR})
+target_link_libraries(taxel_compiler PUBLIC taxel_ir taxel_plan PRIVATE ${CXSPARSE_LIBRARY})

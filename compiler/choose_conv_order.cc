@@ -1,0 +1,58 @@
+#include <cmath>
+#include <cstdio>
+
+#include "compiler/passes.h"
+#include "ir/validate.h"
+
+namespace taxel::compiler {
+
+ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
+                            const ConvCostModel& model) {
+  const double n = nodes, in = conv.in_channels, out = conv.out_channels, k = conv.k;
+  const double nnz = conv.propagation ? static_cast<double>(conv.propagation->column.size()) : n;
+  ConvCosts costs;
+  // Multiply-adds per time step.
+  costs.hops_on_inputs = k * nnz * in + n * (k + 1) * in * out;
+  costs.hops_on_outputs = n * (k + 1) * in * out + k * nnz * out;
+  const double column_bytes = n * in * n * out * sizeof(float);
+  if (binary_input && column_bytes <= static_cast<double>(model.max_event_column_bytes)) {
+    double density = model.expected_input_density;
+    // A max over a window of bins has an event when any bin has one (independent bins: an
+    // upper bound, since events cluster in time).
+    if (conv.fused_input_pool) density = 1.0 - std::pow(1.0 - density, conv.fused_input_pool->window);
+    costs.event_columns = density * n * in * n * out + n * out;  // one add per active input
+  }
+  return costs;
+}
+
+Status ChooseConvOrder(ir::Model& model, const ConvCostModel& cost_model, PassLog& log) {
+  auto analysis = ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+  for (size_t index : analysis->order) {
+    ir::Layer& layer = model.layers[index];
+    auto* conv = std::get_if<ir::TagConv>(&layer.kind);
+    if (!conv) continue;
+    bool binary_input = analysis->input_shape.binary;
+    for (const ir::Layer& l : model.layers) {
+      if (l.name == layer.input) binary_input = analysis->shapes[&l - model.layers.data()].binary;
+    }
+    const ConvCosts costs = EstimateConvCosts(*conv, model.sensor.num_taxels, binary_input, cost_model);
+    conv->order = costs.hops_on_outputs < costs.hops_on_inputs ? ir::ConvOrder::kHopsOnOutputs
+                                                               : ir::ConvOrder::kHopsOnInputs;
+    const double best_hops = std::min(costs.hops_on_inputs, costs.hops_on_outputs);
+    if (costs.event_columns >= 0 && costs.event_columns < best_hops) {
+      conv->order = ir::ConvOrder::kEventColumns;
+    }
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "choose_conv_order: %s: hops-on-inputs %.0f, hops-on-outputs %.0f, "
+                  "event-columns %s ops/step -> %s",
+                  layer.name.c_str(), costs.hops_on_inputs, costs.hops_on_outputs,
+                  costs.event_columns < 0 ? "n/a" : std::to_string(std::lround(costs.event_columns)).c_str(),
+                  ir::ConvOrderName(conv->order));
+    log.push_back(line);
+  }
+  return Status::Ok();
+}
+
+}  // namespace taxel::compiler

@@ -1,0 +1,48 @@
+#include <cmath>
+
+#include "compiler/passes.h"
+
+namespace taxel::compiler {
+
+Status FoldBatchNorm(ir::Model& model, PassLog& log) {
+  for (size_t i = 0; i < model.layers.size(); ++i) {
+    auto* bn = std::get_if<ir::BatchNorm>(&model.layers[i].kind);
+    if (!bn) continue;
+    ir::Layer* producer = nullptr;
+    for (ir::Layer& l : model.layers) {
+      if (l.name == model.layers[i].input) producer = &l;
+    }
+    auto* conv = producer ? std::get_if<ir::TagConv>(&producer->kind) : nullptr;
+    if (!conv) continue;
+    // y = s * (conv(x) - mean) + beta with s = alpha*V_th*gamma/sqrt(var+eps): scaling every
+    // hop's weights by s and mapping the bias gives the same y; computed in double.
+    const uint32_t channels = conv->out_channels;
+    if (!conv->bias.present) {
+      conv->bias = ir::Tensor{{channels}, std::vector<float>(channels, 0.f), "folded", true};
+    }
+    for (uint32_t c = 0; c < channels; ++c) {
+      const double s = double{bn->alpha} * bn->v_th * bn->gamma.values[c] /
+                       std::sqrt(double{bn->running_var.values[c]} + bn->eps);
+      for (ir::Tensor& w : conv->hop_weights) {
+        for (uint32_t k = 0; k < conv->in_channels; ++k) {
+          float& v = w.values[c * conv->in_channels + k];
+          v = static_cast<float>(s * v);
+        }
+      }
+      float& b = conv->bias.values[c];
+      b = static_cast<float>(s * (double{b} - bn->running_mean.values[c]) + bn->beta.values[c]);
+    }
+    conv->folded_batch_norm = true;
+    const std::string bn_name = model.layers[i].name, conv_name = producer->name;
+    for (ir::Layer& l : model.layers) {
+      if (l.input == bn_name) l.input = conv_name;
+    }
+    if (model.output == bn_name) model.output = conv_name;
+    model.layers.erase(model.layers.begin() + static_cast<long>(i));
+    --i;
+    log.push_back("fold_batch_norm: " + bn_name + " folded into " + conv_name);
+  }
+  return Status::Ok();
+}
+
+}  // namespace taxel::compiler

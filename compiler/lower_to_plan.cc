@@ -1,0 +1,167 @@
+#include "compiler/lower_to_plan.h"
+
+#include <cmath>
+
+#include "ir/validate.h"
+
+namespace taxel::compiler {
+namespace {
+
+std::vector<float> BiasOrZeros(const ir::Tensor& bias, uint32_t size) {
+  return bias.present ? bias.values : std::vector<float>(size, 0.f);
+}
+
+// Dense P^k for k = 0..K in double, [k][i][j].
+std::vector<double> DensePowers(const ir::PropagationOperator& p, uint32_t hops) {
+  const size_t n = p.size;
+  std::vector<double> powers((hops + 1) * n * n, 0.0);
+  for (size_t i = 0; i < n; ++i) powers[i * n + i] = 1.0;
+  for (uint32_t k = 1; k <= hops; ++k) {
+    const double* prev = &powers[(k - 1) * n * n];
+    double* cur = &powers[k * n * n];
+    for (size_t i = 0; i < n; ++i) {
+      for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
+        const double v = p.value[e];
+        const double* src = prev + size_t{p.column[e]} * n;
+        for (size_t j = 0; j < n; ++j) cur[i * n + j] += v * src[j];
+      }
+    }
+  }
+  return powers;
+}
+
+plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes) {
+  plan::GraphConvOp op;
+  op.nodes = nodes;
+  op.in_channels = conv.in_channels;
+  op.out_channels = conv.out_channels;
+  op.hops = conv.k;
+  if (conv.fused_input_pool) {
+    op.pool_window = conv.fused_input_pool->window;
+    op.pool_stride = conv.fused_input_pool->stride;
+  }
+  op.bias = BiasOrZeros(conv.bias, conv.out_channels);
+  switch (conv.order) {
+    case ir::ConvOrder::kHopsOnOutputs: op.strategy = plan::ConvStrategy::kHopsOnOutputs; break;
+    case ir::ConvOrder::kEventColumns: op.strategy = plan::ConvStrategy::kEventColumns; break;
+    default: op.strategy = plan::ConvStrategy::kHopsOnInputs; break;
+  }
+  if (op.strategy == plan::ConvStrategy::kEventColumns) {
+    op.event_columns = BuildEventColumns(conv, nodes);
+    return op;
+  }
+  const ir::PropagationOperator& p = *conv.propagation;
+  op.row_begin = p.row_begin;
+  op.column = p.column;
+  op.value.assign(p.value.begin(), p.value.end());
+  const uint32_t in = conv.in_channels, out = conv.out_channels;
+  op.hop_weights.resize((conv.k + 1) * in * out);
+  for (uint32_t k = 0; k <= conv.k; ++k) {
+    for (uint32_t c = 0; c < out; ++c) {
+      for (uint32_t q = 0; q < in; ++q) {
+        op.hop_weights[(k * in + q) * out + c] = conv.hop_weights[k].values[c * in + q];
+      }
+    }
+  }
+  return op;
+}
+
+plan::ChannelAffineOp LowerBatchNorm(const ir::BatchNorm& bn) {
+  plan::ChannelAffineOp op;
+  op.channels = bn.channels;
+  for (uint32_t c = 0; c < bn.channels; ++c) {
+    const double s = double{bn.alpha} * bn.v_th * bn.gamma.values[c] /
+                     std::sqrt(double{bn.running_var.values[c]} + bn.eps);
+    op.scale.push_back(static_cast<float>(s));
+    op.shift.push_back(static_cast<float>(bn.beta.values[c] - s * bn.running_mean.values[c]));
+  }
+  return op;
+}
+
+plan::LinearOp LowerLinear(const ir::Linear& linear) {
+  plan::LinearOp op;
+  op.in_features = linear.in_features;
+  op.out_features = linear.out_features;
+  op.bias = BiasOrZeros(linear.bias, linear.out_features);
+  op.weight_by_input.resize(size_t{linear.in_features} * linear.out_features);
+  for (uint32_t o = 0; o < linear.out_features; ++o) {
+    for (uint32_t j = 0; j < linear.in_features; ++j) {
+      op.weight_by_input[size_t{j} * linear.out_features + o] =
+          linear.weight.values[size_t{o} * linear.in_features + j];
+    }
+  }
+  return op;
+}
+
+}  // namespace
+
+std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes) {
+  const size_t n = nodes, in = conv.in_channels, out = conv.out_channels;
+  const std::vector<double> powers = DensePowers(*conv.propagation, conv.k);
+  std::vector<float> columns(n * in * n * out);
+  for (size_t j = 0; j < n; ++j) {
+    for (size_t q = 0; q < in; ++q) {
+      float* row = &columns[(j * in + q) * n * out];
+      for (size_t i = 0; i < n; ++i) {
+        for (size_t c = 0; c < out; ++c) {
+          double sum = 0.0;
+          for (uint32_t k = 0; k <= conv.k; ++k) {
+            sum += powers[(k * n + i) * n + j] * conv.hop_weights[k].values[c * in + q];
+          }
+          row[i * out + c] = static_cast<float>(sum);
+        }
+      }
+    }
+  }
+  return columns;
+}
+
+Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
+  auto analysis = ir::ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+  plan::Plan plan;
+  plan.model_name = model.name;
+  plan.producer = model.producer;
+  plan.input = {model.input.name, model.input.taxels, model.input.channels,
+                model.input.time_bins, model.input.binary};
+  ir::ValueShape in_shape = analysis->input_shape;
+  for (size_t index : analysis->order) {
+    const ir::Layer& layer = model.layers[index];
+    const ir::ValueShape& out_shape = analysis->shapes[index];
+    plan::Step step;
+    step.name = layer.name;
+    step.in_width = static_cast<uint32_t>(in_shape.elements());
+    step.out_width = static_cast<uint32_t>(out_shape.elements());
+    step.binary_input = in_shape.binary;
+    step.time_steps_out = out_shape.time_steps;
+    in_shape = out_shape;
+    if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
+      step.op = plan::TemporalMaxPoolOp{pool->window, pool->stride};
+    } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
+      if (!conv->propagation) return Status::Error("layer '" + layer.name + "': graph not normalized before lowering");
+      step.op = LowerConv(*conv, model.sensor.num_taxels);
+    } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
+      step.op = LowerBatchNorm(*bn);
+    } else if (const auto* lif = std::get_if<ir::Lif>(&layer.kind)) {
+      step.op = plan::LifOp{lif->decay, lif->threshold,
+                            lif->reset == ir::LifReset::kSubtract ? plan::LifReset::kSubtract
+                                                                  : plan::LifReset::kToZero};
+    } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
+      step.op = LowerLinear(*linear);
+    } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
+      // [taxels, channels] is stored node-major already: flattening moves no data.
+      if (!plan.steps.empty()) plan.steps.back().name += "+" + layer.name;
+      continue;
+    } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
+      step.op = plan::SpikeRateOp{};
+    } else if (const auto* voting = std::get_if<ir::Voting>(&layer.kind)) {
+      step.op = plan::VotingOp{voting->num_classes, voting->group_size};
+    } else {
+      return Status::Error("layer '" + layer.name + "' cannot be lowered");
+    }
+    plan.steps.push_back(std::move(step));
+  }
+  return plan;
+}
+
+}  // namespace taxel::compiler

@@ -1,0 +1,16 @@
+// Lowering: the validated, optimized IR becomes a plan (flat steps, precomputed operators).
+#pragma once
+
+#include "ir/model.h"
+#include "plan/plan.h"
+#include "support/status.h"
+
+namespace taxel::compiler {
+
+Expected<plan::Plan> LowerToPlan(const ir::Model& model);
+
+// The folded operator of a TAGConv as rows per input (node*in + channel), each the
+// [node*out + channel] contribution of that input being 1: sum_k P^k[i][j] W_k[c][p].
+std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes);
+
+}  // namespace taxel::compiler

@@ -1,0 +1,108 @@
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <utility>
+
+#include "compiler/passes.h"
+
+namespace taxel::compiler {
+namespace {
+
+double Distance(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+  const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+// Undirected pairs (low, high) to a symmetric directed edge list, in pair order.
+ir::EdgeList ToDirected(const std::vector<std::pair<uint32_t, uint32_t>>& pairs) {
+  ir::EdgeList edges;
+  for (auto [a, b] : pairs) {
+    edges.source.push_back(a);
+    edges.target.push_back(b);
+    edges.source.push_back(b);
+    edges.target.push_back(a);
+  }
+  return edges;
+}
+
+}  // namespace
+
+Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
+  const uint32_t n = sensor.num_taxels;
+  std::set<std::pair<uint32_t, uint32_t>> pairs;
+  std::vector<std::pair<double, uint32_t>> by_distance;
+  for (uint32_t i = 0; i < n; ++i) {
+    by_distance.clear();
+    for (uint32_t j = 0; j < n; ++j) {
+      if (j != i) by_distance.push_back({Distance(sensor.positions[i], sensor.positions[j]), j});
+    }
+    // Equal distances go to the lower taxel index, so the graph does not depend on sort order.
+    std::sort(by_distance.begin(), by_distance.end());
+    for (uint32_t r = 0; r < k; ++r) {
+      const uint32_t j = by_distance[r].second;
+      pairs.insert({std::min(i, j), std::max(i, j)});
+    }
+  }
+  return ToDirected({pairs.begin(), pairs.end()});
+}
+
+// Prim's algorithm from `root`. Among edges of equal length it takes the one whose visited
+// end was visited first, then the lowest unvisited index: deterministic, and any tie-break
+// gives a tree of the same total length.
+Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, double radius) {
+  const uint32_t n = sensor.num_taxels;
+  std::vector<bool> visited(n, false);
+  std::vector<uint32_t> visit_order = {root};
+  visited[root] = true;
+  std::vector<std::pair<uint32_t, uint32_t>> tree;
+  while (visit_order.size() < n) {
+    double best = INFINITY;
+    uint32_t best_from = 0, best_to = 0;
+    for (uint32_t from : visit_order) {
+      for (uint32_t to = 0; to < n; ++to) {
+        if (visited[to]) continue;
+        const double d = Distance(sensor.positions[from], sensor.positions[to]);
+        if (d < best) {
+          best = d;
+          best_from = from;
+          best_to = to;
+        }
+      }
+    }
+    visited[best_to] = true;
+    visit_order.push_back(best_to);
+    tree.push_back({best_from, best_to});
+  }
+  std::set<std::pair<uint32_t, uint32_t>> in_tree;
+  for (auto [a, b] : tree) in_tree.insert({std::min(a, b), std::max(a, b)});
+  if (radius > 0.0) {
+    for (uint32_t i = 0; i < n; ++i) {
+      for (uint32_t j = i + 1; j < n; ++j) {
+        if (!in_tree.count({i, j}) && Distance(sensor.positions[i], sensor.positions[j]) <= radius) {
+          tree.push_back({i, j});
+        }
+      }
+    }
+  }
+  return ToDirected(tree);
+}
+
+Status MaterializeGraph(ir::Model& model, PassLog& log) {
+  ir::Sensor& sensor = model.sensor;
+  Expected<ir::EdgeList> edges = Status::Error("no graph rule");
+  if (const auto* knn = std::get_if<ir::KnnRule>(&sensor.graph)) {
+    edges = BuildKnnEdges(sensor, knn->k);
+    log.push_back("materialize_graph: knn k=" + std::to_string(knn->k));
+  } else if (const auto* mst = std::get_if<ir::MstRule>(&sensor.graph)) {
+    edges = BuildMstEdges(sensor, mst->root, mst->radius);
+    log.push_back("materialize_graph: mst from taxel " + std::to_string(mst->root));
+  } else {
+    return Status::Ok();  // already an edge list
+  }
+  if (!edges.ok()) return edges.status();
+  log.back() += ", " + std::to_string(edges->source.size()) + " directed edges";
+  sensor.graph = std::move(edges).value();
+  return Status::Ok();
+}
+
+}  // namespace taxel::compiler

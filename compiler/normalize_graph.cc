@@ -1,0 +1,78 @@
+#include <cmath>
+#include <memory>
+
+#include "compiler/passes.h"
+
+#include <cs.h>  // CXSparse; declares its own extern "C"
+
+namespace taxel::compiler {
+namespace {
+
+struct CsFree {
+  void operator()(cs_di* m) const { cs_di_spfree(m); }
+};
+using CsMatrix = std::unique_ptr<cs_di, CsFree>;
+
+// P = D^-1/2 A D^-1/2 (or A), rows = targets, as PyG's gcn_norm: the degree of a taxel counts
+// its incoming edges (with self loops when asked), duplicate edges add up, and a taxel of
+// degree 0 gets no messages.
+Expected<ir::PropagationOperator> BuildOperator(const ir::EdgeList& edges, uint32_t n,
+                                                bool symmetric, bool self_loops) {
+  const size_t nnz = edges.source.size() + (self_loops ? n : 0);
+  CsMatrix triplets(cs_di_spalloc(n, n, static_cast<int>(nnz), 1, 1));
+  if (!triplets) return Status::Error("out of memory building the adjacency matrix");
+  for (size_t e = 0; e < edges.source.size(); ++e) {
+    if (self_loops && edges.source[e] == edges.target[e]) continue;  // replaced by the loop below
+    cs_di_entry(triplets.get(), static_cast<int>(edges.target[e]), static_cast<int>(edges.source[e]), 1.0);
+  }
+  if (self_loops) {
+    for (uint32_t i = 0; i < n; ++i) cs_di_entry(triplets.get(), static_cast<int>(i), static_cast<int>(i), 1.0);
+  }
+  CsMatrix adjacency(cs_di_compress(triplets.get()));
+  if (!adjacency || !cs_di_dupl(adjacency.get())) return Status::Error("out of memory compressing the adjacency matrix");
+
+  cs_di* a = adjacency.get();  // compressed columns: column = source, row index = target
+  std::vector<double> degree(n, 0.0);
+  for (int j = 0; j < a->n; ++j) {
+    for (int p = a->p[j]; p < a->p[j + 1]; ++p) degree[a->i[p]] += a->x[p];
+  }
+  if (symmetric) {
+    for (int j = 0; j < a->n; ++j) {
+      for (int p = a->p[j]; p < a->p[j + 1]; ++p) {
+        const double dj = degree[j], di = degree[a->i[p]];
+        a->x[p] = (dj > 0 && di > 0) ? a->x[p] / std::sqrt(dj) / std::sqrt(di) : 0.0;
+      }
+    }
+  }
+  // The transpose's compressed columns are P's compressed rows.
+  CsMatrix by_rows(cs_di_transpose(a, 1));
+  if (!by_rows) return Status::Error("out of memory transposing the adjacency matrix");
+  ir::PropagationOperator op;
+  op.size = n;
+  op.row_begin.assign(by_rows->p, by_rows->p + n + 1);
+  op.column.assign(by_rows->i, by_rows->i + by_rows->p[n]);
+  op.value.assign(by_rows->x, by_rows->x + by_rows->p[n]);
+  return op;
+}
+
+}  // namespace
+
+Status NormalizeGraph(ir::Model& model, PassLog& log) {
+  const auto* edges = std::get_if<ir::EdgeList>(&model.sensor.graph);
+  for (ir::Layer& layer : model.layers) {
+    auto* conv = std::get_if<ir::TagConv>(&layer.kind);
+    if (!conv || conv->propagation) continue;
+    if (!edges) return Status::Error("normalize_graph: the graph must be materialized first");
+    auto op = BuildOperator(*edges, model.sensor.num_taxels, conv->symmetric_normalization,
+                            conv->add_self_loops);
+    if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
+    log.push_back("normalize_graph: " + layer.name + ": P " + std::to_string(op->size) + "x" +
+                  std::to_string(op->size) + ", " + std::to_string(op->column.size()) +
+                  " nonzeros" + (conv->symmetric_normalization ? ", D^-1/2 A D^-1/2" : ", A") +
+                  (conv->add_self_loops ? " with self loops" : ""));
+    conv->propagation = std::move(op).value();
+  }
+  return Status::Ok();
+}
+
+}  // namespace taxel::compiler

@@ -1,0 +1,43 @@
+// The compiler's passes, one per file, each a function from IR to IR. pipeline.cc is the one
+// place that orders them.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "ir/model.h"
+#include "support/status.h"
+
+namespace taxel::compiler {
+
+// What the passes print (evaluation-order costs, folds, fusions) for `taxel compile -v`.
+using PassLog = std::vector<std::string>;
+
+// materialize_graph.cc: replaces a knn or mst rule by the explicit edge list it builds.
+Status MaterializeGraph(ir::Model& model, PassLog& log);
+Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k);
+Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, double radius);
+
+// normalize_graph.cc: precomputes each TAGConv's propagation operator P with CXSparse.
+Status NormalizeGraph(ir::Model& model, PassLog& log);
+
+// fold_batch_norm.cc: an inference-time (t)dBN right after a TAGConv becomes part of its
+// weights and bias.
+Status FoldBatchNorm(ir::Model& model, PassLog& log);
+
+// fuse_pool_into_conv.cc: a temporal max-pool feeding a TAGConv is read through by the conv.
+Status FusePoolIntoConv(ir::Model& model, PassLog& log);
+
+// choose_conv_order.cc: picks each TAGConv's evaluation order by an operation-count cost.
+struct ConvCostModel {
+  double expected_input_density = 0.08;  // fraction of input bins with an event (EvTouch: ~0.076)
+  uint64_t max_event_column_bytes = uint64_t{64} << 20;
+};
+struct ConvCosts {
+  double hops_on_inputs = 0, hops_on_outputs = 0, event_columns = -1;  // ops per step; -1 n/a
+};
+ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
+                            const ConvCostModel& model);
+Status ChooseConvOrder(ir::Model& model, const ConvCostModel& costs, PassLog& log);
+
+}  // namespace taxel::compiler

@@ -1,0 +1,45 @@
+#include "compiler/pipeline.h"
+
+#include "compiler/lower_to_plan.h"
+#include "ir/model_import.h"
+#include "ir/validate.h"
+#include "plan/plan_io.h"
+
+namespace taxel::compiler {
+
+Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& options) {
+  const std::string where = model.source_path.empty() ? "<model>" : model.source_path;
+  auto analysis = ir::ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+
+  CompileResult result;
+  PassLog& log = result.log;
+  auto run = [&](Status status) { return status.WithContext(where); };
+  TAXEL_RETURN_IF_ERROR(run(MaterializeGraph(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(NormalizeGraph(model, log)));
+  if (options.fold_batch_norm) TAXEL_RETURN_IF_ERROR(run(FoldBatchNorm(model, log)));
+  if (options.fuse_pool_into_conv) TAXEL_RETURN_IF_ERROR(run(FusePoolIntoConv(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(ChooseConvOrder(model, options.cost_model, log)));
+  if (options.force_conv_order) {
+    for (ir::Layer& layer : model.layers) {
+      if (auto* conv = std::get_if<ir::TagConv>(&layer.kind)) conv->order = *options.force_conv_order;
+    }
+    log.push_back(std::string("conv order forced to ") + ir::ConvOrderName(*options.force_conv_order));
+  }
+  auto plan = LowerToPlan(model);
+  if (!plan.ok()) return plan.status().WithContext(where);
+  // A plan the compiler writes must pass the executor's own checks.
+  TAXEL_RETURN_IF_ERROR(plan::CheckPlan(*plan, where));
+  result.plan = std::move(plan).value();
+  result.optimized = std::move(model);
+  return result;
+}
+
+Expected<CompileResult> CompileModelFile(const std::string& path, const CompileOptions& options,
+                                         const std::string& weights_file_override) {
+  auto model = ir::ImportModelFile(path, ir::ImportOptions{weights_file_override});
+  if (!model.ok()) return model.status();
+  return CompileModel(std::move(model).value(), options);
+}
+
+}  // namespace taxel::compiler

@@ -1,0 +1,32 @@
+// The one place that builds the compiler pipeline: validate, materialize the graph, normalize
+// it, fold batch norm, fuse pooling into the conv, choose evaluation orders, lower to a plan.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "compiler/passes.h"
+#include "ir/model.h"
+#include "plan/plan.h"
+
+namespace taxel::compiler {
+
+struct CompileOptions {
+  bool fold_batch_norm = true;
+  bool fuse_pool_into_conv = true;
+  // When set, every TAGConv uses this order instead of the cost model's choice.
+  std::optional<ir::ConvOrder> force_conv_order;
+  ConvCostModel cost_model;
+};
+
+struct CompileResult {
+  plan::Plan plan;
+  ir::Model optimized;  // the IR after every pass, as lowered
+  PassLog log;
+};
+
+Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& options);
+Expected<CompileResult> CompileModelFile(const std::string& path, const CompileOptions& options,
+                                         const std::string& weights_file_override = "");
+
+}  // namespace taxel::compiler

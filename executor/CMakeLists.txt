@@ -1,0 +1,2 @@
+add_library(taxel_executor executor.cc stream.cc kernels.cc kernels_reference.cc)
+target_link_libraries(taxel_executor PUBLIC taxel_plan Threads::Threads)

@@ -1,0 +1,138 @@
+#include "executor/executor.h"
+
+#include <algorithm>
+#include <thread>
+
+#include "plan/plan_io.h"
+
+namespace taxel::executor {
+namespace {
+
+std::string ShapeString(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+// Runs samples [begin, end) with one stream; writes only those samples' slots of `result`.
+void RunSamples(const Executor& executor, const float* input, size_t begin, size_t end,
+                BatchResult& result) {
+  const plan::Plan& plan = executor.plan();
+  const uint32_t width = plan.input.width(), t_bins = plan.input.time_bins;
+  Stream stream = executor.NewStream();
+  std::vector<float> bins(size_t{width} * t_bins);  // one sample, time-major
+  std::vector<bool> seen(plan.steps.size());
+  for (size_t b = begin; b < end; ++b) {
+    const float* sample = input + b * width * t_bins;
+    for (uint32_t i = 0; i < width; ++i) {
+      for (uint32_t t = 0; t < t_bins; ++t) bins[size_t{t} * width + i] = sample[size_t{i} * t_bins + t];
+    }
+    stream.Reset();
+    std::fill(seen.begin(), seen.end(), false);
+    for (uint32_t t = 0; t < t_bins; ++t) {
+      // Inputs were checked for shape and values before the threads started.
+      (void)stream.Push(bins.data() + size_t{t} * width, width);
+      if (result.trace.empty()) continue;
+      for (uint32_t s = 0; s < stream.steps_run_last_push(); ++s) {
+        StepTrace& trace = result.trace[s];
+        const std::vector<float>& out = stream.step_output(s);
+        if (!seen[s]) {
+          seen[s] = true;
+          std::copy(out.begin(), out.end(), trace.first_output.begin() + static_cast<long>(b * trace.width));
+          if (trace.is_lif) {
+            const std::vector<float>& mem = stream.step_membrane(s);
+            std::copy(mem.begin(), mem.end(), trace.first_membrane.begin() + static_cast<long>(b * trace.width));
+          }
+        }
+        if (trace.is_lif) {
+          uint32_t* counts = trace.spike_counts.data() + b * trace.width;
+          for (uint32_t k = 0; k < trace.width; ++k) counts[k] += out[k] != 0.f;
+        }
+      }
+    }
+    const std::vector<float>& scores = stream.scores();
+    std::copy(scores.begin(), scores.end(), result.scores.begin() + static_cast<long>(b * result.num_outputs));
+    result.predictions[b] = stream.predicted_class();
+  }
+}
+
+}  // namespace
+
+Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
+  TAXEL_RETURN_IF_ERROR(plan::CheckPlan(plan, name));
+  return Executor(std::make_shared<const plan::Plan>(std::move(plan)));
+}
+
+Expected<Executor> Executor::Load(const std::string& path) {
+  auto plan = plan::ReadPlanFile(path);
+  if (!plan.ok()) return plan.status();
+  return Create(std::move(plan).value(), path);
+}
+
+Stream Executor::NewStream() const {
+  Stream stream(plan_);
+  stream.Reset();
+  return stream;
+}
+
+Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<int64_t>& shape,
+                                         const BatchOptions& options) const {
+  const plan::InputSpec& in = plan_->input;
+  std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
+  std::vector<int64_t> got = shape;
+  if (got.size() == 3) got.insert(got.begin(), 1);
+  if (got.size() != 4 || got[0] < 1 || std::vector<int64_t>(got.begin() + 1, got.end()) != want) {
+    return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +
+                         std::to_string(in.channels) + ", " + std::to_string(in.time_bins) +
+                         "] (batch, taxels, channels, time bins), found " + ShapeString(shape));
+  }
+  const size_t batch = static_cast<size_t>(got[0]);
+  const size_t per_sample = size_t{in.width()} * in.time_bins;
+  if (in.binary) {
+    for (size_t k = 0; k < batch * per_sample; ++k) {
+      if (input[k] != 0.f && input[k] != 1.f) {
+        const size_t b = k / per_sample, r = k % per_sample;
+        return Status::Error("input: the model takes binary spikes, found " + std::to_string(input[k]) +
+                             " at sample " + std::to_string(b) + ", taxel " +
+                             std::to_string(r / (size_t{in.channels} * in.time_bins)) + ", time bin " +
+                             std::to_string(r % in.time_bins));
+      }
+    }
+  }
+  if (options.threads < 1 || options.threads > 256) {
+    return Status::Error("threads: expected 1..256, found " + std::to_string(options.threads));
+  }
+  BatchResult result;
+  result.batch = static_cast<uint32_t>(batch);
+  result.num_outputs = plan_->num_outputs();
+  result.scores.assign(batch * result.num_outputs, 0.f);
+  result.predictions.assign(batch, 0);
+  if (options.trace) {
+    for (const plan::Step& step : plan_->steps) {
+      StepTrace t;
+      t.name = step.name;
+      t.width = step.out_width;
+      t.is_lif = std::holds_alternative<plan::LifOp>(step.op);
+      t.first_output.assign(batch * t.width, 0.f);
+      if (t.is_lif) {
+        t.spike_counts.assign(batch * t.width, 0);
+        t.first_membrane.assign(batch * t.width, 0.f);
+      }
+      result.trace.push_back(std::move(t));
+    }
+  }
+  // Contiguous blocks of samples per thread; every sample is computed the same way whatever
+  // the thread count, so results do not depend on it.
+  const size_t threads = std::min<size_t>(static_cast<size_t>(options.threads), batch);
+  std::vector<std::thread> workers;
+  for (size_t w = 1; w < threads; ++w) {
+    workers.emplace_back([&, w] {
+      RunSamples(*this, input, batch * w / threads, batch * (w + 1) / threads, result);
+    });
+  }
+  RunSamples(*this, input, 0, batch / threads, result);
+  for (std::thread& t : workers) t.join();
+  return result;
+}
+
+}  // namespace taxel::executor

@@ -1,0 +1,102 @@
+// The executor: loads a plan and runs it, in batches or one time bin at a time. It sees only
+// plan/ (never the model format or the compiler).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "plan/plan.h"
+#include "support/status.h"
+
+namespace taxel::executor {
+
+// Per-sample running state for a robot's control loop. Created once; Push never allocates.
+class Stream {
+ public:
+  // Feeds one time bin: taxels*channels values, taxel-major (value [taxel][channel]).
+  Status Push(const float* bin, size_t size);
+  // Scores so far (spike rates over the steps seen, or per-class votes); updated by Push.
+  const std::vector<float>& scores();
+  uint32_t predicted_class();  // argmax of scores(); the lowest index on ties
+  void Reset();
+  uint64_t bins_seen() const { return bins_seen_; }
+
+  // Introspection for tests and tracing: how many plan steps ran on the last Push, a step's
+  // current output and (LIF steps) membrane.
+  uint32_t steps_run_last_push() const { return steps_run_; }
+  const std::vector<float>& step_output(size_t step) const { return states_[step].out; }
+  const std::vector<float>& step_membrane(size_t step) const { return states_[step].membrane; }
+
+ private:
+  friend class Executor;
+  struct StepState {
+    std::vector<float> out;
+    std::vector<uint32_t> active;  // indices of nonzero outputs, for binary outputs
+    uint32_t active_count = 0;
+    bool has_active = false;
+    std::vector<float> membrane;  // LIF
+    std::vector<float> window;    // temporal pooling ring buffer, [window][in_width]
+    uint64_t raw_steps = 0;
+    std::vector<float> pooled;    // fused pooling's current pooled input
+    std::vector<uint32_t> pooled_active;
+    std::vector<float> scratch;   // graph-conv workspace
+    std::vector<double> rate_sums;  // spike rate: exact sums of 0/1 and real values
+    uint64_t rate_steps = 0;
+  };
+  explicit Stream(std::shared_ptr<const plan::Plan> plan);
+  bool RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count, bool has_active);
+
+  std::shared_ptr<const plan::Plan> plan_;
+  std::vector<StepState> states_;
+  std::vector<uint32_t> input_active_;
+  std::vector<float> scores_;
+  bool scores_fresh_ = false;
+  uint64_t bins_seen_ = 0;
+  uint32_t steps_run_ = 0;
+};
+
+struct BatchOptions {
+  int threads = 1;
+  bool trace = false;  // record per-step spike counts and first-step values (BatchResult::trace)
+};
+
+// What one plan step did over a batch, when BatchOptions::trace is set.
+struct StepTrace {
+  std::string name;
+  uint32_t width = 0;
+  bool is_lif = false;
+  std::vector<uint32_t> spike_counts;  // [batch][width], LIF steps
+  std::vector<float> first_output;     // [batch][width], the output at the step's first time step
+  std::vector<float> first_membrane;   // [batch][width], LIF steps
+};
+
+struct BatchResult {
+  uint32_t batch = 0;
+  uint32_t num_outputs = 0;
+  std::vector<float> scores;           // [batch][num_outputs]
+  std::vector<uint32_t> predictions;   // [batch]
+  std::vector<StepTrace> trace;        // by plan step, when traced
+};
+
+class Executor {
+ public:
+  // Checks the plan thoroughly before accepting it.
+  static Expected<Executor> Create(plan::Plan plan, const std::string& name_for_errors = "<plan>");
+  static Expected<Executor> Load(const std::string& plan_path);
+
+  const plan::Plan& plan() const { return *plan_; }
+  Stream NewStream() const;
+
+  // input: [batch, taxels, channels, T] float32 in the EvTouch layout (time last); `shape`
+  // may also be [taxels, channels, T] for one sample.
+  Expected<BatchResult> RunBatch(const float* input, const std::vector<int64_t>& shape,
+                                 const BatchOptions& options = {}) const;
+
+ private:
+  explicit Executor(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {}
+  std::shared_ptr<const plan::Plan> plan_;
+};
+
+}  // namespace taxel::executor

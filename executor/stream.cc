@@ -1,0 +1,212 @@
+#include <algorithm>
+#include <string>
+
+#include "executor/executor.h"
+#include "executor/kernels.h"
+
+namespace taxel::executor {
+namespace {
+
+// Appends one step of `width` values to a pooling ring buffer; when a pooled step is due
+// (window filled, then every `stride` steps) writes the max over the window and returns true.
+bool PushWindow(const float* x, uint32_t width, uint32_t window, uint32_t stride,
+                std::vector<float>& ring, uint64_t& raw_steps, float* pooled) {
+  std::copy(x, x + width, ring.begin() + static_cast<long>((raw_steps % window) * width));
+  ++raw_steps;
+  if (raw_steps < window || (raw_steps - window) % stride != 0) return false;
+  std::copy(ring.begin(), ring.begin() + width, pooled);
+  for (uint32_t w = 1; w < window; ++w) {
+    const float* slot = ring.data() + size_t{w} * width;
+    for (uint32_t i = 0; i < width; ++i) pooled[i] = std::max(pooled[i], slot[i]);
+  }
+  return true;
+}
+
+}  // namespace
+
+Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {
+  const plan::Plan& p = *plan_;
+  input_active_.resize(p.input.width());
+  states_.resize(p.steps.size());
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    const plan::Step& step = p.steps[i];
+    StepState& s = states_[i];
+    s.out.assign(step.out_width, 0.f);
+    s.active.assign(step.out_width, 0);
+    if (std::holds_alternative<plan::LifOp>(step.op)) s.membrane.assign(step.out_width, 0.f);
+    if (const auto* pool = std::get_if<plan::TemporalMaxPoolOp>(&step.op)) {
+      s.window.assign(size_t{pool->window} * step.in_width, 0.f);
+    }
+    if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
+      s.window.assign(size_t{conv->pool_window} * step.in_width, 0.f);
+      s.pooled.assign(step.in_width, 0.f);
+      s.pooled_active.assign(step.in_width, 0);
+      s.scratch.assign(kernels::GraphConvScratchSize(*conv), 0.f);
+    }
+    if (std::holds_alternative<plan::SpikeRateOp>(step.op)) s.rate_sums.assign(step.out_width, 0.0);
+  }
+  scores_.assign(p.num_outputs(), 0.f);
+}
+
+void Stream::Reset() {
+  for (StepState& s : states_) {
+    std::fill(s.out.begin(), s.out.end(), 0.f);
+    std::fill(s.membrane.begin(), s.membrane.end(), 0.f);
+    std::fill(s.rate_sums.begin(), s.rate_sums.end(), 0.0);
+    s.raw_steps = 0;
+    s.rate_steps = 0;
+    s.active_count = 0;
+    s.has_active = false;
+  }
+  std::fill(scores_.begin(), scores_.end(), 0.f);
+  scores_fresh_ = true;
+  bins_seen_ = 0;
+  steps_run_ = 0;
+}
+
+Status Stream::Push(const float* bin, size_t size) {
+  const plan::InputSpec& in = plan_->input;
+  if (size != in.width()) {
+    return Status::Error("stream input: expected one time bin of " + std::to_string(in.taxels) +
+                         " taxels x " + std::to_string(in.channels) + " channels = " +
+                         std::to_string(in.width()) + " values, found " + std::to_string(size));
+  }
+  uint32_t active_count = 0;
+  if (in.binary) {
+    for (uint32_t i = 0; i < in.width(); ++i) {
+      if (bin[i] != 0.f && bin[i] != 1.f) {
+        return Status::Error("stream input: the model takes binary spikes, found " +
+                             std::to_string(bin[i]) + " at taxel " + std::to_string(i / in.channels) +
+                             ", channel " + std::to_string(i % in.channels) + " of bin " +
+                             std::to_string(bins_seen_));
+      }
+    }
+    active_count = kernels::GatherActive(bin, in.width(), input_active_.data());
+  }
+  ++bins_seen_;
+  scores_fresh_ = false;
+  const float* x = bin;
+  const uint32_t* active = input_active_.data();
+  bool has_active = in.binary;
+  steps_run_ = 0;
+  for (size_t i = 0; i < states_.size(); ++i) {
+    if (!RunStep(i, x, active, active_count, has_active)) break;
+    ++steps_run_;
+    const StepState& s = states_[i];
+    x = s.out.data();
+    active = s.active.data();
+    active_count = s.active_count;
+    has_active = s.has_active;
+  }
+  return Status::Ok();
+}
+
+bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count,
+                     bool has_active) {
+  const plan::Step& step = plan_->steps[index];
+  StepState& s = states_[index];
+  s.has_active = false;
+  if (const auto* pool = std::get_if<plan::TemporalMaxPoolOp>(&step.op)) {
+    if (!PushWindow(x, step.in_width, pool->window, pool->stride, s.window, s.raw_steps, s.out.data())) {
+      return false;
+    }
+    if (step.binary_input) {
+      s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
+      s.has_active = true;
+    }
+    return true;
+  }
+  if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
+    if (conv->pool_window > 1 || conv->pool_stride > 1) {
+      if (!PushWindow(x, step.in_width, conv->pool_window, conv->pool_stride, s.window, s.raw_steps,
+                      s.pooled.data())) {
+        return false;
+      }
+      x = s.pooled.data();
+      if (step.binary_input) {
+        active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
+        active = s.pooled_active.data();
+        has_active = true;
+      }
+    }
+    switch (conv->strategy) {
+      case plan::ConvStrategy::kEventColumns:
+        if (!has_active) {
+          active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
+          active = s.pooled_active.data();
+        }
+        kernels::GraphConvEventColumns(*conv, active, active_count, s.out.data());
+        break;
+      case plan::ConvStrategy::kHopsOnInputs:
+        kernels::GraphConvHopsOnInputs(*conv, x, s.out.data(), s.scratch.data());
+        break;
+      case plan::ConvStrategy::kHopsOnOutputs:
+        kernels::GraphConvHopsOnOutputs(*conv, x, s.out.data(), s.scratch.data());
+        break;
+    }
+    return true;
+  }
+  if (const auto* affine = std::get_if<plan::ChannelAffineOp>(&step.op)) {
+    kernels::ChannelAffine(*affine, x, step.in_width, s.out.data());
+    return true;
+  }
+  if (const auto* lif = std::get_if<plan::LifOp>(&step.op)) {
+    s.active_count = kernels::LifStep(*lif, x, step.in_width, s.membrane.data(), s.out.data(), s.active.data());
+    s.has_active = true;
+    return true;
+  }
+  if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
+    if (has_active) {
+      std::copy(linear->bias.begin(), linear->bias.end(), s.out.begin());
+      kernels::AddRows(linear->weight_by_input.data(), linear->out_features, active, active_count, s.out.data());
+    } else {
+      kernels::LinearDense(*linear, x, s.out.data());
+    }
+    return true;
+  }
+  if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
+    if (has_active) {
+      for (uint32_t a = 0; a < active_count; ++a) s.rate_sums[active[a]] += x[active[a]];
+    } else {
+      for (uint32_t i = 0; i < step.in_width; ++i) s.rate_sums[i] += x[i];
+    }
+    ++s.rate_steps;
+    return true;
+  }
+  return false;  // voting works on the readout, in scores()
+}
+
+const std::vector<float>& Stream::scores() {
+  if (scores_fresh_) return scores_;
+  const plan::Plan& p = *plan_;
+  // Rates from the spike-rate step, then the population vote if the plan ends in one.
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    if (!std::holds_alternative<plan::SpikeRateOp>(p.steps[i].op)) continue;
+    const StepState& s = states_[i];
+    std::vector<float>& rates = states_[i].out;
+    for (size_t k = 0; k < rates.size(); ++k) {
+      rates[k] = s.rate_steps ? static_cast<float>(s.rate_sums[k] / static_cast<double>(s.rate_steps)) : 0.f;
+    }
+    const float* current = rates.data();
+    if (i + 1 < p.steps.size()) {
+      const auto& vote = std::get<plan::VotingOp>(p.steps[i + 1].op);
+      for (uint32_t c = 0; c < vote.num_classes; ++c) {
+        double sum = 0.0;
+        for (uint32_t g = 0; g < vote.group_size; ++g) sum += current[c * vote.group_size + g];
+        scores_[c] = static_cast<float>(sum / vote.group_size);
+      }
+    } else {
+      std::copy(rates.begin(), rates.end(), scores_.begin());
+    }
+    break;
+  }
+  scores_fresh_ = true;
+  return scores_;
+}
+
+uint32_t Stream::predicted_class() {
+  const std::vector<float>& s = scores();
+  return static_cast<uint32_t>(std::max_element(s.begin(), s.end()) - s.begin());
+}
+
+}  // namespace taxel::executor

@@ -1,0 +1,2 @@
+add_library(taxel_ir model_import.cc model_export.cc validate.cc value_shape.cc)
+target_link_libraries(taxel_ir PUBLIC taxel_support PRIVATE taxel_schemas)

@@ -1,0 +1,160 @@
+// The in-memory IR: a tactile graph network with every tensor resolved. The protobuf schema is
+// read into this once (model_import.cc) and written back once (model_export.cc); validation and
+// every compiler pass work on these structs only.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "support/tensor_io.h"
+
+namespace taxel::ir {
+
+// The newest model-file version this build reads.
+inline constexpr uint32_t kCurrentIrVersion = 1;
+
+struct EdgeList {
+  std::vector<uint32_t> source;
+  std::vector<uint32_t> target;
+};
+struct KnnRule {
+  uint32_t k = 0;
+};
+struct MstRule {
+  uint32_t root = 0;
+  double radius = 0.0;
+};
+using GraphSpec = std::variant<std::monostate, EdgeList, KnnRule, MstRule>;
+
+struct Sensor {
+  std::string name;
+  uint32_t num_taxels = 0;
+  int position_dims = 0;  // 0 (no positions), 2 or 3
+  std::vector<std::array<double, 3>> positions;
+  GraphSpec graph;
+};
+
+struct Input {
+  std::string name;
+  uint32_t taxels = 0;
+  uint32_t channels = 0;
+  uint32_t time_bins = 0;
+  bool binary = false;
+  bool kind_specified = false;
+};
+
+// A tensor as it came from the file: declared shape and values (inline or loaded).
+struct Tensor {
+  std::vector<int64_t> shape;
+  std::vector<float> values;
+  std::string origin;  // "inline" or "weights.safetensors:fc1.weight", for messages
+  bool present = false;
+};
+
+struct TemporalMaxPool {
+  uint32_t window = 0;
+  uint32_t stride = 0;
+};
+
+// Sparse normalized propagation operator P (out = P x), rows = target taxels. Computed by the
+// normalize_graph pass; absent in an authored model.
+struct PropagationOperator {
+  uint32_t size = 0;
+  std::vector<uint32_t> row_begin;  // size + 1
+  std::vector<uint32_t> column;
+  std::vector<double> value;
+};
+
+enum class ConvOrder {
+  kUnchosen,
+  kHopsOnInputs,   // Z_k = P^k X, out = sum_k Z_k W_k^T: cheap when in_channels is small
+  kHopsOnOutputs,  // Y_k = X W_k^T, out = Y_0 + P(Y_1 + P(Y_2 + ...)): cheap when out < in
+  kEventColumns,   // binary X: out = sum over active inputs of a precomputed operator column
+};
+const char* ConvOrderName(ConvOrder order);
+
+struct TagConv {
+  uint32_t k = 0;
+  uint32_t in_channels = 0;
+  uint32_t out_channels = 0;
+  bool symmetric_normalization = true;
+  bool normalization_specified = false;
+  bool add_self_loops = false;
+  std::vector<Tensor> hop_weights;  // K+1 of [out, in]
+  Tensor bias;                      // [out] or absent
+
+  // Filled in by compiler passes.
+  std::optional<PropagationOperator> propagation;
+  std::optional<TemporalMaxPool> fused_input_pool;  // fuse_pool_into_conv
+  bool folded_batch_norm = false;                   // fold_batch_norm
+  ConvOrder order = ConvOrder::kUnchosen;           // choose_conv_order
+};
+
+struct BatchNorm {
+  uint32_t channels = 0;
+  float eps = 0.f;
+  float alpha = 0.f;
+  float v_th = 0.f;
+  Tensor gamma, beta, running_mean, running_var;
+};
+
+enum class LifReset { kUnspecified, kToZero, kSubtract };
+struct Lif {
+  float decay = 0.f;
+  float threshold = 0.f;
+  LifReset reset = LifReset::kUnspecified;
+};
+
+struct Linear {
+  uint32_t in_features = 0;
+  uint32_t out_features = 0;
+  Tensor weight;  // [out, in]
+  Tensor bias;    // [out] or absent
+};
+
+struct Flatten {};
+struct SpikeRate {};
+struct Voting {
+  uint32_t num_classes = 0;
+  uint32_t group_size = 0;
+};
+
+using LayerKind = std::variant<std::monostate, TemporalMaxPool, TagConv, BatchNorm, Lif, Linear,
+                               Flatten, SpikeRate, Voting>;
+const char* LayerKindName(const LayerKind& kind);
+
+struct Layer {
+  std::string name;
+  std::string input;
+  LayerKind kind;
+};
+
+struct Model {
+  std::string source_path;  // the file it was read from, for messages
+  uint32_t ir_version = 0;
+  std::string producer;
+  std::string name;
+  std::string description;
+  Sensor sensor;
+  Input input;
+  std::vector<Layer> layers;
+  std::string output;
+  uint32_t num_classes = 0;
+};
+
+// The shape of what a layer emits at each time step, and over how many steps.
+struct ValueShape {
+  std::vector<uint32_t> dims;  // per step: [taxels, channels] or [features]
+  uint32_t time_steps = 0;     // 0 once time is reduced (SpikeRate, Voting)
+  bool binary = false;         // every value is 0 or 1 (spikes)
+
+  bool has_time() const { return time_steps > 0; }
+  uint64_t elements() const;
+  std::string ToString() const;
+};
+
+}  // namespace taxel::ir

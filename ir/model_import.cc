@@ -1,0 +1,302 @@
+#include "ir/model_import.h"
+
+#include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/text_format.h>
+
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "schemas/taxel_model.pb.h"
+
+namespace taxel::ir {
+namespace {
+
+namespace pb = ::taxel::schema;
+
+// Collects the text parser's complaints with line and column instead of printing them.
+class ErrorCollector : public google::protobuf::io::ErrorCollector {
+ public:
+  void AddError(int line, int column, const std::string& message) override {
+    if (first_.empty()) {
+      first_ = "line " + std::to_string(line + 1) + ", column " + std::to_string(column + 1) +
+               ": " + message;
+    }
+  }
+  void AddWarning(int, int, const std::string&) override {}
+  const std::string& first() const { return first_; }
+
+ private:
+  std::string first_;
+};
+
+// Safetensors files opened once per import, keyed by resolved path.
+class WeightFiles {
+ public:
+  explicit WeightFiles(std::filesystem::path base_dir) : base_dir_(std::move(base_dir)) {}
+
+  Expected<const SafetensorsFile*> Get(const std::string& relative) {
+    std::filesystem::path path = relative;
+    if (path.is_relative()) path = base_dir_ / path;
+    const std::string key = path.lexically_normal().string();
+    auto it = files_.find(key);
+    if (it != files_.end()) return it->second.get();
+    auto opened = SafetensorsFile::Open(key);
+    if (!opened.ok()) return opened.status();
+    auto owned = std::make_unique<SafetensorsFile>(std::move(opened).value());
+    const SafetensorsFile* raw = owned.get();
+    files_.emplace(key, std::move(owned));
+    return raw;
+  }
+
+ private:
+  std::filesystem::path base_dir_;
+  std::map<std::string, std::unique_ptr<SafetensorsFile>> files_;
+};
+
+std::string ShapeString(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& default_file,
+                              WeightFiles& files) {
+  Tensor tensor;
+  tensor.present = true;
+  for (uint32_t d : proto.shape()) tensor.shape.push_back(d);
+  switch (proto.data_case()) {
+    case pb::Tensor::kInline: {
+      tensor.origin = "inline";
+      tensor.values.assign(proto.inline_().values().begin(), proto.inline_().values().end());
+      int64_t expected = 1;
+      for (int64_t d : tensor.shape) expected *= d;
+      if (tensor.shape.empty()) expected = static_cast<int64_t>(tensor.values.size());
+      if (static_cast<int64_t>(tensor.values.size()) != expected) {
+        return Status::Error("inline tensor declares shape " + ShapeString(tensor.shape) + " (" +
+                             std::to_string(expected) + " values), found " +
+                             std::to_string(tensor.values.size()) + " values");
+      }
+      if (tensor.shape.empty()) tensor.shape = {expected};
+      break;
+    }
+    case pb::Tensor::kExternal: {
+      const std::string& file =
+          proto.external().file().empty() ? default_file : proto.external().file();
+      if (file.empty()) {
+        return Status::Error("external tensor '" + proto.external().key() +
+                             "' names no file and the model has no weights_file");
+      }
+      if (proto.external().key().empty()) {
+        return Status::Error("external tensor in '" + file + "' has an empty key");
+      }
+      tensor.origin = file + ":" + proto.external().key();
+      auto weights = files.Get(file);
+      if (!weights.ok()) return weights.status();
+      auto loaded = (*weights)->Get(proto.external().key());
+      if (!loaded.ok()) return loaded.status();
+      if (!tensor.shape.empty() && tensor.shape != loaded->shape) {
+        return Status::Error("tensor '" + tensor.origin + "' declared with shape " +
+                             ShapeString(tensor.shape) + ", file holds " +
+                             ShapeString(loaded->shape));
+      }
+      tensor.shape = loaded->shape;
+      tensor.values = std::move(loaded->data);
+      break;
+    }
+    default:
+      return Status::Error("tensor has neither inline values nor an external reference");
+  }
+  for (size_t i = 0; i < tensor.values.size(); ++i) {
+    if (!std::isfinite(tensor.values[i])) {
+      return Status::Error("tensor '" + tensor.origin + "' holds a non-finite value at flat index " +
+                           std::to_string(i));
+    }
+  }
+  return tensor;
+}
+
+// Imports an optional tensor field: absent stays absent; errors name the field.
+Status ImportField(bool has, const pb::Tensor& proto, const char* field, const std::string& file,
+                   WeightFiles& files, Tensor& out) {
+  if (!has) return Status::Ok();
+  auto t = ImportTensor(proto, file, files);
+  if (!t.ok()) return t.status().WithContext(std::string("field '") + field + "'");
+  out = std::move(t).value();
+  return Status::Ok();
+}
+
+Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& file,
+                                    WeightFiles& files) {
+  switch (layer.kind_case()) {
+    case pb::Layer::kTemporalMaxPool:
+      return LayerKind(TemporalMaxPool{layer.temporal_max_pool().window(),
+                                       layer.temporal_max_pool().stride()});
+    case pb::Layer::kTagConv: {
+      const pb::TAGConv& p = layer.tag_conv();
+      TagConv conv;
+      conv.k = p.k();
+      conv.in_channels = p.in_channels();
+      conv.out_channels = p.out_channels();
+      conv.normalization_specified = p.normalization() != pb::TAGConv::NORMALIZATION_UNSPECIFIED;
+      conv.symmetric_normalization = p.normalization() == pb::TAGConv::SYMMETRIC;
+      conv.add_self_loops = p.add_self_loops();
+      for (int i = 0; i < p.hop_weights_size(); ++i) {
+        Tensor w;
+        const std::string field = "hop_weights[" + std::to_string(i) + "]";
+        TAXEL_RETURN_IF_ERROR(ImportField(true, p.hop_weights(i), field.c_str(), file, files, w));
+        conv.hop_weights.push_back(std::move(w));
+      }
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_bias(), p.bias(), "bias", file, files, conv.bias));
+      return LayerKind(std::move(conv));
+    }
+    case pb::Layer::kBatchNorm: {
+      const pb::BatchNorm& p = layer.batch_norm();
+      BatchNorm bn;
+      bn.channels = p.channels();
+      bn.eps = p.eps();
+      bn.alpha = p.alpha();
+      bn.v_th = p.v_th();
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_gamma(), p.gamma(), "gamma", file, files, bn.gamma));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_beta(), p.beta(), "beta", file, files, bn.beta));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_running_mean(), p.running_mean(), "running_mean",
+                                        file, files, bn.running_mean));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_running_var(), p.running_var(), "running_var", file,
+                                        files, bn.running_var));
+      return LayerKind(std::move(bn));
+    }
+    case pb::Layer::kLif: {
+      Lif lif;
+      lif.decay = layer.lif().decay();
+      lif.threshold = layer.lif().threshold();
+      switch (layer.lif().reset()) {
+        case pb::LIF::TO_ZERO: lif.reset = LifReset::kToZero; break;
+        case pb::LIF::SUBTRACT: lif.reset = LifReset::kSubtract; break;
+        default: lif.reset = LifReset::kUnspecified; break;
+      }
+      return LayerKind(lif);
+    }
+    case pb::Layer::kLinear: {
+      const pb::Linear& p = layer.linear();
+      Linear linear;
+      linear.in_features = p.in_features();
+      linear.out_features = p.out_features();
+      TAXEL_RETURN_IF_ERROR(
+          ImportField(p.has_weight(), p.weight(), "weight", file, files, linear.weight));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_bias(), p.bias(), "bias", file, files, linear.bias));
+      return LayerKind(std::move(linear));
+    }
+    case pb::Layer::kFlatten:
+      return LayerKind(Flatten{});
+    case pb::Layer::kSpikeRate:
+      return LayerKind(SpikeRate{});
+    case pb::Layer::kVoting:
+      return LayerKind(Voting{layer.voting().num_classes(), layer.voting().group_size()});
+    default:
+      return LayerKind(std::monostate{});  // rejected by validation as "no layer kind"
+  }
+}
+
+Sensor ImportSensor(const pb::Sensor& p) {
+  Sensor sensor;
+  sensor.name = p.name();
+  sensor.num_taxels = p.num_taxels();
+  bool any_z = false, all_z = true;
+  for (const pb::Position& pos : p.positions()) {
+    sensor.positions.push_back({pos.x(), pos.y(), pos.has_z() ? pos.z() : 0.0});
+    any_z = any_z || pos.has_z();
+    all_z = all_z && pos.has_z();
+  }
+  if (!sensor.positions.empty()) sensor.position_dims = all_z ? 3 : (any_z ? -1 : 2);
+  switch (p.graph_case()) {
+    case pb::Sensor::kEdges:
+      sensor.graph = EdgeList{{p.edges().source().begin(), p.edges().source().end()},
+                              {p.edges().target().begin(), p.edges().target().end()}};
+      break;
+    case pb::Sensor::kKnn:
+      sensor.graph = KnnRule{p.knn().k()};
+      break;
+    case pb::Sensor::kMst:
+      sensor.graph = MstRule{p.mst().root(), p.mst().radius()};
+      break;
+    default:
+      break;
+  }
+  return sensor;
+}
+
+Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
+                            const ImportOptions& options) {
+  if (proto.ir_version() == 0) {
+    return Status::Error("field 'ir_version': expected a version (1.." +
+                         std::to_string(kCurrentIrVersion) + "), found none");
+  }
+  if (proto.ir_version() > kCurrentIrVersion) {
+    return Status::Error("field 'ir_version': file is version " +
+                         std::to_string(proto.ir_version()) + ", this taxel reads up to version " +
+                         std::to_string(kCurrentIrVersion) + "; upgrade taxel");
+  }
+  Model model;
+  model.source_path = path;
+  model.ir_version = proto.ir_version();
+  model.producer = proto.producer();
+  model.name = proto.name();
+  model.description = proto.description();
+  model.output = proto.output();
+  model.num_classes = proto.num_classes();
+  model.sensor = ImportSensor(proto.sensor());
+  model.input.name = proto.input().name();
+  model.input.taxels = proto.input().taxels();
+  model.input.channels = proto.input().channels();
+  model.input.time_bins = proto.input().time_bins();
+  model.input.binary = proto.input().kind() == pb::Input::BINARY_SPIKES;
+  model.input.kind_specified = proto.input().kind() != pb::Input::KIND_UNSPECIFIED;
+
+  WeightFiles files(std::filesystem::path(path).parent_path());
+  for (int i = 0; i < proto.layers_size(); ++i) {
+    const pb::Layer& p = proto.layers(i);
+    const std::string& weights = options.weights_file_override.empty()
+                                     ? proto.weights_file()
+                                     : options.weights_file_override;
+    auto kind = ImportLayerKind(p, weights, files);
+    if (!kind.ok()) {
+      return kind.status().WithContext("layer " + std::to_string(i) + " '" + p.name() + "'");
+    }
+    model.layers.push_back(Layer{p.name(), p.input(), std::move(kind).value()});
+  }
+  return model;
+}
+
+}  // namespace
+
+Expected<Model> ImportModelText(const std::string& text, const std::string& path,
+                                const ImportOptions& options) {
+  pb::Model proto;
+  google::protobuf::TextFormat::Parser parser;
+  ErrorCollector errors;
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(text, &proto)) {
+    return Status::Error(path + ": " + (errors.first().empty() ? "not a taxel model" : errors.first()));
+  }
+  auto model = ImportProto(proto, path, options);
+  if (!model.ok()) return model.status().WithContext(path);
+  return model;
+}
+
+Expected<Model> ImportModelFile(const std::string& path, const ImportOptions& options) {
+  auto bytes = ReadFileToString(path);
+  if (!bytes.ok()) return bytes.status();
+  if (std::filesystem::path(path).extension() == ".pb") {
+    pb::Model proto;
+    if (!proto.ParseFromString(*bytes)) {
+      return Status::Error(path + ": not a binary taxel model (protobuf parse failed)");
+    }
+    auto model = ImportProto(proto, path, options);
+    if (!model.ok()) return model.status().WithContext(path);
+    return model;
+  }
+  return ImportModelText(*bytes, path, options);
+}
+
+}  // namespace taxel::ir

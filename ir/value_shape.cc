@@ -1,0 +1,48 @@
+#include <cstdio>
+#include <string>
+
+#include "ir/model.h"
+
+namespace taxel::ir {
+
+uint64_t ValueShape::elements() const {
+  uint64_t n = 1;
+  for (uint32_t d : dims) n *= d;
+  return n;
+}
+
+std::string ValueShape::ToString() const {
+  std::string s = "[";
+  for (size_t i = 0; i < dims.size(); ++i) s += (i ? ", " : "") + std::to_string(dims[i]);
+  s += "]";
+  if (has_time()) s += " x " + std::to_string(time_steps) + " steps";
+  if (binary) s += " binary";
+  return s;
+}
+
+const char* ConvOrderName(ConvOrder order) {
+  switch (order) {
+    case ConvOrder::kUnchosen: return "unchosen";
+    case ConvOrder::kHopsOnInputs: return "hops-on-inputs";
+    case ConvOrder::kHopsOnOutputs: return "hops-on-outputs";
+    case ConvOrder::kEventColumns: return "event-columns";
+  }
+  return "?";
+}
+
+const char* LayerKindName(const LayerKind& kind) {
+  struct Namer {
+    const char* operator()(const std::monostate&) const { return "(none)"; }
+    const char* operator()(const TemporalMaxPool&) const { return "temporal_max_pool"; }
+    const char* operator()(const TagConv&) const { return "tag_conv"; }
+    const char* operator()(const BatchNorm&) const { return "batch_norm"; }
+    const char* operator()(const Lif&) const { return "lif"; }
+    const char* operator()(const Linear&) const { return "linear"; }
+    const char* operator()(const Flatten&) const { return "flatten"; }
+    const char* operator()(const SpikeRate&) const { return "spike_rate"; }
+    const char* operator()(const Voting&) const { return "voting"; }
+  };
+  return std::visit(Namer{}, kind);
+}
+
+}  // namespace taxel::ir

@@ -1,0 +1,2 @@
+add_library(taxel_plan plan_io.cc plan_check.cc)
+target_link_libraries(taxel_plan PUBLIC taxel_support)

@@ -1,0 +1,302 @@
+#include "plan/plan_io.h"
+
+#include <cstring>
+#include <limits>
+
+#include "support/tensor_io.h"
+
+namespace taxel::plan {
+namespace {
+
+constexpr char kMagic[8] = {'T', 'A', 'X', 'E', 'L', 'P', 'L', 'N'};
+// Op tags in the file; never renumber, only append.
+enum class Tag : uint32_t {
+  kTemporalMaxPool = 1, kGraphConv = 2, kChannelAffine = 3, kLif = 4, kLinear = 5,
+  kSpikeRate = 6, kVoting = 7,
+};
+
+class Writer {
+ public:
+  void U32(uint32_t v) { Raw(&v, sizeof v); }
+  void F32(float v) { Raw(&v, sizeof v); }
+  void Str(const std::string& s) {
+    U32(static_cast<uint32_t>(s.size()));
+    bytes_.append(s);
+  }
+  template <class T>
+  void Vec(const std::vector<T>& v) {
+    static_assert(sizeof(T) == 4);
+    U32(static_cast<uint32_t>(v.size()));
+    Raw(v.data(), v.size() * sizeof(T));
+  }
+  std::string Take() { return std::move(bytes_); }
+
+ private:
+  void Raw(const void* p, size_t n) { bytes_.append(static_cast<const char*>(p), n); }
+  std::string bytes_;
+};
+
+// Reads fields in order; the first failure sticks and is reported with its byte offset.
+class Reader {
+ public:
+  Reader(const std::string& bytes, const std::string& name) : bytes_(bytes), name_(name) {}
+
+  bool U32(uint32_t& v, const char* what) { return Raw(&v, sizeof v, what); }
+  bool F32(float& v, const char* what) { return Raw(&v, sizeof v, what); }
+  bool Str(std::string& s, const char* what) {
+    uint32_t n = 0;
+    if (!U32(n, what) || !Fits(n, what)) return false;
+    s.assign(bytes_.data() + pos_, n);
+    pos_ += n;
+    return true;
+  }
+  template <class T>
+  bool Vec(std::vector<T>& v, const char* what) {
+    uint32_t n = 0;
+    if (!U32(n, what) || !Fits(uint64_t{n} * sizeof(T), what)) return false;
+    v.resize(n);
+    std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return true;
+  }
+  bool Fail(const std::string& message) {
+    if (error_.empty()) error_ = name_ + ": at byte " + std::to_string(pos_) + ": " + message;
+    return false;
+  }
+  const std::string& error() const { return error_; }
+  bool at_end() const { return pos_ == bytes_.size(); }
+
+ private:
+  bool Fits(uint64_t n, const char* what) {
+    if (n > bytes_.size() - pos_) {
+      return Fail(std::string("truncated plan: ") + what + " needs " + std::to_string(n) +
+                  " bytes, " + std::to_string(bytes_.size() - pos_) + " remain");
+    }
+    return true;
+  }
+  bool Raw(void* p, size_t n, const char* what) {
+    if (!Fits(n, what)) return false;
+    std::memcpy(p, bytes_.data() + pos_, n);
+    pos_ += n;
+    return true;
+  }
+  const std::string& bytes_;
+  const std::string& name_;
+  size_t pos_ = 0;
+  std::string error_;
+};
+
+struct OpWriter {
+  Writer& w;
+  void operator()(const TemporalMaxPoolOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kTemporalMaxPool));
+    w.U32(op.window);
+    w.U32(op.stride);
+  }
+  void operator()(const GraphConvOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kGraphConv));
+    for (uint32_t v : {op.nodes, op.in_channels, op.out_channels, op.hops, op.pool_window,
+                       op.pool_stride, static_cast<uint32_t>(op.strategy)}) {
+      w.U32(v);
+    }
+    w.Vec(op.row_begin);
+    w.Vec(op.column);
+    w.Vec(op.value);
+    w.Vec(op.hop_weights);
+    w.Vec(op.bias);
+    w.Vec(op.event_columns);
+  }
+  void operator()(const ChannelAffineOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kChannelAffine));
+    w.U32(op.channels);
+    w.Vec(op.scale);
+    w.Vec(op.shift);
+  }
+  void operator()(const LifOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kLif));
+    w.F32(op.decay);
+    w.F32(op.threshold);
+    w.U32(static_cast<uint32_t>(op.reset));
+  }
+  void operator()(const LinearOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kLinear));
+    w.U32(op.in_features);
+    w.U32(op.out_features);
+    w.Vec(op.weight_by_input);
+    w.Vec(op.bias);
+  }
+  void operator()(const SpikeRateOp&) { w.U32(static_cast<uint32_t>(Tag::kSpikeRate)); }
+  void operator()(const VotingOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kVoting));
+    w.U32(op.num_classes);
+    w.U32(op.group_size);
+  }
+};
+
+bool ReadOp(Reader& r, Op& op) {
+  uint32_t tag = 0;
+  if (!r.U32(tag, "op tag")) return false;
+  switch (static_cast<Tag>(tag)) {
+    case Tag::kTemporalMaxPool: {
+      TemporalMaxPoolOp p;
+      if (!r.U32(p.window, "window") || !r.U32(p.stride, "stride")) return false;
+      op = p;
+      return true;
+    }
+    case Tag::kGraphConv: {
+      GraphConvOp c;
+      uint32_t strategy = 0;
+      if (!r.U32(c.nodes, "nodes") || !r.U32(c.in_channels, "in_channels") ||
+          !r.U32(c.out_channels, "out_channels") || !r.U32(c.hops, "hops") ||
+          !r.U32(c.pool_window, "pool_window") || !r.U32(c.pool_stride, "pool_stride") ||
+          !r.U32(strategy, "strategy") || !r.Vec(c.row_begin, "row_begin") ||
+          !r.Vec(c.column, "column") || !r.Vec(c.value, "value") ||
+          !r.Vec(c.hop_weights, "hop_weights") || !r.Vec(c.bias, "bias") ||
+          !r.Vec(c.event_columns, "event_columns")) {
+        return false;
+      }
+      if (strategy < 1 || strategy > 3) {
+        return r.Fail("expected a conv strategy 1..3, found " + std::to_string(strategy));
+      }
+      c.strategy = static_cast<ConvStrategy>(strategy);
+      op = std::move(c);
+      return true;
+    }
+    case Tag::kChannelAffine: {
+      ChannelAffineOp a;
+      if (!r.U32(a.channels, "channels") || !r.Vec(a.scale, "scale") || !r.Vec(a.shift, "shift")) {
+        return false;
+      }
+      op = std::move(a);
+      return true;
+    }
+    case Tag::kLif: {
+      LifOp l;
+      uint32_t reset = 0;
+      if (!r.F32(l.decay, "decay") || !r.F32(l.threshold, "threshold") || !r.U32(reset, "reset")) {
+        return false;
+      }
+      if (reset < 1 || reset > 2) return r.Fail("expected a LIF reset 1..2, found " + std::to_string(reset));
+      l.reset = static_cast<LifReset>(reset);
+      op = l;
+      return true;
+    }
+    case Tag::kLinear: {
+      LinearOp l;
+      if (!r.U32(l.in_features, "in_features") || !r.U32(l.out_features, "out_features") ||
+          !r.Vec(l.weight_by_input, "weight") || !r.Vec(l.bias, "bias")) {
+        return false;
+      }
+      op = std::move(l);
+      return true;
+    }
+    case Tag::kSpikeRate:
+      op = SpikeRateOp{};
+      return true;
+    case Tag::kVoting: {
+      VotingOp v;
+      if (!r.U32(v.num_classes, "num_classes") || !r.U32(v.group_size, "group_size")) return false;
+      op = v;
+      return true;
+    }
+  }
+  return r.Fail("expected an op tag 1..7, found " + std::to_string(tag));
+}
+
+}  // namespace
+
+const char* ConvStrategyName(ConvStrategy strategy) {
+  switch (strategy) {
+    case ConvStrategy::kHopsOnInputs: return "hops-on-inputs";
+    case ConvStrategy::kHopsOnOutputs: return "hops-on-outputs";
+    case ConvStrategy::kEventColumns: return "event-columns";
+  }
+  return "?";
+}
+
+const char* OpName(const Op& op) {
+  struct Namer {
+    const char* operator()(const TemporalMaxPoolOp&) const { return "temporal_max_pool"; }
+    const char* operator()(const GraphConvOp& c) const {
+      return c.pool_window > 1 || c.pool_stride > 1 ? "pool+graph_conv" : "graph_conv";
+    }
+    const char* operator()(const ChannelAffineOp&) const { return "batch_norm"; }
+    const char* operator()(const LifOp&) const { return "lif"; }
+    const char* operator()(const LinearOp&) const { return "linear"; }
+    const char* operator()(const SpikeRateOp&) const { return "spike_rate"; }
+    const char* operator()(const VotingOp&) const { return "voting"; }
+  };
+  return std::visit(Namer{}, op);
+}
+
+std::string SerializePlan(const Plan& plan) {
+  Writer w;
+  std::string out(kMagic, sizeof kMagic);
+  w.U32(plan.version);
+  w.Str(plan.model_name);
+  w.Str(plan.producer);
+  w.Str(plan.input.name);
+  w.U32(plan.input.taxels);
+  w.U32(plan.input.channels);
+  w.U32(plan.input.time_bins);
+  w.U32(plan.input.binary ? 1 : 0);
+  w.U32(static_cast<uint32_t>(plan.steps.size()));
+  for (const Step& step : plan.steps) {
+    w.Str(step.name);
+    w.U32(step.in_width);
+    w.U32(step.out_width);
+    w.U32(step.binary_input ? 1 : 0);
+    w.U32(step.time_steps_out);
+    std::visit(OpWriter{w}, step.op);
+  }
+  return out + w.Take();
+}
+
+Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name) {
+  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
+    return Status::Error(name + ": not a taxel plan (expected the magic bytes TAXELPLN)");
+  }
+  const std::string body = bytes.substr(sizeof kMagic);
+  Reader r(body, name);
+  Plan plan;
+  if (!r.U32(plan.version, "version")) return Status::Error(r.error());
+  if (plan.version != kPlanVersion) {
+    return Status::Error(name + ": plan version " + std::to_string(plan.version) +
+                         ", this executor reads version " + std::to_string(kPlanVersion) +
+                         "; compile the model again with this taxel");
+  }
+  uint32_t binary = 0, count = 0;
+  if (!r.Str(plan.model_name, "model name") || !r.Str(plan.producer, "producer") ||
+      !r.Str(plan.input.name, "input name") || !r.U32(plan.input.taxels, "taxels") ||
+      !r.U32(plan.input.channels, "channels") || !r.U32(plan.input.time_bins, "time bins") ||
+      !r.U32(binary, "input kind") || !r.U32(count, "step count")) {
+    return Status::Error(r.error());
+  }
+  plan.input.binary = binary != 0;
+  if (count > 4096) return Status::Error(name + ": expected at most 4096 steps, found " + std::to_string(count));
+  for (uint32_t i = 0; i < count; ++i) {
+    Step step;
+    uint32_t step_binary = 0;
+    if (!r.Str(step.name, "step name") || !r.U32(step.in_width, "in width") ||
+        !r.U32(step.out_width, "out width") || !r.U32(step_binary, "binary flag") ||
+        !r.U32(step.time_steps_out, "time steps") || !ReadOp(r, step.op)) {
+      return Status::Error(r.error());
+    }
+    step.binary_input = step_binary != 0;
+    plan.steps.push_back(std::move(step));
+  }
+  if (!r.at_end()) return Status::Error(name + ": unexpected bytes after the last step");
+  return plan;
+}
+
+Status WritePlanFile(const Plan& plan, const std::string& path) {
+  return WriteFileAtomically(path, SerializePlan(plan));
+}
+
+Expected<Plan> ReadPlanFile(const std::string& path) {
+  auto bytes = ReadFileToString(path);
+  if (!bytes.ok()) return bytes.status();
+  return DeserializePlan(*bytes, path);
+}
+
+}  // namespace taxel::plan

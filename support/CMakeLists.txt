@@ -1,0 +1,3 @@
+add_library(taxel_support tensor_io.cc)
+target_include_directories(taxel_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(taxel_support PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,64 @@
+// Reading and writing the tensor files taxel exchanges with PyTorch: NumPy .npy and .safetensors.
+// Every reader validates sizes against the file length before touching data, so a truncated or
+// hostile file gives a Status naming the file, what was expected and what was found.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "support/status.h"
+
+namespace taxel {
+
+// A dense float32 tensor in row-major (C) order; what readers return and writers take.
+struct FloatTensor {
+  std::vector<int64_t> shape;
+  std::vector<float> data;
+
+  int64_t num_elements() const;
+};
+
+// Rejects anything above this many elements (absurd sizes in headers must not allocate).
+inline constexpr int64_t kMaxTensorElements = int64_t{1} << 31;
+
+// Writes bytes to `path` through a temporary file in the same directory and a rename, so a
+// reader never sees a half-written file and a failure leaves any previous file untouched.
+Status WriteFileAtomically(const std::string& path, std::string_view bytes);
+Expected<std::string> ReadFileToString(const std::string& path);
+
+// .npy: versions 1.0/2.0/3.0, C order, little-endian; dtypes <f4, <f8, |u1, |b1, <i4, <i8 are
+// converted to float32 (EvTouch samples are float32 0/1).
+Expected<FloatTensor> ReadNpy(const std::string& path);
+Expected<FloatTensor> ParseNpy(std::string_view bytes, const std::string& name_for_errors);
+Status WriteNpy(const std::string& path, const FloatTensor& tensor);  // <f4, atomic
+
+// .safetensors: 8-byte little-endian header length, JSON header, data. Only F32 (and F64, F16,
+// BF16, converted) tensors are accepted by Get(); others are listed but refused with a clear error.
+class SafetensorsFile {
+ public:
+  static Expected<SafetensorsFile> Open(const std::string& path);
+  static Expected<SafetensorsFile> Parse(std::string bytes, const std::string& name_for_errors);
+
+  std::vector<std::string> names() const;  // sorted
+  bool contains(const std::string& name) const;
+  Expected<FloatTensor> Get(const std::string& name) const;
+  const std::string& path() const { return path_; }
+
+ private:
+  struct Entry {
+    std::string dtype;
+    std::vector<int64_t> shape;
+    uint64_t begin = 0, end = 0;  // offsets into data section
+  };
+  std::string path_;
+  std::string bytes_;
+  uint64_t data_offset_ = 0;
+  std::map<std::string, Entry> entries_;
+};
+
+Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors);
+
+}  // namespace taxel

@@ -1,0 +1,17 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test executable per layer; each sees the source tree (models/) and the shared folder.
+function(taxel_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    TAXEL_DEFAULT_SHARED_DIR="${TAXEL_SHARED_DIR}"
+    TAXEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    TAXEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+taxel_test(support_tests SOURCES support/tensor_io_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
+taxel_test(golden_tests SOURCES golden_parity_test.cc LIBS taxel_compiler taxel_executor)
