@@ -15,3 +15,14 @@ endfunction()
 
 taxel_test(support_tests SOURCES support/tensor_io_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 taxel_test(golden_tests SOURCES golden_parity_test.cc LIBS taxel_compiler taxel_executor)
+taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc LIBS taxel_ir)
+taxel_test(plan_tests SOURCES plan/plan_io_test.cc LIBS taxel_plan)
+taxel_test(compiler_tests
+  SOURCES
+    compiler/materialize_graph_test.cc
+    compiler/normalize_graph_test.cc
+    compiler/fold_batch_norm_test.cc
+    compiler/fuse_pool_into_conv_test.cc
+    compiler/choose_conv_order_test.cc
+  LIBS taxel_compiler taxel_executor)
+taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
