@@ -1,0 +1,181 @@
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "cli/commands.h"
+#include "cli/dataset.h"
+#include "cli/progress.h"
+#include "support/tensor_io.h"
+
+namespace taxel::cli {
+namespace {
+
+struct BenchArgs {
+  std::string model, input, weights, json_path;
+  int warmup = 5, runs = 50, threads = 1, batch = 1;
+  bool stream = false;
+};
+
+struct Percentiles {
+  double mean = 0, min = 0, p50 = 0, p90 = 0, p99 = 0, max = 0;
+};
+
+Percentiles Summarize(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  Percentiles p;
+  for (double x : v) p.mean += x / v.size();
+  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))]; };
+  p.min = v.front();
+  p.max = v.back();
+  p.p50 = at(0.5);
+  p.p90 = at(0.9);
+  p.p99 = at(0.99);
+  return p;
+}
+
+// Accumulates a sample really needs when every binary input is handled event by event: each
+// input event or spike adds one weight per outgoing synapse. Dense: every synapse every step.
+struct SynapticOps {
+  double event_driven = 0, dense = 0;
+};
+
+// Input events per sample after max-pooling over time (what a fused pool+conv consumes).
+double PooledEvents(const SampleSet& samples, uint32_t window, uint32_t stride) {
+  const size_t t_bins = static_cast<size_t>(samples.sample_shape[2]);
+  const size_t series = samples.data.size() / t_bins;
+  double events = 0;
+  for (size_t s = 0; s < series; ++s) {
+    const float* x = samples.data.data() + s * t_bins;
+    for (size_t start = 0; start + window <= t_bins; start += stride) {
+      events += std::any_of(x + start, x + start + window, [](float v) { return v != 0.f; });
+    }
+  }
+  return events / samples.size();
+}
+
+SynapticOps CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
+  const plan::Plan& plan = exec.plan();
+  std::vector<int64_t> shape = {static_cast<int64_t>(samples.size())};
+  shape.insert(shape.end(), samples.sample_shape.begin(), samples.sample_shape.end());
+  executor::BatchOptions options;
+  options.trace = true;
+  auto result = exec.RunBatch(samples.data.data(), shape, options);
+  SynapticOps ops;
+  if (!result.ok()) return ops;
+  double input_events = 0;
+  for (float v : samples.data) input_events += v != 0.f;
+  double events_in = input_events / samples.size();  // events feeding the current step
+  for (size_t i = 0; i < plan.steps.size(); ++i) {
+    const plan::Step& step = plan.steps[i];
+    const double steps = step.time_steps_out;
+    if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
+      if (conv->pool_window > 1 || conv->pool_stride > 1) {
+        events_in = PooledEvents(samples, conv->pool_window, conv->pool_stride);
+      }
+      const double fan_out = static_cast<double>(conv->nodes) * conv->out_channels;
+      ops.dense += steps * step.in_width * fan_out;
+      ops.event_driven += events_in >= 0 ? events_in * fan_out : steps * step.in_width * fan_out;
+    } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
+      ops.dense += steps * static_cast<double>(linear->in_features) * linear->out_features;
+      ops.event_driven += events_in * linear->out_features;
+    }
+    if (std::holds_alternative<plan::LifOp>(step.op)) {
+      double spikes = 0;
+      for (uint32_t c : result->trace[i].spike_counts) spikes += c;
+      events_in = spikes / samples.size();
+    }
+  }
+  return ops;
+}
+
+int RunBench(const BenchArgs& args) {
+  auto exec = LoadExecutor(args.model, args.weights);
+  if (!exec.ok()) return ReportError(exec.status());
+  auto samples = LoadSamples(args.input);
+  if (!samples.ok()) return ReportError(samples.status());
+  const plan::InputSpec& in = exec->plan().input;
+  if (samples->sample_shape != std::vector<int64_t>{in.taxels, in.channels, in.time_bins}) {
+    return ReportError(Status::Error(args.input + ": samples do not have the plan's input shape"));
+  }
+  const size_t per_sample = samples->data.size() / samples->size();
+  // One batch of `batch` samples, cycling through the inputs.
+  std::vector<float> batch_data;
+  for (int b = 0; b < args.batch; ++b) {
+    const float* s = samples->data.data() + (b % samples->size()) * per_sample;
+    batch_data.insert(batch_data.end(), s, s + per_sample);
+  }
+  std::vector<int64_t> shape = {args.batch};
+  shape.insert(shape.end(), samples->sample_shape.begin(), samples->sample_shape.end());
+  executor::BatchOptions options;
+  options.threads = args.threads;
+
+  std::vector<double> latencies;  // milliseconds per run (batch) or microseconds per bin (stream)
+  ProgressBar bar("bench", args.warmup + args.runs);
+  executor::Stream stream = exec->NewStream();
+  std::vector<float> bins(per_sample);
+  for (int r = 0; r < args.warmup + args.runs; ++r) {
+    if (args.stream) {
+      const float* s = samples->data.data() + (r % samples->size()) * per_sample;
+      for (uint32_t i = 0; i < in.width(); ++i) {
+        for (uint32_t t = 0; t < in.time_bins; ++t) bins[size_t{t} * in.width() + i] = s[size_t{i} * in.time_bins + t];
+      }
+      stream.Reset();
+      for (uint32_t t = 0; t < in.time_bins; ++t) {
+        const auto t0 = std::chrono::steady_clock::now();
+        Status st = stream.Push(bins.data() + size_t{t} * in.width(), in.width());
+        const auto t1 = std::chrono::steady_clock::now();
+        if (!st.ok()) return ReportError(st);
+        if (r >= args.warmup) latencies.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      }
+    } else {
+      const auto t0 = std::chrono::steady_clock::now();
+      auto result = exec->RunBatch(batch_data.data(), shape, options);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (!result.ok()) return ReportError(result.status());
+      if (r >= args.warmup) latencies.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    }
+    bar.Update(r + 1);
+  }
+  bar.Finish();
+  const Percentiles p = Summarize(latencies);
+  const SynapticOps ops = CountSynapticOps(*exec, *samples);
+  const char* unit = args.stream ? "us per time bin" : "ms per batch";
+  nlohmann::json report = {
+      {"model", exec->plan().model_name}, {"mode", args.stream ? "stream" : "batch"},
+      {"batch", args.batch}, {"threads", args.threads}, {"runs", args.runs}, {"warmup", args.warmup},
+      {"unit", unit},
+      {"latency", {{"mean", p.mean}, {"min", p.min}, {"p50", p.p50}, {"p90", p.p90}, {"p99", p.p99}, {"max", p.max}}},
+      {"synaptic_ops_per_sample", {{"event_driven", ops.event_driven}, {"dense", ops.dense}}}};
+  if (!args.stream) report["ms_per_sample_p50"] = p.p50 / args.batch;
+  std::printf("%s: %s, batch %d, %d thread(s), %d runs after %d warm-up\n", exec->plan().model_name.c_str(),
+              args.stream ? "streaming" : "batch", args.batch, args.threads, args.runs, args.warmup);
+  std::printf("latency (%s): mean %.4g  min %.4g  p50 %.4g  p90 %.4g  p99 %.4g  max %.4g\n", unit, p.mean,
+              p.min, p.p50, p.p90, p.p99, p.max);
+  if (!args.stream) std::printf("per sample (p50): %.4g ms\n", p.p50 / args.batch);
+  std::printf("synaptic operations per sample: %.3g event-driven, %.3g dense\n", ops.event_driven, ops.dense);
+  if (!args.json_path.empty()) {
+    if (Status s = WriteFileAtomically(args.json_path, report.dump(1) + "\n"); !s.ok()) return ReportError(s);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void AddBenchCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* cmd = app.add_subcommand("bench", "Time a plan: warm-up, then N timed runs; latency percentiles");
+  cmd->add_option("model", args->model, "Plan file (.plan) or model file")->required();
+  cmd->add_option("input", args->input, "A .npy sample or batch, or a directory of samples")->required();
+  cmd->add_option("--weights", args->weights, "Safetensors file replacing a model file's weights_file");
+  cmd->add_option("--warmup", args->warmup, "Untimed runs first")->check(CLI::Range(0, 100000));
+  cmd->add_option("-n,--runs", args->runs, "Timed runs")->check(CLI::Range(1, 1000000));
+  cmd->add_option("-b,--batch", args->batch, "Samples per run")->check(CLI::Range(1, 100000));
+  cmd->add_option("-j,--threads", args->threads, "Worker threads")->check(CLI::Range(1, 256));
+  cmd->add_flag("--stream", args->stream, "Time single time bins through the streaming API instead");
+  cmd->add_option("--json", args->json_path, "Write the figures as JSON to this file");
+  cmd->callback([args, &exit_code] { exit_code = RunBench(*args); });
+}
+
+}  // namespace taxel::cli

@@ -1,0 +1,25 @@
+// EvTouch-style sample sets: a directory of sample_<i>_label_<c>.npy files, or one .npy file.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "support/status.h"
+
+namespace taxel::cli {
+
+struct SampleSet {
+  std::vector<std::string> files;   // one per sample (the .npy path; "<file>[b]" for batches)
+  std::vector<int32_t> labels;      // -1 where unknown
+  std::vector<int64_t> sample_shape;  // [taxels, channels, T]
+  std::vector<float> data;          // [samples][taxels][channels][T]
+  size_t size() const { return labels.size(); }
+  bool all_labelled() const;
+};
+
+// A directory: every sample_<i>_label_<c>.npy in it, ordered by i; all must share one shape.
+// A .npy file: [taxels, channels, T] (one sample) or [batch, taxels, channels, T].
+Expected<SampleSet> LoadSamples(const std::string& path);
+
+}  // namespace taxel::cli

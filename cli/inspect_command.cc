@@ -1,0 +1,173 @@
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "ir/model_import.h"
+#include "ir/validate.h"
+#include "plan/plan_io.h"
+
+namespace taxel::cli {
+namespace {
+
+struct LayerFacts {
+  std::string name, kind, shape;
+  uint64_t parameters = 0;
+  double ops_per_step = 0;  // dense multiply-adds (or compares/updates) per time step
+  uint32_t steps = 0;
+};
+
+uint64_t TensorSize(const ir::Tensor& t) { return t.present ? t.values.size() : 0; }
+
+LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const ir::ValueShape& in,
+                         const ir::ValueShape& out) {
+  LayerFacts f{layer.name, ir::LayerKindName(layer.kind), out.ToString(), 0, 0, std::max(out.time_steps, in.time_steps)};
+  const double width_in = static_cast<double>(in.elements()), width_out = static_cast<double>(out.elements());
+  if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
+    for (const ir::Tensor& w : conv->hop_weights) f.parameters += TensorSize(w);
+    f.parameters += TensorSize(conv->bias);
+    double edges = 0;
+    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges = static_cast<double>(e->source.size());
+    f.ops_per_step = model.sensor.num_taxels * (conv->k + 1.0) * conv->in_channels * conv->out_channels +
+                     conv->k * edges * conv->in_channels;
+    f.steps = out.time_steps;
+  } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
+    f.parameters = TensorSize(linear->weight) + TensorSize(linear->bias);
+    f.ops_per_step = static_cast<double>(linear->in_features) * linear->out_features;
+  } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
+    f.parameters = TensorSize(bn->gamma) + TensorSize(bn->beta) + TensorSize(bn->running_mean) + TensorSize(bn->running_var);
+    f.ops_per_step = 2 * width_out;
+  } else if (std::holds_alternative<ir::Lif>(layer.kind)) {
+    f.ops_per_step = 3 * width_out;
+  } else if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
+    f.ops_per_step = static_cast<double>(pool->window) * width_out;
+    f.steps = out.time_steps;
+  } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
+    f.ops_per_step = width_in;
+  }
+  return f;
+}
+
+int InspectModel(const std::string& path, bool json) {
+  auto model = ir::ImportModelFile(path);
+  if (!model.ok()) return ReportError(model.status());
+  auto analysis = ir::ValidateModel(*model);
+  if (!analysis.ok()) return ReportError(analysis.status());
+  std::vector<LayerFacts> layers;
+  ir::ValueShape in = analysis->input_shape;
+  uint64_t parameters = 0;
+  double ops = 0;
+  for (size_t index : analysis->order) {
+    layers.push_back(DescribeLayer(*model, model->layers[index], in, analysis->shapes[index]));
+    in = analysis->shapes[index];
+    parameters += layers.back().parameters;
+    ops += layers.back().ops_per_step * layers.back().steps;
+  }
+  size_t edges = 0;
+  if (const auto* e = std::get_if<ir::EdgeList>(&model->sensor.graph)) edges = e->source.size();
+  if (json) {
+    nlohmann::json j = {{"file", path}, {"name", model->name}, {"ir_version", model->ir_version},
+                        {"producer", model->producer}, {"taxels", model->sensor.num_taxels},
+                        {"directed_edges", edges}, {"input", analysis->input_shape.ToString()},
+                        {"parameters", parameters}, {"parameter_bytes", parameters * 4},
+                        {"dense_ops_per_sample", ops}};
+    for (const LayerFacts& f : layers) {
+      j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
+                             {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});
+    }
+    std::printf("%s\n", j.dump(1).c_str());
+    return 0;
+  }
+  std::printf("model %s (ir_version %u, producer \"%s\")\n", model->name.c_str(), model->ir_version,
+              model->producer.c_str());
+  std::printf("sensor: %u taxels, %s\ninput '%s': %s\n", model->sensor.num_taxels,
+              edges ? (std::to_string(edges) + " directed edges").c_str() : "graph built by rule at compile time",
+              model->input.name.c_str(), analysis->input_shape.ToString().c_str());
+  std::printf("%-16s %-18s %-28s %12s %14s\n", "layer", "kind", "output", "parameters", "ops/step");
+  for (const LayerFacts& f : layers) {
+    std::printf("%-16s %-18s %-28s %12llu %14.0f\n", f.name.c_str(), f.kind.c_str(), f.shape.c_str(),
+                static_cast<unsigned long long>(f.parameters), f.ops_per_step);
+  }
+  std::printf("parameters: %llu (%.1f KiB float32)\ndense operations per sample: %.3g\n",
+              static_cast<unsigned long long>(parameters), parameters * 4 / 1024.0, ops);
+  return 0;
+}
+
+uint64_t OpFloats(const plan::Op& op) {
+  struct Counter {
+    uint64_t operator()(const plan::GraphConvOp& c) const {
+      return c.value.size() + c.hop_weights.size() + c.bias.size() + c.event_columns.size();
+    }
+    uint64_t operator()(const plan::ChannelAffineOp& a) const { return a.scale.size() + a.shift.size(); }
+    uint64_t operator()(const plan::LinearOp& l) const { return l.weight_by_input.size() + l.bias.size(); }
+    uint64_t operator()(const plan::TemporalMaxPoolOp&) const { return 0; }
+    uint64_t operator()(const plan::LifOp&) const { return 0; }
+    uint64_t operator()(const plan::SpikeRateOp&) const { return 0; }
+    uint64_t operator()(const plan::VotingOp&) const { return 0; }
+  };
+  return std::visit(Counter{}, op);
+}
+
+std::string OpDetail(const plan::Op& op) {
+  if (const auto* c = std::get_if<plan::GraphConvOp>(&op)) {
+    std::string s = std::string(plan::ConvStrategyName(c->strategy)) + ", K=" + std::to_string(c->hops);
+    if (c->pool_window > 1 || c->pool_stride > 1) {
+      s += ", pool " + std::to_string(c->pool_window) + "/" + std::to_string(c->pool_stride);
+    }
+    return s;
+  }
+  if (const auto* l = std::get_if<plan::LifOp>(&op)) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l->decay, l->threshold);
+    return buf;
+  }
+  return "";
+}
+
+int InspectPlan(const std::string& path, bool json) {
+  auto plan = plan::ReadPlanFile(path);
+  if (!plan.ok()) return ReportError(plan.status());
+  if (Status s = plan::CheckPlan(*plan, path); !s.ok()) return ReportError(s);
+  uint64_t floats = 0;
+  nlohmann::json steps = nlohmann::json::array();
+  for (const plan::Step& step : plan->steps) {
+    floats += OpFloats(step.op);
+    steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
+                     {"in_width", step.in_width}, {"out_width", step.out_width},
+                     {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
+  }
+  if (json) {
+    std::printf("%s\n", nlohmann::json({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
+                                        {"steps", steps}, {"parameter_bytes", floats * 4}}).dump(1).c_str());
+    return 0;
+  }
+  std::printf("plan %s (version %u, model %s): input %u taxels x %u channels x %u bins, %s\n", path.c_str(),
+              plan->version, plan->model_name.c_str(), plan->input.taxels, plan->input.channels,
+              plan->input.time_bins, plan->input.binary ? "binary spikes" : "real values");
+  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s\n", "step", "op", "detail", "in", "out", "steps", "floats");
+  for (const auto& s : steps) {
+    std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu\n", s["name"].get<std::string>().c_str(),
+                s["op"].get<std::string>().c_str(), s["detail"].get<std::string>().c_str(),
+                s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
+                static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()));
+  }
+  std::printf("parameters: %.1f KiB\n", floats * 4 / 1024.0);
+  return 0;
+}
+
+}  // namespace
+
+void AddInspectCommand(CLI::App& app, int& exit_code) {
+  auto path = std::make_shared<std::string>();
+  auto json = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand("inspect", "Print a model or a plan: layers, shapes, parameters, operations");
+  cmd->add_option("file", *path, "Model file (.pbtxt/.pb) or plan file (.plan)")->required();
+  cmd->add_flag("--json", *json, "Print as JSON");
+  cmd->callback([path, json, &exit_code] {
+    exit_code = std::filesystem::path(*path).extension() == ".plan" ? InspectPlan(*path, *json)
+                                                                     : InspectModel(*path, *json);
+  });
+}
+
+}  // namespace taxel::cli
