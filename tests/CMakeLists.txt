@@ -26,3 +26,4 @@ taxel_test(compiler_tests
     compiler/choose_conv_order_test.cc
   LIBS taxel_compiler taxel_executor)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
+taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)

@@ -45,15 +45,17 @@ inline const std::string kConv =
 inline const std::string kLif1 =
     "layers { name: \"spike1\" input: \"conv\" lif { decay: 0.5 threshold: 1 reset: TO_ZERO } }\n";
 inline const std::string kFlat = "layers { name: \"flat\" input: \"spike1\" flatten {} }\n";
+inline const std::string kFcWeight =
+    "    weight { shape: [2, 12] inline { values: [\n"
+    "      -1.5, -1.375, -1.25, -1.125, -1, -0.875, -0.75, -0.625, -0.5, -0.375, -0.25, -0.125,\n"
+    "      0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1, 1.125, 1.25, 1.375] } }\n";
 inline const std::string kFc =
     "layers {\n"
     "  name: \"fc\"\n"
     "  input: \"flat\"\n"
     "  linear {\n"
     "    in_features: 12 out_features: 2\n"
-    "    weight { shape: [2, 12] inline { values: [\n"
-    "      -1.5, -1.375, -1.25, -1.125, -1, -0.875, -0.75, -0.625, -0.5, -0.375, -0.25, -0.125,\n"
-    "      0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1, 1.125, 1.25, 1.375] } }\n"
+    + kFcWeight +
     "    bias { shape: [2] inline { values: [0.05, -0.05] } }\n"
     "  }\n"
     "}\n";
@@ -62,7 +64,7 @@ inline const std::string kLif2 =
 inline const std::string kRate = "layers { name: \"rate\" input: \"spike2\" spike_rate {} }\n";
 inline const std::string kOutput = "output: \"rate\"\n";
 
-// Optional layers to insert into the chain (see InsertLayer).
+// Optional layers to insert into the chain (see WithPool, WithBatchNorm, WithVote).
 inline const std::string kPool =
     "layers { name: \"pool\" input: \"events\" temporal_max_pool { window: 3 stride: 2 } }\n";
 inline const std::string kBatchNorm =

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Installs what taxel needs to build and test on Debian 12, if anything is missing.
+set -euo pipefail
+packages=(cmake g++ make libeigen3-dev libsuitesparse-dev libprotobuf-dev protobuf-compiler
+          libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "installing: ${missing[*]}"
+  sudo_cmd=""
+  [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq "${missing[@]}" >/dev/null
+fi

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The main job: set up, build, compile the models in models/ and run them over the EvTouch
+# test split, printing accuracy and throughput.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+shared="${TAXEL_SHARED_DIR:-$root/../shared}"
+"$root/scripts/install_deps.sh"
+"$root/scripts/build.sh"
+taxel="$root/build/cli/taxel"
+data="$root/build/data"
+if [ ! -d "$data/Ev-Objects/test" ]; then
+  mkdir -p "$data"
+  (cd "$data" && cmake -E tar xf "$shared/data/Ev-Objects.zip")
+fi
+for model in tactile_sgnet_objects sgcn_objects; do
+  echo "== $model"
+  "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v
+  "$taxel" run "$root/build/$model.plan" "$data/Ev-Objects/test" -p "$root/build/$model.predictions.csv"
+done

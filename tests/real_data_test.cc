@@ -1,0 +1,139 @@
+// Real EvTouch data through the whole path with the golden (random) weights: every test
+// sample runs, and batch, streaming, 1 thread and 2 threads agree exactly. The accuracy of
+// random weights means nothing and is not asserted.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "compiler/pipeline.h"
+#include "ir/model_import.h"
+#include "tests/golden_case.h"
+
+namespace taxel {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Unzips ../shared/data/<name>.zip into the build folder once; returns the test split folder.
+std::string TestSplit(const std::string& name) {
+  const std::string zip = testing::SharedDir() + "/data/" + name + ".zip";
+  if (!fs::exists(zip)) return "";
+#ifdef TAXEL_BINARY_DIR
+  const fs::path data = fs::path(TAXEL_BINARY_DIR) / "data";
+#else
+  const fs::path data = fs::temp_directory_path() / "taxel_data";
+#endif
+  const fs::path split = data / name / "test";
+  if (!fs::exists(split)) {
+    // Unzip into a private folder and rename, so concurrent tests never see half a data set.
+    const fs::path staging = data / (name + ".unzipping." + std::to_string(::getpid()));
+    fs::create_directories(staging);
+    const std::string cmd = "cd '" + staging.string() + "' && cmake -E tar xf '" + fs::absolute(zip).string() + "'";
+    if (std::system(cmd.c_str()) != 0) return "";
+    std::error_code ec;
+    fs::rename(staging / name, data / name, ec);
+    fs::remove_all(staging);
+  }
+  return fs::exists(split) ? split.string() : "";
+}
+
+struct Samples {
+  std::vector<float> data;
+  std::vector<int64_t> shape;  // [B, 39, 2, T]
+};
+
+Samples LoadSplit(const std::string& dir) {
+  std::vector<std::pair<int, std::string>> files;
+  const std::regex name(R"(sample_(\d+)_label_(\d+)\.npy)");
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::smatch m;
+    const std::string f = e.path().filename().string();
+    if (std::regex_match(f, m, name)) files.push_back({std::stoi(m[1]), e.path().string()});
+  }
+  std::sort(files.begin(), files.end());
+  Samples s;
+  for (const auto& [index, path] : files) {
+    auto t = ReadNpy(path);
+    EXPECT_TRUE(t.ok()) << t.status().message();
+    if (s.shape.empty()) s.shape = {0, t->shape[0], t->shape[1], t->shape[2]};
+    s.data.insert(s.data.end(), t->data.begin(), t->data.end());
+    ++s.shape[0];
+  }
+  return s;
+}
+
+// The golden model file with its input length set to the data set's T (the weights do not
+// depend on T, so the 36-class golden weights also run over Ev-Containers).
+executor::Executor CompileFor(const testing::GoldenCase& c, int64_t time_bins) {
+  const std::string path = testing::ModelPath(c.model_file);
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string edited = std::regex_replace(text.str(), std::regex("time_bins: 250"),
+                                                "time_bins: " + std::to_string(time_bins));
+  auto model = ir::ImportModelText(edited, path, {testing::GoldenDir(c.name) + "/weights.safetensors"});
+  EXPECT_TRUE(model.ok()) << model.status().message();
+  auto compiled = compiler::CompileModel(std::move(model).value(), {});
+  EXPECT_TRUE(compiled.ok()) << compiled.status().message();
+  auto exec = executor::Executor::Create(std::move(compiled->plan));
+  EXPECT_TRUE(exec.ok()) << exec.status().message();
+  return std::move(exec).value();
+}
+
+class RealData : public ::testing::TestWithParam<std::tuple<std::string, testing::GoldenCase>> {};
+
+TEST_P(RealData, BatchStreamingAndThreadsAgreeOnEverySample) {
+  const auto& [dataset, c] = GetParam();
+  TAXEL_SKIP_UNLESS_EXISTS(testing::GoldenDir(c.name) + "/weights.safetensors");
+  const std::string split = TestSplit(dataset);
+  if (split.empty()) GTEST_SKIP() << dataset << ".zip not found under " << testing::SharedDir() << "/data";
+  const Samples samples = LoadSplit(split);
+  ASSERT_GT(samples.shape[0], 0);
+  const executor::Executor exec = CompileFor(c, samples.shape[3]);
+
+  executor::BatchOptions one, two;
+  two.threads = 2;
+  auto a = exec.RunBatch(samples.data.data(), samples.shape, one);
+  auto b = exec.RunBatch(samples.data.data(), samples.shape, two);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  ASSERT_EQ(a->batch, static_cast<uint32_t>(samples.shape[0]));
+  EXPECT_EQ(a->scores, b->scores);
+  EXPECT_EQ(a->predictions, b->predictions);
+
+  executor::Stream stream = exec.NewStream();
+  const uint32_t width = exec.plan().input.width(), t_bins = exec.plan().input.time_bins;
+  std::vector<float> bin(width);
+  size_t mismatches = 0;
+  for (int64_t s = 0; s < samples.shape[0]; ++s) {
+    stream.Reset();
+    const float* x = samples.data.data() + s * width * t_bins;
+    for (uint32_t t = 0; t < t_bins; ++t) {
+      for (uint32_t i = 0; i < width; ++i) bin[i] = x[size_t{i} * t_bins + t];
+      ASSERT_TRUE(stream.Push(bin.data(), bin.size()).ok());
+    }
+    const std::vector<float> want(a->scores.begin() + s * a->num_outputs, a->scores.begin() + (s + 1) * a->num_outputs);
+    mismatches += stream.scores() != want || stream.predicted_class() != a->predictions[s];
+  }
+  EXPECT_EQ(mismatches, 0u) << "samples whose streaming result differs from batch";
+  // Random weights still spike: a plan that silently produced nothing would pass the above.
+  float total = 0;
+  for (float v : a->scores) total += v;
+  EXPECT_GT(total, 0.f);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EvTouch, RealData,
+    ::testing::Combine(::testing::Values("Ev-Objects", "Ev-Containers"),
+                       ::testing::Values(testing::kSgnetObjects, testing::kSgcnObjects)),
+    [](const auto& info) {
+      std::string name = std::get<0>(info.param) + "_" + std::get<1>(info.param).model_file;
+      return std::regex_replace(name.substr(0, name.find('.')), std::regex("[^A-Za-z0-9]"), "_");
+    });
+
+}  // namespace
+}  // namespace taxel
