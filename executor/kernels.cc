@@ -3,13 +3,43 @@
 #include <algorithm>
 #include <cstring>
 
+#if defined(__AVX512F__) || defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 namespace taxel::kernels {
 
+namespace {
+
+// Bit b of the result is set when x[b] != 0, for 16 floats (a NaN counts as active, as != says).
+inline uint32_t NonzeroMask16(const float* x) {
+#if defined(__AVX512F__)
+  return _mm512_cmp_ps_mask(_mm512_loadu_ps(x), _mm512_setzero_ps(), _CMP_NEQ_UQ);
+#elif defined(__AVX2__)
+  const __m256 zero = _mm256_setzero_ps();
+  const uint32_t lo = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(x), zero, _CMP_NEQ_UQ));
+  const uint32_t hi = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(x + 8), zero, _CMP_NEQ_UQ));
+  return lo | (hi << 8);
+#else
+  uint32_t mask = 0;
+  for (uint32_t b = 0; b < 16; ++b) mask |= static_cast<uint32_t>(x[b] != 0.f) << b;
+  return mask;
+#endif
+}
+
+}  // namespace
+
 uint32_t GatherActive(const float* x, uint32_t n, uint32_t* active) {
-  uint32_t count = 0;
-  for (uint32_t i = 0; i < n; ++i) {
-    active[count] = i;
-    count += x[i] != 0.f;  // branch-free: the slot is overwritten unless x[i] is active
+  // Sixteen values at a time to a bit mask, then one store per set bit: the cost follows the
+  // number of spikes, not the layer width.
+  uint32_t count = 0, i = 0;
+  for (; i + 16 <= n; i += 16) {
+    for (uint32_t mask = NonzeroMask16(x + i); mask != 0; mask &= mask - 1) {
+      active[count++] = i + static_cast<uint32_t>(__builtin_ctz(mask));
+    }
+  }
+  for (; i < n; ++i) {
+    if (x[i] != 0.f) active[count++] = i;
   }
   return count;
 }
@@ -18,11 +48,62 @@ void TileBias(const float* bias, uint32_t nodes, uint32_t channels, float* out) 
   for (uint32_t i = 0; i < nodes; ++i) std::memcpy(out + size_t{i} * channels, bias, channels * sizeof(float));
 }
 
+namespace {
+
+// Outputs are accumulated in blocks of four 16-float vectors that stay in registers while every
+// active row streams past, instead of loading and storing the output once per row. GCC vector
+// types keep the compiler from vectorizing across rows (with gathers) instead.
+typedef float Vec16 __attribute__((vector_size(64)));
+constexpr uint32_t kLanes = 16, kVectors = 4, kBlock = kLanes * kVectors;
+
+inline Vec16 Load(const float* p) {
+  Vec16 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void Store(float* p, Vec16 v) { std::memcpy(p, &v, sizeof v); }
+
+// out[0..width) += sum_t z[t] * w[t][0..width) (z == nullptr: all ones), terms in order.
+void AccumulateRows(const float* const* w, const float* z, uint32_t terms, uint32_t width,
+                    float* __restrict out) {
+  uint32_t begin = 0;
+  for (; begin + kBlock <= width; begin += kBlock) {
+    Vec16 acc[kVectors];
+    for (uint32_t v = 0; v < kVectors; ++v) acc[v] = Load(out + begin + v * kLanes);
+    if (z) {
+      for (uint32_t t = 0; t < terms; ++t) {
+        const float* row = w[t] + begin;
+        const float zt = z[t];
+        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += zt * Load(row + v * kLanes);
+      }
+    } else {
+      for (uint32_t t = 0; t < terms; ++t) {
+        const float* row = w[t] + begin;
+        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += Load(row + v * kLanes);
+      }
+    }
+    for (uint32_t v = 0; v < kVectors; ++v) Store(out + begin + v * kLanes, acc[v]);
+  }
+  for (uint32_t t = 0; t < terms && begin < width; ++t) {
+    for (uint32_t i = begin; i < width; ++i) out[i] += z ? z[t] * w[t][i] : w[t][i];
+  }
+}
+
+}  // namespace
+
 void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint32_t count,
              float* __restrict out) {
-  for (uint32_t a = 0; a < count; ++a) {
-    const float* __restrict row = rows + size_t{active[a]} * row_width;
-    for (uint32_t i = 0; i < row_width; ++i) out[i] += row[i];
+  constexpr uint32_t kChunk = 64;  // row pointers gathered per pass
+  const float* row_ptrs[kChunk];
+  for (uint32_t first = 0; first < count; first += kChunk) {
+    const uint32_t n = std::min(kChunk, count - first);
+    for (uint32_t a = 0; a < n; ++a) {
+      row_ptrs[a] = rows + size_t{active[first + a]} * row_width;
+      // Rows are scattered through a matrix larger than L2: ask for them early.
+      const char* row = reinterpret_cast<const char*>(row_ptrs[a]);
+      for (uint32_t line = 0; line < row_width * sizeof(float); line += 64) __builtin_prefetch(row + line);
+    }
+    AccumulateRows(row_ptrs, nullptr, n, row_width, out);
   }
 }
 
@@ -48,17 +129,26 @@ void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* _
       }
     }
   }
-  TileBias(op.bias.data(), n, co, out);
+  // Per taxel, the few nonzero (hop, channel) terms, then their weight rows summed blockwise.
+  const float* terms_w[64];
+  float terms_z[64];
   for (uint32_t i = 0; i < n; ++i) {
     float* __restrict o = out + size_t{i} * co;
+    std::memcpy(o, op.bias.data(), co * sizeof(float));
+    uint32_t terms = 0;
     for (uint32_t k = 0; k <= op.hops; ++k) {
       for (uint32_t q = 0; q < in; ++q) {
         const float zv = z[(size_t{k} * n + i) * in + q];
         if (zv == 0.f) continue;  // most taxels see no event within K hops
-        const float* __restrict w = op.hop_weights.data() + (size_t{k} * in + q) * co;
-        for (uint32_t c = 0; c < co; ++c) o[c] += zv * w[c];
+        if (terms == 64) {  // flush: wide layers have more terms than the local arrays hold
+          AccumulateRows(terms_w, terms_z, terms, co, o);
+          terms = 0;
+        }
+        terms_w[terms] = op.hop_weights.data() + (size_t{k} * in + q) * co;
+        terms_z[terms++] = zv;
       }
     }
+    AccumulateRows(terms_w, terms_z, terms, co, o);
   }
 }
 

@@ -142,7 +142,12 @@ Status ExportModel(const Model& model, const std::string& model_path, const std:
   if (!text.ok()) return text.status().WithContext(model_path);
   const auto weights_path = std::filesystem::path(model_path).parent_path() / weights_name;
   TAXEL_RETURN_IF_ERROR(WriteSafetensors(weights_path.string(), tensors));
-  return WriteFileAtomically(model_path, *text);
+  Status written = WriteFileAtomically(model_path, *text);
+  if (!written.ok()) {
+    std::error_code ignored;  // a failed export leaves no file behind
+    std::filesystem::remove(weights_path, ignored);
+  }
+  return written;
 }
 
 }  // namespace taxel::ir

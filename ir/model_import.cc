@@ -71,7 +71,12 @@ Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& defaul
       tensor.origin = "inline";
       tensor.values.assign(proto.inline_().values().begin(), proto.inline_().values().end());
       int64_t expected = 1;
-      for (int64_t d : tensor.shape) expected *= d;
+      for (int64_t d : tensor.shape) {
+        if (__builtin_mul_overflow(expected, d, &expected) || expected > kMaxTensorElements) {
+          return Status::Error("inline tensor declares shape " + ShapeString(tensor.shape) +
+                               ", more than " + std::to_string(kMaxTensorElements) + " values");
+        }
+      }
       if (tensor.shape.empty()) expected = static_cast<int64_t>(tensor.values.size());
       if (static_cast<int64_t>(tensor.values.size()) != expected) {
         return Status::Error("inline tensor declares shape " + ShapeString(tensor.shape) + " (" +

@@ -327,9 +327,18 @@ Expected<ModelAnalysis> ValidateModel(const Model& model) {
   TAXEL_ASSIGN_OR_RETURN(analysis.order, OrderLayers(model, file));
   analysis.shapes.resize(model.layers.size());
   ValueShape current = analysis.input_shape;
+  const Layer* previous = nullptr;
   for (size_t index : analysis.order) {
     const Layer& layer = model.layers[index];
     const Where where(file + ": layer '" + layer.name + "' (" + LayerKindName(layer.kind) + ")");
+    // Voting's scores have a rate vector's shape; only a spike_rate's output is one (the plan
+    // checker refuses voting after voting too).
+    if (previous && std::holds_alternative<Voting>(layer.kind) &&
+        std::holds_alternative<Voting>(previous->kind)) {
+      return where.Field("input", "a rate vector (after spike_rate)",
+                         "the scores of voting layer '" + previous->name + "'");
+    }
+    previous = &layer;
     auto shape = std::visit(ShapeInference{where, current}, layer.kind);
     if (!shape.ok()) return shape.status();
     current = analysis.shapes[index] = std::move(shape).value();

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "compiler/passes.h"
+#include "ir/validate.h"
 #include "tests/test_models.h"
 
 namespace taxel {
