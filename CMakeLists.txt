@@ -37,6 +37,15 @@ add_subdirectory(compiler)
 add_subdirectory(executor)
 add_subdirectory(cli)
 
+if(TAXEL_BUILD_TESTS OR TAXEL_BUILD_BENCH)
+  # Shared by tests and benchmarks: where the reference material is, and real EvTouch samples.
+  add_library(taxel_test_support tests/evtouch_data.cc)
+  target_link_libraries(taxel_test_support PUBLIC taxel_support)
+  target_compile_definitions(taxel_test_support PUBLIC
+    TAXEL_DEFAULT_SHARED_DIR="${TAXEL_SHARED_DIR}"
+    TAXEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    TAXEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+endif()
 if(TAXEL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -139,6 +139,11 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
       step.op = plan::TemporalMaxPoolOp{pool->window, pool->stride};
     } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
       if (!conv->propagation) return Status::Error("layer '" + layer.name + "': graph not normalized before lowering");
+      // Event columns add one column per nonzero input, whatever its value: 0/1 inputs only.
+      if (conv->order == ir::ConvOrder::kEventColumns && !step.binary_input) {
+        return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs binary (0/1) "
+                             "input, found real values; use hops-on-inputs or hops-on-outputs");
+      }
       step.op = LowerConv(*conv, model.sensor.num_taxels);
     } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
       step.op = LowerBatchNorm(*bn);

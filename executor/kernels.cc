@@ -97,12 +97,7 @@ void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint
   const float* row_ptrs[kChunk];
   for (uint32_t first = 0; first < count; first += kChunk) {
     const uint32_t n = std::min(kChunk, count - first);
-    for (uint32_t a = 0; a < n; ++a) {
-      row_ptrs[a] = rows + size_t{active[first + a]} * row_width;
-      // Rows are scattered through a matrix larger than L2: ask for them early.
-      const char* row = reinterpret_cast<const char*>(row_ptrs[a]);
-      for (uint32_t line = 0; line < row_width * sizeof(float); line += 64) __builtin_prefetch(row + line);
-    }
+    for (uint32_t a = 0; a < n; ++a) row_ptrs[a] = rows + size_t{active[first + a]} * row_width;
     AccumulateRows(row_ptrs, nullptr, n, row_width, out);
   }
 }
@@ -138,14 +133,16 @@ void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* _
     uint32_t terms = 0;
     for (uint32_t k = 0; k <= op.hops; ++k) {
       for (uint32_t q = 0; q < in; ++q) {
-        const float zv = z[(size_t{k} * n + i) * in + q];
-        if (zv == 0.f) continue;  // most taxels see no event within K hops
         if (terms == 64) {  // flush: wide layers have more terms than the local arrays hold
           AccumulateRows(terms_w, terms_z, terms, co, o);
           terms = 0;
         }
+        // Zero terms are skipped without a branch: whether a taxel saw an event within k hops
+        // is data-dependent and would be mispredicted about half the time.
+        const float zv = z[(size_t{k} * n + i) * in + q];
         terms_w[terms] = op.hop_weights.data() + (size_t{k} * in + q) * co;
-        terms_z[terms++] = zv;
+        terms_z[terms] = zv;
+        terms += zv != 0.f;
       }
     }
     AccumulateRows(terms_w, terms_z, terms, co, o);
@@ -217,22 +214,36 @@ void LinearDense(const plan::LinearOp& op, const float* x, float* __restrict y) 
 uint32_t LifStep(const plan::LifOp& op, const float* __restrict current, uint32_t n,
                  float* __restrict membrane, float* __restrict spikes, uint32_t* active) {
   const float decay = op.decay, threshold = op.threshold;
-  if (op.reset == plan::LifReset::kToZero) {
-    // (v*decay)*(1-s) + I is exactly (s ? 0 : v*decay) + I for s in {0,1}: the same rounding.
-    for (uint32_t i = 0; i < n; ++i) {
-      const float leak = spikes[i] != 0.f ? 0.f : membrane[i] * decay;
-      const float v = leak + current[i];
-      membrane[i] = v;
-      spikes[i] = v > threshold ? 1.f : 0.f;
+  const bool to_zero = op.reset == plan::LifReset::kToZero;
+  uint32_t count = 0, i = 0;
+  // Sixteen neurons at a time: update, threshold, and list the new spikes while in registers.
+  for (; i + kLanes <= n; i += kLanes) {
+    const Vec16 v_prev = Load(membrane + i), s_prev = Load(spikes + i), in = Load(current + i);
+    Vec16 v;
+    if (to_zero) {
+      // (v*decay)*(1-s) + I is exactly (s ? 0 : v*decay) + I for s in {0,1}: the same rounding.
+      const Vec16 leak = v_prev * decay;
+      v = (s_prev != 0.f ? Vec16{} : leak) + in;
+    } else {
+      v = (v_prev - threshold * s_prev) * decay + in;
     }
-  } else {
-    for (uint32_t i = 0; i < n; ++i) {
-      const float v = (membrane[i] - threshold * spikes[i]) * decay + current[i];
-      membrane[i] = v;
-      spikes[i] = v > threshold ? 1.f : 0.f;
+    const Vec16 s_new = v > threshold ? Vec16{} + 1.f : Vec16{};
+    Store(membrane + i, v);
+    Store(spikes + i, s_new);
+    if (active) {
+      for (uint32_t mask = NonzeroMask16(spikes + i); mask != 0; mask &= mask - 1) {
+        active[count++] = i + static_cast<uint32_t>(__builtin_ctz(mask));
+      }
     }
   }
-  return active ? GatherActive(spikes, n, active) : 0;
+  for (; i < n; ++i) {
+    const float v = to_zero ? (spikes[i] != 0.f ? 0.f : membrane[i] * decay) + current[i]
+                            : (membrane[i] - threshold * spikes[i]) * decay + current[i];
+    membrane[i] = v;
+    spikes[i] = v > threshold ? 1.f : 0.f;
+    if (active && spikes[i] != 0.f) active[count++] = i;
+  }
+  return count;
 }
 
 }  // namespace taxel::kernels

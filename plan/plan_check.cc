@@ -96,6 +96,10 @@ Status CheckPlan(const Plan& plan, const std::string& name) {
     if (step.out_width == 0 || step.out_width > kMaxWidth) return Status::Error(where + ": empty output");
     const bool readout = std::holds_alternative<SpikeRateOp>(step.op) ||
                          std::holds_alternative<VotingOp>(step.op);
+    if (i > 0 && std::holds_alternative<VotingOp>(step.op) &&
+        std::holds_alternative<VotingOp>(plan.steps[i - 1].op)) {
+      return Status::Error(where + ": voting needs rates (after spike_rate), found voting after voting");
+    }
     if (has_time == std::holds_alternative<VotingOp>(step.op)) {
       return Status::Error(where + (has_time ? ": voting needs rates (after spike_rate)"
                                              : ": only voting may follow the readout"));

@@ -39,7 +39,9 @@ class Writer {
 // Reads fields in order; the first failure sticks and is reported with its byte offset.
 class Reader {
  public:
-  Reader(const std::string& bytes, const std::string& name) : bytes_(bytes), name_(name) {}
+  // `start`: where the fields begin (after the magic); offsets in messages count from the file start.
+  Reader(const std::string& bytes, const std::string& name, size_t start)
+      : bytes_(bytes), name_(name), pos_(start) {}
 
   bool U32(uint32_t& v, const char* what) { return Raw(&v, sizeof v, what); }
   bool F32(float& v, const char* what) { return Raw(&v, sizeof v, what); }
@@ -256,8 +258,7 @@ Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name
   if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
     return Status::Error(name + ": not a taxel plan (expected the magic bytes TAXELPLN)");
   }
-  const std::string body = bytes.substr(sizeof kMagic);
-  Reader r(body, name);
+  Reader r(bytes, name, sizeof kMagic);
   Plan plan;
   if (!r.U32(plan.version, "version")) return Status::Error(r.error());
   if (plan.version != kPlanVersion) {

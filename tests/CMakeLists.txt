@@ -5,11 +5,7 @@ include(GoogleTest)
 function(taxel_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE
-    TAXEL_DEFAULT_SHARED_DIR="${TAXEL_SHARED_DIR}"
-    TAXEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    TAXEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  target_link_libraries(${name} PRIVATE ${T_LIBS} taxel_test_support GTest::gtest GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 

@@ -3,68 +3,17 @@
 // random weights means nothing and is not asserted.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <regex>
 #include <sstream>
 
 #include "compiler/pipeline.h"
 #include "ir/model_import.h"
+#include "tests/evtouch_data.h"
 #include "tests/golden_case.h"
 
 namespace taxel {
 namespace {
-
-namespace fs = std::filesystem;
-
-// Unzips ../shared/data/<name>.zip into the build folder once; returns the test split folder.
-std::string TestSplit(const std::string& name) {
-  const std::string zip = testing::SharedDir() + "/data/" + name + ".zip";
-  if (!fs::exists(zip)) return "";
-#ifdef TAXEL_BINARY_DIR
-  const fs::path data = fs::path(TAXEL_BINARY_DIR) / "data";
-#else
-  const fs::path data = fs::temp_directory_path() / "taxel_data";
-#endif
-  const fs::path split = data / name / "test";
-  if (!fs::exists(split)) {
-    // Unzip into a private folder and rename, so concurrent tests never see half a data set.
-    const fs::path staging = data / (name + ".unzipping." + std::to_string(::getpid()));
-    fs::create_directories(staging);
-    const std::string cmd = "cd '" + staging.string() + "' && cmake -E tar xf '" + fs::absolute(zip).string() + "'";
-    if (std::system(cmd.c_str()) != 0) return "";
-    std::error_code ec;
-    fs::rename(staging / name, data / name, ec);
-    fs::remove_all(staging);
-  }
-  return fs::exists(split) ? split.string() : "";
-}
-
-struct Samples {
-  std::vector<float> data;
-  std::vector<int64_t> shape;  // [B, 39, 2, T]
-};
-
-Samples LoadSplit(const std::string& dir) {
-  std::vector<std::pair<int, std::string>> files;
-  const std::regex name(R"(sample_(\d+)_label_(\d+)\.npy)");
-  for (const auto& e : fs::directory_iterator(dir)) {
-    std::smatch m;
-    const std::string f = e.path().filename().string();
-    if (std::regex_match(f, m, name)) files.push_back({std::stoi(m[1]), e.path().string()});
-  }
-  std::sort(files.begin(), files.end());
-  Samples s;
-  for (const auto& [index, path] : files) {
-    auto t = ReadNpy(path);
-    EXPECT_TRUE(t.ok()) << t.status().message();
-    if (s.shape.empty()) s.shape = {0, t->shape[0], t->shape[1], t->shape[2]};
-    s.data.insert(s.data.end(), t->data.begin(), t->data.end());
-    ++s.shape[0];
-  }
-  return s;
-}
 
 // The golden model file with its input length set to the data set's T (the weights do not
 // depend on T, so the 36-class golden weights also run over Ev-Containers).
@@ -89,9 +38,8 @@ class RealData : public ::testing::TestWithParam<std::tuple<std::string, testing
 TEST_P(RealData, BatchStreamingAndThreadsAgreeOnEverySample) {
   const auto& [dataset, c] = GetParam();
   TAXEL_SKIP_UNLESS_EXISTS(testing::GoldenDir(c.name) + "/weights.safetensors");
-  const std::string split = TestSplit(dataset);
-  if (split.empty()) GTEST_SKIP() << dataset << ".zip not found under " << testing::SharedDir() << "/data";
-  const Samples samples = LoadSplit(split);
+  const testing::EvTouchSplit samples = testing::LoadEvTouchSplit(dataset, "test");
+  if (samples.shape.empty()) GTEST_SKIP() << samples.error;
   ASSERT_GT(samples.shape[0], 0);
   const executor::Executor exec = CompileFor(c, samples.shape[3]);
 

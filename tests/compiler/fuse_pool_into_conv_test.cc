@@ -97,7 +97,7 @@ struct Runs {
   plan::Plan fused_plan, unfused_plan;
 };
 
-Runs RunBothWays(const ir::Model& model, std::optional<ir::ConvOrder> order, uint32_t batch, uint32_t seed) {
+Runs RunBothWays(const ir::Model& model, ir::ConvOrder order, uint32_t batch, uint32_t seed) {
   compiler::CompileOptions fused_options, unfused_options;
   fused_options.force_conv_order = unfused_options.force_conv_order = order;
   unfused_options.fuse_pool_into_conv = false;
@@ -140,9 +140,12 @@ TEST(FusePoolIntoConv, WithinToleranceOnRealValues) {
     const size_t conv_a = testing::FirstStep<plan::GraphConvOp>(r.fused_plan);
     const size_t conv_b = testing::FirstStep<plan::GraphConvOp>(r.unfused_plan);
     EXPECT_LE(testing::MaxAbsDiff(r.fused.trace[conv_a].first_output, r.unfused.trace[conv_b].first_output), 1e-5);
-    const size_t lif_a = testing::LifSteps(r.fused_plan)[0], lif_b = testing::LifSteps(r.unfused_plan)[0];
-    EXPECT_GT(testing::TotalSpikes(r.fused.trace[lif_a]), 0u);
-    EXPECT_EQ(r.fused.trace[lif_a].spike_counts, r.unfused.trace[lif_b].spike_counts);
+    const std::vector<size_t> lif_a = testing::LifSteps(r.fused_plan), lif_b = testing::LifSteps(r.unfused_plan);
+    ASSERT_EQ(lif_a.size(), lif_b.size());
+    EXPECT_GT(testing::TotalSpikes(r.fused.trace[lif_a[0]]), 0u);
+    for (size_t l = 0; l < lif_a.size(); ++l) {
+      EXPECT_EQ(r.fused.trace[lif_a[l]].spike_counts, r.unfused.trace[lif_b[l]].spike_counts) << "LIF " << l;
+    }
     EXPECT_LE(testing::MaxAbsDiff(r.fused.scores, r.unfused.scores), 1e-5);
   }
 }

@@ -35,7 +35,9 @@ void ExpectValidCsr(const ir::PropagationOperator& p, uint32_t n) {
     ASSERT_LE(p.row_begin[i], p.row_begin[i + 1]);
     for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
       EXPECT_LT(p.column[e], n);
-      if (e > p.row_begin[i]) EXPECT_LT(p.column[e - 1], p.column[e]) << "row " << i;
+      if (e > p.row_begin[i]) {
+        EXPECT_LT(p.column[e - 1], p.column[e]) << "row " << i;
+      }
     }
   }
 }

@@ -2,6 +2,7 @@
 // random inputs from fixed seeds, plus hand-worked cases for the small ones.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <random>
 
@@ -224,7 +225,9 @@ plan::LinearOp RandomLinear(uint32_t in, uint32_t out, std::mt19937& rng) {
   plan::LinearOp op;
   op.in_features = in;
   op.out_features = out;
-  op.weight_by_input = testing::RandomValues(size_t{in} * out, rng, -1.f, 1.f);
+  // As torch.nn.Linear's initialization: +-1/sqrt(in), so that outputs are of order 1.
+  const float scale = 1.f / std::sqrt(static_cast<float>(in));
+  op.weight_by_input = testing::RandomValues(size_t{in} * out, rng, -scale, scale);
   op.bias = testing::RandomValues(out, rng, -0.5f, 0.5f);
   return op;
 }

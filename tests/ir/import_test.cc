@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <filesystem>
 #include <limits>
@@ -33,13 +34,30 @@ void ExpectMessageHas(const std::string& message, const std::vector<std::string>
   }
 }
 
-// "line L, column C" (1-based) of the single occurrence of `token` in `text`.
-std::string LineColumnOf(const std::string& text, const std::string& token) {
+struct TextPosition {
+  size_t line = 0, column = 0;  // 1-based
+  std::string ToString() const {
+    return "line " + std::to_string(line) + ", column " + std::to_string(column);
+  }
+};
+
+TextPosition PositionAt(const std::string& text, size_t at) {
+  const size_t line_start = text.rfind('\n', at) == std::string::npos ? 0 : text.rfind('\n', at) + 1;
+  return {1 + static_cast<size_t>(std::count(text.begin(), text.begin() + at, '\n')), at - line_start + 1};
+}
+
+// Where the parser may point for an error at `token` (unique in `text`): the token itself or,
+// as protobuf does once it has read a name it cannot place, the token right after it.
+std::vector<std::string> AcceptedPositions(const std::string& text, const std::string& token) {
   EXPECT_EQ(testing::CountOccurrences(text, token), 1u) << token;
   const size_t at = text.find(token);
-  const size_t line = 1 + static_cast<size_t>(std::count(text.begin(), text.begin() + at, '\n'));
-  const size_t line_start = text.rfind('\n', at) == std::string::npos ? 0 : text.rfind('\n', at) + 1;
-  return "line " + std::to_string(line) + ", column " + std::to_string(at - line_start + 1);
+  size_t next = at;
+  while (next < text.size() && (std::isalnum(static_cast<unsigned char>(text[next])) ||
+                                text[next] == '_' || text[next] == '-')) {
+    ++next;
+  }
+  while (next < text.size() && std::isspace(static_cast<unsigned char>(text[next]))) ++next;
+  return {PositionAt(text, at).ToString(), PositionAt(text, next).ToString()};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -52,6 +70,8 @@ struct SyntaxCase {
   std::vector<std::string> expected;
 };
 
+void PrintTo(const SyntaxCase& c, std::ostream* os) { *os << c.name; }
+
 class ImportRejectsText : public ::testing::TestWithParam<SyntaxCase> {};
 
 TEST_P(ImportRejectsText, WithLineAndColumn) {
@@ -60,7 +80,12 @@ TEST_P(ImportRejectsText, WithLineAndColumn) {
   auto model = ir::ImportModelText(text, kTinyPath);
   ASSERT_FALSE(model.ok());
   const std::string& message = model.status().message();
-  EXPECT_EQ(message.rfind(kTinyPath + ": " + LineColumnOf(text, c.at) + ": ", 0), 0u) << message;
+  bool points_at_token = false;
+  for (const std::string& position : AcceptedPositions(text, c.at)) {
+    points_at_token = points_at_token || message.rfind(kTinyPath + ": " + position + ": ", 0) == 0;
+  }
+  EXPECT_TRUE(points_at_token) << "expected " << AcceptedPositions(text, c.at)[0] << " (or the next token): "
+                               << message;
   ExpectMessageHas(message, c.expected);
 }
 
@@ -74,9 +99,9 @@ INSTANTIATE_TEST_SUITE_P(
                    {"no field named \"dropout\""}},
         SyntaxCase{"unknown_enum_value", {{"kind: BINARY_SPIKES", "kind: SPIKES"}}, "SPIKES }",
                    {"SPIKES"}},
-        SyntaxCase{"negative_unsigned", {{"channels: 2", "channels: -2"}}, "-2 ", {}},
+        SyntaxCase{"negative_unsigned", {{"channels: 2 time", "channels: -2 time"}}, "-2 ", {}},
         SyntaxCase{"two_layer_kinds", {{"flatten {}", "flatten {} spike_rate {} "}},
-                   "spike_rate {} }\nlayers { name: \"fc\"", {"oneof"}}),
+                   "spike_rate {}  }", {"oneof"}}),
     [](const auto& info) { return info.param.name; });
 
 // ---------------------------------------------------------------------------------------------
@@ -87,6 +112,8 @@ struct ImportCase {
   std::vector<Edit> edits;
   std::vector<std::string> expected;  // after "<path>: "
 };
+
+void PrintTo(const ImportCase& c, std::ostream* os) { *os << c.name; }
 
 class ImportRejects : public ::testing::TestWithParam<ImportCase> {};
 
@@ -387,6 +414,8 @@ struct RealModel {
   const char* golden_case;
   uint32_t conv_steps;  // T after the optional compression pool
 };
+
+void PrintTo(const RealModel& c, std::ostream* os) { *os << c.file; }
 
 class RealModels : public ::testing::TestWithParam<RealModel> {};
 

@@ -129,7 +129,7 @@ inline std::vector<Edit> WithBatchNorm(const std::string& bn_layer = kBatchNorm)
 }
 // The chain with a voting readout after rate (1 class of 2 neurons).
 inline std::vector<Edit> WithVote(const std::string& vote_layer = kVote) {
-  return {AppendLayer(vote_layer), {kOutput, "output: \"vote\"\n"}, {"num_classes: 2", "num_classes: 1"}};
+  return {AppendLayer(vote_layer), {kOutput, "output: \"vote\"\n"}, {"num_classes: 2\n", "num_classes: 1\n"}};
 }
 
 inline std::vector<Edit> Concat(std::vector<Edit> a, const std::vector<Edit>& b) {

@@ -143,7 +143,7 @@ std::vector<RejectionCase> GraphOfLayersCases() {
       {"no_readout", {RemoveText(testing::kRate), RemoveText(testing::kOutput)},
        {"layer 'spike2': expected the model to end in a readout (spike_rate or voting) giving one "
         "score per class, found [2] x 10 steps binary"}},
-      {"num_classes_mismatch", {{"num_classes: 2", "num_classes: 3"}},
+      {"num_classes_mismatch", {{"num_classes: 2\n", "num_classes: 3\n"}},
        {"field 'num_classes': expected 2 (the output's size), found 3"}},
   };
 }
@@ -263,12 +263,12 @@ std::vector<RejectionCase> LinearAndReadoutCases() {
        {"layer 'vote' (voting), field 'group_size': expected >= 1, found 0"}},
       {"voting_on_time_series",
        {RemoveText(testing::kRate), AppendLayer(VoteLayer("1", "2", "spike2")),
-        {testing::kOutput, "output: \"vote\"\n"}, {"num_classes: 2", "num_classes: 1"}},
+        {testing::kOutput, "output: \"vote\"\n"}, {"num_classes: 2\n", "num_classes: 1\n"}},
        {"layer 'vote' (voting), field 'input': expected a rate vector (after spike_rate), found [2] "
         "x 10 steps binary"}},
       {"voting_after_voting",
        {AppendLayer(VoteLayer("2", "1") + VoteLayer("1", "2", "vote", "vote2")),
-        {testing::kOutput, "output: \"vote2\"\n"}, {"num_classes: 2", "num_classes: 1"}},
+        {testing::kOutput, "output: \"vote2\"\n"}, {"num_classes: 2\n", "num_classes: 1\n"}},
        {"layer 'vote2' (voting), field 'input': expected a rate vector (after spike_rate), found "
         "the scores of voting layer 'vote'"}},
   };
@@ -282,6 +282,8 @@ std::vector<RejectionCase> AllCases() {
   }
   return all;
 }
+
+void PrintTo(const RejectionCase& c, std::ostream* os) { *os << c.name; }
 
 class ValidateRejects : public ::testing::TestWithParam<RejectionCase> {};
 
@@ -354,6 +356,10 @@ struct PoolCase {
   uint32_t expected_steps;  // floor((T - window) / stride) + 1, worked out by hand
 };
 
+void PrintTo(const PoolCase& c, std::ostream* os) {
+  *os << "window " << c.window << ", stride " << c.stride << ", T " << c.time_bins;
+}
+
 class PoolShape : public ::testing::TestWithParam<PoolCase> {};
 
 TEST_P(PoolShape, TimeStepsAfterPooling) {
@@ -389,7 +395,7 @@ TEST(ValidateModel, VotingReadout) {
   for (auto [classes, group, expected] : {std::tuple{"1", "2", 1u}, {"2", "1", 2u}}) {
     const ir::Model model = ImportOrDie(TinyModelWith(
         {testing::AppendLayer(VoteLayer(classes, group)), {testing::kOutput, "output: \"vote\"\n"},
-         {"num_classes: 2", std::string("num_classes: ") + classes}}));
+         {"num_classes: 2\n", std::string("num_classes: ") + classes + "\n"}}));
     auto analysis = ir::ValidateModel(model);
     ASSERT_TRUE(analysis.ok()) << analysis.status().message();
     ExpectShape(analysis->shapes[6], {expected}, 0, false, "vote");

@@ -1,0 +1,519 @@
+// Plan files: exact round trip of every op kind, refusal of damaged files (never a crash), the
+// plan checker's rules, and atomic writes.
+#include "plan/plan_io.h"
+
+#include <gtest/gtest.h>
+#include <stdlib.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "support/tensor_io.h"
+
+namespace taxel::plan {
+namespace {
+
+const std::string kName = "tiny.taxelplan";
+
+std::vector<float> Pattern(size_t n, float start) {
+  std::vector<float> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = start + 0.125f * static_cast<float>(i) * (i % 2 ? -1.f : 1.f);
+  return v;
+}
+
+// A small plan that passes CheckPlan and holds every op kind (both conv strategies, a fused pool).
+Plan SmallPlan() {
+  Plan plan;
+  plan.model_name = "tiny";
+  plan.producer = "taxel test";
+  plan.input = InputSpec{"events", 3, 2, 8, true};
+
+  GraphConvOp conv1;
+  conv1.nodes = 3;
+  conv1.in_channels = 2;
+  conv1.out_channels = 4;
+  conv1.hops = 1;
+  conv1.strategy = ConvStrategy::kHopsOnInputs;
+  conv1.row_begin = {0, 2, 3, 5};
+  conv1.column = {1, 2, 0, 0, 1};
+  conv1.value = {0.5f, -0.f, 1.f, 1e-40f, 3e38f};  // a negative zero and a subnormal, kept exactly
+  conv1.hop_weights = Pattern(2 * 2 * 4, -1);
+  conv1.bias = {0.1f, 0.2f, 0.3f, 0.4f};
+
+  GraphConvOp conv2;
+  conv2.nodes = 3;
+  conv2.in_channels = 4;
+  conv2.out_channels = 1;
+  conv2.hops = 2;
+  conv2.pool_window = 2;
+  conv2.pool_stride = 1;
+  conv2.strategy = ConvStrategy::kEventColumns;
+  conv2.hop_weights = Pattern(3 * 4 * 1, 2);
+  conv2.bias = {-0.5f};
+  conv2.event_columns = Pattern(12 * 3, 0.25f);
+
+  auto step = [](std::string name, Op op, uint32_t in, uint32_t out, bool binary, uint32_t t) {
+    return Step{std::move(name), std::move(op), in, out, binary, t};
+  };
+  plan.steps = {
+      step("pool", TemporalMaxPoolOp{2, 2}, 6, 6, true, 4),
+      step("conv1", conv1, 6, 12, true, 4),
+      step("bn1", ChannelAffineOp{4, {1, 2, 3, 4}, {-1, -2, -3, -4}}, 12, 12, false, 4),
+      step("spike1", LifOp{0.25f, 0.5f, LifReset::kSubtract}, 12, 12, false, 4),
+      step("conv2", conv2, 12, 3, true, 3),
+      step("spike2", LifOp{0.5f, 1.f, LifReset::kToZero}, 3, 3, false, 3),
+      step("fc", LinearOp{3, 4, Pattern(12, -0.75f), {0, 1, 2, 3}}, 3, 4, true, 3),
+      step("spike3", LifOp{0.125f, 0.75f, LifReset::kToZero}, 4, 4, false, 3),
+      step("rate", SpikeRateOp{}, 4, 4, true, 0),
+      step("vote", VotingOp{2, 2}, 4, 2, false, 0),
+  };
+  return plan;
+}
+
+// A plan of one step, for byte-level surgery at known offsets (need not pass CheckPlan).
+Plan OneStepPlan(Op op) {
+  Plan plan;
+  plan.input = InputSpec{"", 1, 1, 1, false};
+  plan.steps = {Step{"", std::move(op), 1, 1, false, 0}};
+  return plan;
+}
+
+void PutU32(std::string& bytes, size_t offset, uint32_t value) {
+  ASSERT_LE(offset + 4, bytes.size());
+  for (int i = 0; i < 4; ++i) bytes[offset + i] = static_cast<char>((value >> (8 * i)) & 0xff);
+}
+
+std::vector<uint32_t> Bits(const std::vector<float>& v) {
+  std::vector<uint32_t> bits(v.size());
+  if (!v.empty()) std::memcpy(bits.data(), v.data(), v.size() * sizeof(float));
+  return bits;
+}
+
+void ExpectMessageHas(const std::string& message, const std::vector<std::string>& parts) {
+  for (const std::string& part : parts) {
+    EXPECT_NE(message.find(part), std::string::npos) << "expected \"" << part << "\" in: " << message;
+  }
+}
+
+std::string DeserializeError(const std::string& bytes) {
+  auto plan = DeserializePlan(bytes, kName);
+  EXPECT_FALSE(plan.ok()) << "accepted " << bytes.size() << " bytes";
+  if (plan.ok()) return "";
+  EXPECT_EQ(plan.status().message().rfind(kName + ": ", 0), 0u) << plan.status().message();
+  return plan.status().message();
+}
+
+// Field-by-field, floats by bit pattern.
+struct SameOp {
+  const Op& other;
+  std::string what;
+
+  template <class T>
+  const T* Other() const {
+    const T* b = std::get_if<T>(&other);
+    EXPECT_NE(b, nullptr) << what << ": op changed to " << OpName(other);
+    return b;
+  }
+  void operator()(const TemporalMaxPoolOp& a) const {
+    if (const auto* b = Other<TemporalMaxPoolOp>()) {
+      EXPECT_EQ(a.window, b->window) << what;
+      EXPECT_EQ(a.stride, b->stride) << what;
+    }
+  }
+  void operator()(const GraphConvOp& a) const {
+    const auto* b = Other<GraphConvOp>();
+    if (!b) return;
+    EXPECT_EQ(a.nodes, b->nodes) << what;
+    EXPECT_EQ(a.in_channels, b->in_channels) << what;
+    EXPECT_EQ(a.out_channels, b->out_channels) << what;
+    EXPECT_EQ(a.hops, b->hops) << what;
+    EXPECT_EQ(a.pool_window, b->pool_window) << what;
+    EXPECT_EQ(a.pool_stride, b->pool_stride) << what;
+    EXPECT_EQ(a.strategy, b->strategy) << what;
+    EXPECT_EQ(a.row_begin, b->row_begin) << what;
+    EXPECT_EQ(a.column, b->column) << what;
+    EXPECT_EQ(Bits(a.value), Bits(b->value)) << what;
+    EXPECT_EQ(Bits(a.hop_weights), Bits(b->hop_weights)) << what;
+    EXPECT_EQ(Bits(a.bias), Bits(b->bias)) << what;
+    EXPECT_EQ(Bits(a.event_columns), Bits(b->event_columns)) << what;
+  }
+  void operator()(const ChannelAffineOp& a) const {
+    if (const auto* b = Other<ChannelAffineOp>()) {
+      EXPECT_EQ(a.channels, b->channels) << what;
+      EXPECT_EQ(Bits(a.scale), Bits(b->scale)) << what;
+      EXPECT_EQ(Bits(a.shift), Bits(b->shift)) << what;
+    }
+  }
+  void operator()(const LifOp& a) const {
+    if (const auto* b = Other<LifOp>()) {
+      EXPECT_EQ(Bits({a.decay, a.threshold}), Bits({b->decay, b->threshold})) << what;
+      EXPECT_EQ(a.reset, b->reset) << what;
+    }
+  }
+  void operator()(const LinearOp& a) const {
+    if (const auto* b = Other<LinearOp>()) {
+      EXPECT_EQ(a.in_features, b->in_features) << what;
+      EXPECT_EQ(a.out_features, b->out_features) << what;
+      EXPECT_EQ(Bits(a.weight_by_input), Bits(b->weight_by_input)) << what;
+      EXPECT_EQ(Bits(a.bias), Bits(b->bias)) << what;
+    }
+  }
+  void operator()(const SpikeRateOp&) const { Other<SpikeRateOp>(); }
+  void operator()(const VotingOp& a) const {
+    if (const auto* b = Other<VotingOp>()) {
+      EXPECT_EQ(a.num_classes, b->num_classes) << what;
+      EXPECT_EQ(a.group_size, b->group_size) << what;
+    }
+  }
+};
+
+void ExpectSamePlan(const Plan& a, const Plan& b) {
+  EXPECT_EQ(a.version, b.version);
+  EXPECT_EQ(a.model_name, b.model_name);
+  EXPECT_EQ(a.producer, b.producer);
+  EXPECT_EQ(a.input.name, b.input.name);
+  EXPECT_EQ(a.input.taxels, b.input.taxels);
+  EXPECT_EQ(a.input.channels, b.input.channels);
+  EXPECT_EQ(a.input.time_bins, b.input.time_bins);
+  EXPECT_EQ(a.input.binary, b.input.binary);
+  ASSERT_EQ(a.steps.size(), b.steps.size());
+  for (size_t i = 0; i < a.steps.size(); ++i) {
+    const std::string what = "step " + std::to_string(i) + " '" + a.steps[i].name + "'";
+    EXPECT_EQ(a.steps[i].name, b.steps[i].name) << what;
+    EXPECT_EQ(a.steps[i].in_width, b.steps[i].in_width) << what;
+    EXPECT_EQ(a.steps[i].out_width, b.steps[i].out_width) << what;
+    EXPECT_EQ(a.steps[i].binary_input, b.steps[i].binary_input) << what;
+    EXPECT_EQ(a.steps[i].time_steps_out, b.steps[i].time_steps_out) << what;
+    std::visit(SameOp{b.steps[i].op, what}, a.steps[i].op);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Round trip.
+
+TEST(PlanFile, SmallPlanHoldsEveryOpKind) {
+  std::set<size_t> kinds;
+  for (const Step& step : SmallPlan().steps) kinds.insert(step.op.index());
+  EXPECT_EQ(kinds.size(), std::variant_size_v<Op>);
+  const Status checked = CheckPlan(SmallPlan(), kName);
+  EXPECT_TRUE(checked.ok()) << checked.message();
+}
+
+TEST(PlanFile, RoundTripIsExact) {
+  const Plan original = SmallPlan();
+  const std::string bytes = SerializePlan(original);
+  auto read = DeserializePlan(bytes, kName);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ExpectSamePlan(original, *read);
+  EXPECT_EQ(SerializePlan(*read), bytes);
+  const Status checked = CheckPlan(*read, kName);
+  EXPECT_TRUE(checked.ok()) << checked.message();
+}
+
+TEST(PlanFile, StartsWithMagicAndLittleEndianVersion) {
+  const std::string bytes = SerializePlan(SmallPlan());
+  ASSERT_GE(bytes.size(), 12u);
+  EXPECT_EQ(bytes.substr(0, 8), "TAXELPLN");
+  EXPECT_EQ(bytes.substr(8, 4), std::string("\x01\x00\x00\x00", 4));
+}
+
+TEST(PlanFile, EmptyStringsAndVectorsRoundTrip) {
+  const Plan original = OneStepPlan(GraphConvOp{});
+  auto read = DeserializePlan(SerializePlan(original), kName);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ExpectSamePlan(original, *read);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Damaged files.
+
+TEST(PlanFileRejects, BadMagic) {
+  std::string flipped = SerializePlan(SmallPlan());
+  flipped[3] = 'Q';
+  for (const std::string& bytes : {std::string(), std::string("TAXEL"), flipped,
+                                   std::string("\x93NUMPY\x01\x00", 8)}) {
+    ExpectMessageHas(DeserializeError(bytes), {"not a taxel plan (expected the magic bytes TAXELPLN)"});
+  }
+}
+
+TEST(PlanFileRejects, OtherVersionNamesBoth) {
+  Plan newer = SmallPlan();
+  newer.version = 2;
+  ExpectMessageHas(DeserializeError(SerializePlan(newer)),
+                   {"plan version 2, this executor reads version 1"});
+  std::string zero = SerializePlan(SmallPlan());
+  PutU32(zero, 8, 0);
+  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 1"});
+}
+
+TEST(PlanFileRejects, EveryPrefixIsAnError) {
+  const std::string bytes = SerializePlan(SmallPlan());
+  for (size_t n = 0; n < bytes.size(); ++n) {
+    const std::string message = DeserializeError(bytes.substr(0, n));
+    ASSERT_FALSE(message.empty()) << "prefix of " << n << " bytes";
+    ExpectMessageHas(message, {n < 8 ? "not a taxel plan" : "truncated plan"});
+  }
+}
+
+// Offsets are file offsets: magic (8), version (4), then the model name's length (4) and bytes.
+TEST(PlanFileRejects, TruncationNamesTheFileOffset) {
+  Plan plan = SmallPlan();
+  plan.model_name = "m";
+  const std::string bytes = SerializePlan(plan);
+  ExpectMessageHas(DeserializeError(bytes.substr(0, 10)),
+                   {kName + ": at byte 8: truncated plan: version needs 4 bytes, 2 remain"});
+  ExpectMessageHas(DeserializeError(bytes.substr(0, 14)),
+                   {kName + ": at byte 12: truncated plan: model name needs 4 bytes, 2 remain"});
+  ExpectMessageHas(DeserializeError(bytes.substr(0, 16)),
+                   {kName + ": at byte 16: truncated plan: model name needs 1 bytes, 0 remain"});
+}
+
+TEST(PlanFileRejects, TrailingBytes) {
+  const std::string bytes = SerializePlan(SmallPlan());
+  for (const std::string& extra : {std::string(1, '\0'), std::string(4, '\0'), std::string("x")}) {
+    ExpectMessageHas(DeserializeError(bytes + extra), {"unexpected bytes after the last step"});
+  }
+}
+
+TEST(PlanFileRejects, UnknownOpTag) {
+  // A lone spike_rate step ends the file with its 4-byte op tag.
+  const std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
+  ASSERT_TRUE(DeserializePlan(bytes, kName).ok());
+  for (uint32_t tag : {0u, 8u, 0xffffffffu}) {
+    std::string damaged = bytes;
+    PutU32(damaged, damaged.size() - 4, tag);
+    ExpectMessageHas(DeserializeError(damaged), {"expected an op tag 1..7, found " + std::to_string(tag)});
+  }
+}
+
+TEST(PlanFileRejects, BadConvStrategy) {
+  for (uint32_t strategy : {0u, 4u}) {
+    Plan plan = SmallPlan();
+    std::get<GraphConvOp>(plan.steps[1].op).strategy = static_cast<ConvStrategy>(strategy);
+    ExpectMessageHas(DeserializeError(SerializePlan(plan)),
+                     {"expected a conv strategy 1..3, found " + std::to_string(strategy)});
+  }
+}
+
+TEST(PlanFileRejects, BadLifReset) {
+  for (uint32_t reset : {0u, 3u}) {
+    Plan plan = SmallPlan();
+    std::get<LifOp>(plan.steps[3].op).reset = static_cast<LifReset>(reset);
+    ExpectMessageHas(DeserializeError(SerializePlan(plan)),
+                     {"expected a LIF reset 1..2, found " + std::to_string(reset)});
+  }
+}
+
+TEST(PlanFileRejects, AbsurdStepCount) {
+  // Empty names: magic 8, version 4, three empty strings 12, four input fields 16 -> count at 40.
+  std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
+  PutU32(bytes, 40, 5000);
+  ExpectMessageHas(DeserializeError(bytes), {"expected at most 4096 steps, found 5000"});
+}
+
+TEST(PlanFileRejects, AbsurdLengthsAreTruncationNotAllocation) {
+  std::string name = SerializePlan(OneStepPlan(SpikeRateOp{}));
+  PutU32(name, 12, 0xffffffffu);
+  ExpectMessageHas(DeserializeError(name), {"at byte 16: truncated plan: model name needs 4294967295 bytes"});
+
+  // A linear step with no weights ends with the bias vector's element count.
+  std::string bias = SerializePlan(OneStepPlan(LinearOp{}));
+  PutU32(bias, bias.size() - 4, 0xffffffffu);
+  ExpectMessageHas(DeserializeError(bias), {"truncated plan: bias needs 17179869180 bytes, 0 remain"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// CheckPlan: each rule, on a mutation of the small plan.
+
+struct CheckCase {
+  std::string name;
+  std::function<void(Plan&)> mutate;
+  std::vector<std::string> expected;
+};
+
+void PrintTo(const CheckCase& c, std::ostream* os) { *os << c.name; }
+
+template <class T>
+T& OpAt(Plan& plan, size_t step) {
+  return std::get<T>(plan.steps[step].op);
+}
+
+std::vector<CheckCase> CheckCases() {
+  const std::string conv1 = "step 1 'conv1' (graph_conv)";
+  return {
+      {"empty_plan", [](Plan& p) { p.steps.clear(); }, {"plan has no steps"}},
+      {"input_without_taxels", [](Plan& p) { p.input.taxels = 0; }, {"input dimensions out of range"}},
+      {"input_without_time_bins", [](Plan& p) { p.input.time_bins = 0; }, {"input dimensions out of range"}},
+      {"first_width_not_input", [](Plan& p) { p.steps[0].in_width = 5; },
+       {"step 0 'pool' (temporal_max_pool): expected input width 6 (previous step's output), found 5"}},
+      {"widths_not_chaining", [](Plan& p) { p.steps[2].in_width = 13; },
+       {"step 2 'bn1' (batch_norm): expected input width 12 (previous step's output), found 13"}},
+      {"empty_output", [](Plan& p) { p.steps[3].out_width = 0; }, {"step 3 'spike1' (lif): empty output"}},
+      {"lif_changes_width", [](Plan& p) { p.steps[3].out_width = 11; },
+       {"step 3 'spike1' (lif), output width: expected 12 values, found 11"}},
+      {"pool_window_zero", [](Plan& p) { OpAt<TemporalMaxPoolOp>(p, 0).window = 0; },
+       {"step 0 'pool' (temporal_max_pool): window and stride must be >= 1"}},
+      {"pool_stride_zero", [](Plan& p) { OpAt<TemporalMaxPoolOp>(p, 0).stride = 0; },
+       {"step 0 'pool' (temporal_max_pool): window and stride must be >= 1"}},
+      {"conv_nodes_not_matching_width", [](Plan& p) { OpAt<GraphConvOp>(p, 1).nodes = 4; },
+       {conv1 + ", input width: expected 8 values, found 6"}},
+      {"conv_too_many_hops", [](Plan& p) { OpAt<GraphConvOp>(p, 1).hops = 65; },
+       {conv1 + ": dimensions out of range"}},
+      {"conv_bias_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).bias.pop_back(); },
+       {conv1 + ", bias: expected 4 values, found 3"}},
+      {"conv_hop_weights_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).hop_weights.push_back(0); },
+       {conv1 + ", hop weights: expected 16 values, found 17"}},
+      {"csr_row_begin_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin.pop_back(); },
+       {conv1 + ", row_begin: expected 4 values, found 3"}},
+      {"csr_value_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).value.pop_back(); },
+       {conv1 + ", value: expected 5 values, found 4"}},
+      {"csr_not_starting_at_zero", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin[0] = 1; },
+       {conv1 + ": row_begin does not span the column array"}},
+      {"csr_not_ending_at_columns", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin[3] = 4; },
+       {conv1 + ": row_begin does not span the column array"}},
+      {"csr_row_begin_decreasing", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin = {0, 3, 2, 5}; },
+       {conv1 + ": row_begin decreases"}},
+      {"csr_column_out_of_range", [](Plan& p) { OpAt<GraphConvOp>(p, 1).column[4] = 3; },
+       {conv1 + ": column index 3 out of range"}},
+      {"fused_pool_stride_zero", [](Plan& p) { OpAt<GraphConvOp>(p, 4).pool_stride = 0; },
+       {"step 4 'conv2' (pool+graph_conv): pool window and stride must be >= 1"}},
+      {"event_columns_size", [](Plan& p) { OpAt<GraphConvOp>(p, 4).event_columns.pop_back(); },
+       {"step 4 'conv2' (pool+graph_conv), event columns: expected 36 values, found 35"}},
+      {"affine_scale_size", [](Plan& p) { OpAt<ChannelAffineOp>(p, 2).scale.pop_back(); },
+       {"step 2 'bn1' (batch_norm), scale: expected 4 values, found 3"}},
+      {"affine_shift_size", [](Plan& p) { OpAt<ChannelAffineOp>(p, 2).shift.push_back(0); },
+       {"step 2 'bn1' (batch_norm), shift: expected 4 values, found 5"}},
+      {"affine_channels_not_dividing_width", [](Plan& p) { OpAt<ChannelAffineOp>(p, 2).channels = 5; },
+       {"step 2 'bn1' (batch_norm): width 12 is not a multiple of the channels"}},
+      {"affine_zero_channels", [](Plan& p) { OpAt<ChannelAffineOp>(p, 2).channels = 0; },
+       {"step 2 'bn1' (batch_norm): width 12 is not a multiple of the channels"}},
+      {"linear_in_features", [](Plan& p) { OpAt<LinearOp>(p, 6).in_features = 4; },
+       {"step 6 'fc' (linear), input width: expected 4 values, found 3"}},
+      {"linear_weight_size", [](Plan& p) { OpAt<LinearOp>(p, 6).weight_by_input.pop_back(); },
+       {"step 6 'fc' (linear), weight: expected 12 values, found 11"}},
+      {"linear_bias_size", [](Plan& p) { OpAt<LinearOp>(p, 6).bias.pop_back(); },
+       {"step 6 'fc' (linear), bias: expected 4 values, found 3"}},
+      {"no_readout", [](Plan& p) { p.steps.resize(8); }, {"plan does not end in a readout"}},
+      {"voting_not_after_spike_rate", [](Plan& p) { p.steps.erase(p.steps.begin() + 8); },
+       {"step 8 'vote' (voting): voting needs rates (after spike_rate)"}},
+      {"voting_after_voting",
+       [](Plan& p) { p.steps.push_back(Step{"vote2", VotingOp{2, 1}, 2, 2, false, 0}); },
+       {"step 10 'vote2' (voting): voting needs rates (after spike_rate), found voting after voting"}},
+      {"spike_rate_after_readout",
+       [](Plan& p) { p.steps.insert(p.steps.begin() + 9, Step{"rate2", SpikeRateOp{}, 4, 4, false, 0}); },
+       {"step 9 'rate2' (spike_rate): only voting may follow the readout"}},
+      {"lif_after_readout",
+       [](Plan& p) { p.steps.push_back(Step{"late", LifOp{0.5f, 1.f, LifReset::kToZero}, 2, 2, false, 0}); },
+       {"step 10 'late' (lif): only voting may follow the readout"}},
+      {"voting_empty_groups", [](Plan& p) { OpAt<VotingOp>(p, 9).group_size = 0; },
+       {"step 9 'vote' (voting): empty voting groups"}},
+      {"voting_groups_not_covering_rates", [](Plan& p) { OpAt<VotingOp>(p, 9) = VotingOp{1, 2}; },
+       {"step 9 'vote' (voting), input width: expected 2 values, found 4"}},
+  };
+}
+
+class CheckPlanRejects : public ::testing::TestWithParam<CheckCase> {};
+
+TEST_P(CheckPlanRejects, NamesStepAndValues) {
+  Plan plan = SmallPlan();
+  GetParam().mutate(plan);
+  const Status status = CheckPlan(plan, kName);
+  ASSERT_FALSE(status.ok()) << "accepted a plan that breaks the rule";
+  EXPECT_EQ(status.message().rfind(kName + ": ", 0), 0u) << status.message();
+  ExpectMessageHas(status.message(), GetParam().expected);
+}
+
+INSTANTIATE_TEST_SUITE_P(Rules, CheckPlanRejects, ::testing::ValuesIn(CheckCases()),
+                         [](const auto& info) { return info.param.name; });
+
+TEST(CheckPlan, ReadoutWithoutVotingIsComplete) {
+  Plan plan = SmallPlan();
+  plan.steps.pop_back();
+  const Status status = CheckPlan(plan, kName);
+  EXPECT_TRUE(status.ok()) << status.message();
+  EXPECT_EQ(plan.num_outputs(), 4u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Plan files on disk.
+
+class TempDir {
+ public:
+  TempDir() {
+    std::string pattern = (std::filesystem::temp_directory_path() / "taxel_plan_XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr) ADD_FAILURE() << "mkdtemp failed for " << pattern;
+    path_ = pattern;
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+  }
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+  std::vector<std::string> entries() const {
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(path_)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+TEST(PlanFileOnDisk, WriteThenRead) {
+  TempDir dir;
+  const Status written = WritePlanFile(SmallPlan(), dir.file("tiny.taxelplan"));
+  ASSERT_TRUE(written.ok()) << written.message();
+  EXPECT_EQ(dir.entries(), (std::vector<std::string>{"tiny.taxelplan"}));  // no temporary left
+  auto read = ReadPlanFile(dir.file("tiny.taxelplan"));
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ExpectSamePlan(SmallPlan(), *read);
+}
+
+TEST(PlanFileOnDisk, OverwriteReplacesTheWholeFile) {
+  TempDir dir;
+  ASSERT_TRUE(WritePlanFile(SmallPlan(), dir.file("p")).ok());
+  const Plan smaller = OneStepPlan(SpikeRateOp{});
+  ASSERT_TRUE(WritePlanFile(smaller, dir.file("p")).ok());
+  auto read = ReadPlanFile(dir.file("p"));
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ExpectSamePlan(smaller, *read);
+  EXPECT_EQ(dir.entries(), (std::vector<std::string>{"p"}));
+}
+
+TEST(PlanFileOnDisk, MissingDirectoryFailsWithoutCreatingFiles) {
+  TempDir dir;
+  const Status status = WritePlanFile(SmallPlan(), dir.file("missing/tiny.taxelplan"));
+  ASSERT_FALSE(status.ok());
+  ExpectMessageHas(status.message(), {dir.file("missing/tiny.taxelplan")});
+  EXPECT_TRUE(dir.entries().empty());
+}
+
+TEST(PlanFileOnDisk, FailedRenameLeavesNoTemporary) {
+  TempDir dir;
+  std::filesystem::create_directory(dir.path() / "p");  // a directory where the file should go
+  ASSERT_FALSE(WritePlanFile(SmallPlan(), dir.file("p")).ok());
+  EXPECT_EQ(dir.entries(), (std::vector<std::string>{"p"}));
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path() / "p"));
+}
+
+TEST(PlanFileOnDisk, ReadErrorsNameThePath) {
+  TempDir dir;
+  auto missing = ReadPlanFile(dir.file("absent"));
+  ASSERT_FALSE(missing.ok());
+  ExpectMessageHas(missing.status().message(), {dir.file("absent")});
+
+  ASSERT_TRUE(WriteFileAtomically(dir.file("cut"), SerializePlan(SmallPlan()).substr(0, 30)).ok());
+  auto cut = ReadPlanFile(dir.file("cut"));
+  ASSERT_FALSE(cut.ok());
+  ExpectMessageHas(cut.status().message(), {dir.file("cut") + ": at byte ", "truncated plan"});
+}
+
+}  // namespace
+}  // namespace taxel::plan

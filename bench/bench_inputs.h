@@ -1,0 +1,57 @@
+// What the benchmarks run on: the golden cases' weights through models/ files, and real
+// EvTouch test samples (unzipped from ../shared/data into the build folder).
+#pragma once
+
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "compiler/pipeline.h"
+#include "executor/executor.h"
+#include "tests/evtouch_data.h"
+#include "tests/golden_case.h"
+
+namespace taxel::bench {
+
+inline const testing::EvTouchSplit& ObjectsTestSplit() {
+  static const testing::EvTouchSplit split = testing::LoadEvTouchSplit("Ev-Objects", "test");
+  return split;
+}
+
+// Compiles a golden case's model (nullopt if the reference material is missing).
+inline std::optional<compiler::CompileResult> Compile(const testing::GoldenCase& c,
+                                                      const compiler::CompileOptions& options = {}) {
+  auto compiled = testing::CompileGolden(c, options);
+  if (!compiled.ok()) return std::nullopt;
+  return std::move(compiled).value();
+}
+
+inline std::optional<executor::Executor> MakeExecutor(const testing::GoldenCase& c,
+                                                      const compiler::CompileOptions& options = {}) {
+  auto compiled = Compile(c, options);
+  if (!compiled) return std::nullopt;
+  auto exec = executor::Executor::Create(std::move(compiled->plan));
+  if (!exec.ok()) return std::nullopt;
+  return std::move(exec).value();
+}
+
+// One sample's bins, time-major [T][taxels*channels].
+inline std::vector<float> TimeMajor(const testing::EvTouchSplit& split, size_t sample) {
+  const size_t width = static_cast<size_t>(split.shape[1] * split.shape[2]), t_bins = static_cast<size_t>(split.shape[3]);
+  std::vector<float> bins(width * t_bins);
+  const float* x = split.data.data() + sample * width * t_bins;
+  for (size_t i = 0; i < width; ++i) {
+    for (size_t t = 0; t < t_bins; ++t) bins[t * width + i] = x[i * t_bins + t];
+  }
+  return bins;
+}
+
+#define TAXEL_BENCH_NEEDS(cond, why) \
+  if (!(cond)) {                     \
+    state.SkipWithError(why);        \
+    return;                          \
+  }
+
+}  // namespace taxel::bench

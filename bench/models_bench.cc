@@ -1,0 +1,75 @@
+// Whole models on real EvTouch test samples with the golden weights: TactileSGNet (T=250) and
+// SGCN (T'=123) per sample at batch 1, one streaming step, and the whole test split.
+#include <benchmark/benchmark.h>
+
+#include "bench/bench_inputs.h"
+
+namespace taxel::bench {
+namespace {
+
+using testing::GoldenCase;
+
+compiler::CompileOptions WithOrder(std::optional<ir::ConvOrder> order) {
+  compiler::CompileOptions o;
+  o.force_conv_order = order;
+  return o;
+}
+
+void BM_Sample(benchmark::State& state, const GoldenCase& c, std::optional<ir::ConvOrder> order) {
+  const auto exec = MakeExecutor(c, WithOrder(order));
+  const testing::EvTouchSplit& split = ObjectsTestSplit();
+  TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "golden case or EvTouch data missing");
+  const std::vector<int64_t> shape = {1, split.shape[1], split.shape[2], split.shape[3]};
+  const size_t per_sample = static_cast<size_t>(split.shape[1] * split.shape[2] * split.shape[3]);
+  const size_t samples = static_cast<size_t>(split.shape[0]);
+  size_t s = 0;
+  for (auto _ : state) {
+    auto result = exec->RunBatch(split.data.data() + (s++ % samples) * per_sample, shape);
+    benchmark::DoNotOptimize(result);
+  }
+  state.SetItemsProcessed(state.iterations());  // items = samples
+}
+BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_auto, testing::kSgnetObjects, std::nullopt)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_hops_on_inputs, testing::kSgnetObjects, ir::ConvOrder::kHopsOnInputs)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_event_columns, testing::kSgnetObjects, ir::ConvOrder::kEventColumns)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_hops_on_outputs, testing::kSgnetObjects, ir::ConvOrder::kHopsOnOutputs)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Sample, sgcn_auto, testing::kSgcnObjects, std::nullopt)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Sample, sgcn_event_columns, testing::kSgcnObjects, ir::ConvOrder::kEventColumns)->Unit(benchmark::kMicrosecond);
+
+void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
+  const auto exec = MakeExecutor(c);
+  const testing::EvTouchSplit& split = ObjectsTestSplit();
+  TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "golden case or EvTouch data missing");
+  const std::vector<float> bins = TimeMajor(split, 0);
+  const uint32_t width = exec->plan().input.width();
+  const size_t t_bins = bins.size() / width;
+  executor::Stream stream = exec->NewStream();
+  size_t t = 0;
+  for (auto _ : state) {
+    if (t == t_bins) {
+      state.PauseTiming();
+      stream.Reset();
+      t = 0;
+      state.ResumeTiming();
+    }
+    benchmark::DoNotOptimize(stream.Push(bins.data() + t++ * width, width));
+  }
+  state.SetItemsProcessed(state.iterations());  // items = time bins
+}
+BENCHMARK_CAPTURE(BM_StreamStep, tactile_sgnet, testing::kSgnetObjects);
+BENCHMARK_CAPTURE(BM_StreamStep, sgcn, testing::kSgcnObjects);
+
+void BM_TestSplit(benchmark::State& state, const GoldenCase& c) {
+  const auto exec = MakeExecutor(c);
+  const testing::EvTouchSplit& split = ObjectsTestSplit();
+  TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "golden case or EvTouch data missing");
+  executor::BatchOptions options;
+  options.threads = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(exec->RunBatch(split.data.data(), split.shape, options));
+  state.SetItemsProcessed(state.iterations() * split.shape[0]);
+}
+BENCHMARK_CAPTURE(BM_TestSplit, tactile_sgnet, testing::kSgnetObjects)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_TestSplit, sgcn, testing::kSgcnObjects)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace taxel::bench
