@@ -30,7 +30,7 @@ std::vector<double> DensePowers(const ir::PropagationOperator& p, uint32_t hops)
   return powers;
 }
 
-plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes) {
+plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary_input) {
   plan::GraphConvOp op;
   op.nodes = nodes;
   op.in_channels = conv.in_channels;
@@ -60,6 +60,18 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes) {
     for (uint32_t c = 0; c < out; ++c) {
       for (uint32_t q = 0; q < in; ++q) {
         op.hop_weights[(k * in + q) * out + c] = conv.hop_weights[k].values[c * in + q];
+      }
+    }
+  }
+  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs) {
+    // Event-driven propagation: an input event at taxel j adds column j of each P^k.
+    const std::vector<double> powers = DensePowers(p, conv.k);
+    op.hop_columns.resize(powers.size());
+    for (uint32_t k = 0; k <= conv.k; ++k) {
+      for (size_t i = 0; i < nodes; ++i) {
+        for (size_t j = 0; j < nodes; ++j) {
+          op.hop_columns[(k * nodes + j) * nodes + i] = static_cast<float>(powers[(k * nodes + i) * nodes + j]);
+        }
       }
     }
   }
@@ -144,7 +156,7 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
         return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs binary (0/1) "
                              "input, found real values; use hops-on-inputs or hops-on-outputs");
       }
-      step.op = LowerConv(*conv, model.sensor.num_taxels);
+      step.op = LowerConv(*conv, model.sensor.num_taxels, step.binary_input);
     } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
       step.op = LowerBatchNorm(*bn);
     } else if (const auto* lif = std::get_if<ir::Lif>(&layer.kind)) {

@@ -27,17 +27,29 @@ inline uint32_t NonzeroMask16(const float* x) {
 #endif
 }
 
+// Appends base + b for every set bit b of mask to active[count...]; returns the new count.
+// Needs count + 16 <= (room in active), which holds whenever count <= base and base + 16 <= n.
+inline uint32_t AppendIndices(uint32_t mask, uint32_t base, uint32_t* active, uint32_t count) {
+#if defined(__AVX512F__)
+  // Compress in a register and store all 16 lanes (the compress-to-memory form is slow on some
+  // cores); lanes past the set bits are overwritten by later appends.
+  const __m512i lanes = _mm512_add_epi32(_mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0),
+                                         _mm512_set1_epi32(static_cast<int>(base)));
+  _mm512_storeu_si512(active + count, _mm512_maskz_compress_epi32(static_cast<__mmask16>(mask), lanes));
+  return count + static_cast<uint32_t>(__builtin_popcount(mask));
+#else
+  for (; mask != 0; mask &= mask - 1) active[count++] = base + static_cast<uint32_t>(__builtin_ctz(mask));
+  return count;
+#endif
+}
+
 }  // namespace
 
 uint32_t GatherActive(const float* x, uint32_t n, uint32_t* active) {
   // Sixteen values at a time to a bit mask, then one store per set bit: the cost follows the
   // number of spikes, not the layer width.
   uint32_t count = 0, i = 0;
-  for (; i + 16 <= n; i += 16) {
-    for (uint32_t mask = NonzeroMask16(x + i); mask != 0; mask &= mask - 1) {
-      active[count++] = i + static_cast<uint32_t>(__builtin_ctz(mask));
-    }
-  }
+  for (; i + 16 <= n; i += 16) count = AppendIndices(NonzeroMask16(x + i), i, active, count);
   for (; i < n; ++i) {
     if (x[i] != 0.f) active[count++] = i;
   }
@@ -104,49 +116,75 @@ void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint
 
 uint32_t GraphConvScratchSize(const plan::GraphConvOp& op) {
   const uint32_t n = op.nodes;
-  return std::max((op.hops + 1) * n * op.in_channels, 2 * n * op.out_channels);
+  return std::max((op.hops + 1) * n * op.in_channels, 2 * n * op.out_channels);  // z, or Horner pair
 }
 
-void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
-                           float* scratch) {
+namespace {
+
+// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q], per taxel; z is channel-major.
+void ProjectHops(const plan::GraphConvOp& op, const float* z, float* __restrict out) {
   const uint32_t n = op.nodes, in = op.in_channels, co = op.out_channels;
-  float* z = scratch;  // z[k] = P^k x, [K+1][n][in]
-  std::memcpy(z, x, size_t{n} * in * sizeof(float));
-  for (uint32_t k = 1; k <= op.hops; ++k) {
-    const float* prev = z + size_t{k - 1} * n * in;
-    float* cur = z + size_t{k} * n * in;
-    for (uint32_t i = 0; i < n; ++i) {
-      for (uint32_t q = 0; q < in; ++q) cur[i * in + q] = 0.f;
-      for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) {
-        const float v = op.value[e];
-        const float* src = prev + size_t{op.column[e]} * in;
-        for (uint32_t q = 0; q < in; ++q) cur[i * in + q] += v * src[q];
-      }
-    }
-  }
-  // Per taxel, the few nonzero (hop, channel) terms, then their weight rows summed blockwise.
   const float* terms_w[64];
   float terms_z[64];
   for (uint32_t i = 0; i < n; ++i) {
     float* __restrict o = out + size_t{i} * co;
     std::memcpy(o, op.bias.data(), co * sizeof(float));
     uint32_t terms = 0;
-    for (uint32_t k = 0; k <= op.hops; ++k) {
-      for (uint32_t q = 0; q < in; ++q) {
-        if (terms == 64) {  // flush: wide layers have more terms than the local arrays hold
-          AccumulateRows(terms_w, terms_z, terms, co, o);
-          terms = 0;
-        }
-        // Zero terms are skipped without a branch: whether a taxel saw an event within k hops
-        // is data-dependent and would be mispredicted about half the time.
-        const float zv = z[(size_t{k} * n + i) * in + q];
-        terms_w[terms] = op.hop_weights.data() + (size_t{k} * in + q) * co;
-        terms_z[terms] = zv;
-        terms += zv != 0.f;
+    for (uint32_t kq = 0; kq < (op.hops + 1) * in; ++kq) {
+      if (terms == 64) {  // flush: wide layers have more terms than the local arrays hold
+        AccumulateRows(terms_w, terms_z, terms, co, o);
+        terms = 0;
       }
+      // Zero terms are skipped without a branch: whether a taxel saw an event within k hops
+      // is data-dependent and would be mispredicted about half the time.
+      const float zv = z[size_t{kq} * n + i];
+      terms_w[terms] = op.hop_weights.data() + size_t{kq} * co;
+      terms_z[terms] = zv;
+      terms += zv != 0.f;
     }
     AccumulateRows(terms_w, terms_z, terms, co, o);
   }
+}
+
+}  // namespace
+
+void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
+                           float* scratch) {
+  const uint32_t n = op.nodes, in = op.in_channels;
+  float* z = scratch;  // z[k][q][i] = (P^k x)[i][q]
+  for (uint32_t q = 0; q < in; ++q) {
+    for (uint32_t i = 0; i < n; ++i) z[size_t{q} * n + i] = x[size_t{i} * in + q];
+  }
+  for (uint32_t k = 1; k <= op.hops; ++k) {
+    for (uint32_t q = 0; q < in; ++q) {
+      const float* __restrict prev = z + (size_t{k - 1} * in + q) * n;
+      float* __restrict cur = z + (size_t{k} * in + q) * n;
+      for (uint32_t i = 0; i < n; ++i) {
+        float sum = 0.f;
+        for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) sum += op.value[e] * prev[op.column[e]];
+        cur[i] = sum;
+      }
+    }
+  }
+  ProjectHops(op, z, out);
+}
+
+void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
+                                 float* __restrict out, float* scratch) {
+  const uint32_t n = op.nodes, in = op.in_channels;
+  float* __restrict z = scratch;
+  std::fill(z, z + size_t{op.hops + 1} * in * n, 0.f);
+  // Each input event at taxel j adds column j of every P^k: a few short contiguous adds
+  // instead of K sparse products over the whole graph.
+  for (uint32_t a = 0; a < count; ++a) {
+    const uint32_t j = active[a] / in, q = active[a] % in;
+    for (uint32_t k = 0; k <= op.hops; ++k) {
+      const float* __restrict column = op.hop_columns.data() + (size_t{k} * n + j) * n;
+      float* __restrict zk = z + (size_t{k} * in + q) * n;
+      for (uint32_t i = 0; i < n; ++i) zk[i] += column[i];
+    }
+  }
+  ProjectHops(op, z, out);
 }
 
 void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
@@ -214,36 +252,23 @@ void LinearDense(const plan::LinearOp& op, const float* x, float* __restrict y) 
 uint32_t LifStep(const plan::LifOp& op, const float* __restrict current, uint32_t n,
                  float* __restrict membrane, float* __restrict spikes, uint32_t* active) {
   const float decay = op.decay, threshold = op.threshold;
-  const bool to_zero = op.reset == plan::LifReset::kToZero;
-  uint32_t count = 0, i = 0;
-  // Sixteen neurons at a time: update, threshold, and list the new spikes while in registers.
-  for (; i + kLanes <= n; i += kLanes) {
-    const Vec16 v_prev = Load(membrane + i), s_prev = Load(spikes + i), in = Load(current + i);
-    Vec16 v;
-    if (to_zero) {
+  // Plain loops the compiler vectorizes fully; the spike list is gathered in a second pass over
+  // data still in L1 (measured faster than listing spikes inside the update loop).
+  if (op.reset == plan::LifReset::kToZero) {
+    for (uint32_t i = 0; i < n; ++i) {
       // (v*decay)*(1-s) + I is exactly (s ? 0 : v*decay) + I for s in {0,1}: the same rounding.
-      const Vec16 leak = v_prev * decay;
-      v = (s_prev != 0.f ? Vec16{} : leak) + in;
-    } else {
-      v = (v_prev - threshold * s_prev) * decay + in;
+      const float v = (spikes[i] != 0.f ? 0.f : membrane[i] * decay) + current[i];
+      membrane[i] = v;
+      spikes[i] = v > threshold ? 1.f : 0.f;
     }
-    const Vec16 s_new = v > threshold ? Vec16{} + 1.f : Vec16{};
-    Store(membrane + i, v);
-    Store(spikes + i, s_new);
-    if (active) {
-      for (uint32_t mask = NonzeroMask16(spikes + i); mask != 0; mask &= mask - 1) {
-        active[count++] = i + static_cast<uint32_t>(__builtin_ctz(mask));
-      }
+  } else {
+    for (uint32_t i = 0; i < n; ++i) {
+      const float v = (membrane[i] - threshold * spikes[i]) * decay + current[i];
+      membrane[i] = v;
+      spikes[i] = v > threshold ? 1.f : 0.f;
     }
   }
-  for (; i < n; ++i) {
-    const float v = to_zero ? (spikes[i] != 0.f ? 0.f : membrane[i] * decay) + current[i]
-                            : (membrane[i] - threshold * spikes[i]) * decay + current[i];
-    membrane[i] = v;
-    spikes[i] = v > threshold ? 1.f : 0.f;
-    if (active && spikes[i] != 0.f) active[count++] = i;
-  }
-  return count;
+  return active ? GatherActive(spikes, n, active) : 0;
 }
 
 }  // namespace taxel::kernels

@@ -138,7 +138,11 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
         kernels::GraphConvEventColumns(*conv, active, active_count, s.out.data());
         break;
       case plan::ConvStrategy::kHopsOnInputs:
-        kernels::GraphConvHopsOnInputs(*conv, x, s.out.data(), s.scratch.data());
+        if (has_active && !conv->hop_columns.empty()) {
+          kernels::GraphConvHopsOnInputsEvents(*conv, active, active_count, s.out.data(), s.scratch.data());
+        } else {
+          kernels::GraphConvHopsOnInputs(*conv, x, s.out.data(), s.scratch.data());
+        }
         break;
       case plan::ConvStrategy::kHopsOnOutputs:
         kernels::GraphConvHopsOnOutputs(*conv, x, s.out.data(), s.scratch.data());

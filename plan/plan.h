@@ -43,6 +43,8 @@ struct GraphConvOp {
   std::vector<uint32_t> column;
   std::vector<float> value;
   std::vector<float> hop_weights;  // [K+1][in][out]
+  // Binary input, hops on inputs: column j of P^k, [K+1][nodes j][nodes i] = P^k[i][j].
+  std::vector<float> hop_columns;
   std::vector<float> bias;         // [out] (zeros when the model has none)
   // kEventColumns: row (node*in + channel) of the folded operator, [nodes*in][nodes*out].
   std::vector<float> event_columns;

@@ -57,7 +57,7 @@ class Reader {
     uint32_t n = 0;
     if (!U32(n, what) || !Fits(uint64_t{n} * sizeof(T), what)) return false;
     v.resize(n);
-    std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));  // data() may be null
     pos_ += n * sizeof(T);
     return true;
   }
@@ -105,6 +105,7 @@ struct OpWriter {
     w.Vec(op.column);
     w.Vec(op.value);
     w.Vec(op.hop_weights);
+    w.Vec(op.hop_columns);
     w.Vec(op.bias);
     w.Vec(op.event_columns);
   }
@@ -153,7 +154,8 @@ bool ReadOp(Reader& r, Op& op) {
           !r.U32(c.pool_window, "pool_window") || !r.U32(c.pool_stride, "pool_stride") ||
           !r.U32(strategy, "strategy") || !r.Vec(c.row_begin, "row_begin") ||
           !r.Vec(c.column, "column") || !r.Vec(c.value, "value") ||
-          !r.Vec(c.hop_weights, "hop_weights") || !r.Vec(c.bias, "bias") ||
+          !r.Vec(c.hop_weights, "hop_weights") || !r.Vec(c.hop_columns, "hop_columns") ||
+          !r.Vec(c.bias, "bias") ||
           !r.Vec(c.event_columns, "event_columns")) {
         return false;
       }
