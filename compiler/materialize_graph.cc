@@ -29,6 +29,9 @@ ir::EdgeList ToDirected(const std::vector<std::pair<uint32_t, uint32_t>>& pairs)
 
 Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
   const uint32_t n = sensor.num_taxels;
+  if (k == 0 || k >= n || sensor.positions.size() != n) {
+    return Status::Error("knn: expected 1 <= k < " + std::to_string(n) + " and a position per taxel");
+  }
   std::set<std::pair<uint32_t, uint32_t>> pairs;
   std::vector<std::pair<double, uint32_t>> by_distance;
   for (uint32_t i = 0; i < n; ++i) {
@@ -51,6 +54,9 @@ Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
 // gives a tree of the same total length.
 Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, double radius) {
   const uint32_t n = sensor.num_taxels;
+  if (root >= n || sensor.positions.size() != n) {
+    return Status::Error("mst: expected a root below " + std::to_string(n) + " and a position per taxel");
+  }
   std::vector<bool> visited(n, false);
   std::vector<uint32_t> visit_order = {root};
   visited[root] = true;

@@ -94,7 +94,8 @@ Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<i
         const size_t b = k / per_sample, r = k % per_sample;
         return Status::Error("input: the model takes binary spikes, found " + std::to_string(input[k]) +
                              " at sample " + std::to_string(b) + ", taxel " +
-                             std::to_string(r / (size_t{in.channels} * in.time_bins)) + ", time bin " +
+                             std::to_string(r / (size_t{in.channels} * in.time_bins)) + ", channel " +
+                             std::to_string(r / in.time_bins % in.channels) + ", time bin " +
                              std::to_string(r % in.time_bins));
       }
     }

@@ -244,7 +244,7 @@ struct ShapeInference {
     if (bn.channels != in.dims.back()) {
       return where.Field("channels", Str(in.dims.back()) + " (the input's last axis)", Str(bn.channels));
     }
-    if (!(bn.eps > 0.f)) return where.Field("eps", "> 0", Str(bn.eps));
+    if (!(bn.eps > 0.f) || !std::isfinite(bn.eps)) return where.Field("eps", "a finite value > 0", Str(bn.eps));
     if (!(bn.alpha > 0.f) || !std::isfinite(bn.alpha)) return where.Field("alpha", "> 0", Str(bn.alpha));
     if (!(bn.v_th > 0.f) || !std::isfinite(bn.v_th)) return where.Field("v_th", "> 0", Str(bn.v_th));
     const std::vector<int64_t> shape = {bn.channels};

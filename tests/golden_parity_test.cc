@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "plan/plan_io.h"
 #include "tests/golden_case.h"
 
@@ -43,7 +45,9 @@ std::vector<Variant> Variants() {
 executor::Executor CompileThroughPlanFile(const GoldenCase& c, const compiler::CompileOptions& o) {
   auto compiled = testing::CompileGolden(c, o);
   EXPECT_TRUE(compiled.ok()) << compiled.status().message();
-  const std::string path = ::testing::TempDir() + "/golden_" + c.name + ".plan";
+  // ctest runs the variants as parallel processes: each writes its own file.
+  const std::string path = ::testing::TempDir() + "/golden_" + c.name + "_" +
+                           std::to_string(::getpid()) + ".plan";
   EXPECT_TRUE(plan::WritePlanFile(compiled->plan, path).ok());
   auto executor = executor::Executor::Load(path);
   EXPECT_TRUE(executor.ok()) << executor.status().message();

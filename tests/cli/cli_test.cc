@@ -1,0 +1,213 @@
+// The taxel command line end to end: every verb's help, compile -> inspect -> run -> bench on
+// the golden case, and clear errors with exit status 1 (and nothing half-written) on bad input.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+
+#include "support/tensor_io.h"
+#include "tests/test_paths.h"
+
+namespace taxel {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr
+};
+
+Outcome Taxel(const std::string& args) {
+  const std::string cmd = std::string(TAXEL_BINARY_DIR) + "/cli/taxel " + args + " 2>&1";
+  Outcome out;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.output.append(buf.data(), n);
+  const int status = pclose(pipe);
+  out.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return out;
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) / ("taxel_cli_" + std::to_string(::getpid()) + "_" +
+                                              ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string GoldenWeights() const { return testing::GoldenDir("sgnet_objects_mst_k3") + "/weights.safetensors"; }
+  std::string Model() const { return testing::ModelPath("tactile_sgnet_objects.pbtxt"); }
+  std::string CompilePlan() {
+    const std::string plan = Path("sgnet.plan");
+    const Outcome o = Taxel("compile " + Model() + " --weights " + GoldenWeights() + " -o " + plan + " -v");
+    EXPECT_EQ(o.exit_code, 0) << o.output;
+    EXPECT_NE(o.output.find("choose_conv_order: conv1"), std::string::npos) << o.output;
+    return plan;
+  }
+  fs::path dir_;
+};
+
+TEST_F(CliTest, EveryVerbHasHelp) {
+  const Outcome top = Taxel("--help");
+  EXPECT_EQ(top.exit_code, 0);
+  for (const char* verb : {"compile", "run", "inspect", "bench"}) {
+    EXPECT_NE(top.output.find(verb), std::string::npos) << verb;
+    const Outcome o = Taxel(std::string(verb) + " --help");
+    EXPECT_EQ(o.exit_code, 0) << verb;
+    EXPECT_NE(o.output.find("Usage"), std::string::npos) << o.output;
+  }
+  EXPECT_NE(Taxel("frobnicate").exit_code, 0);
+}
+
+TEST_F(CliTest, CompileRunMatchesTheReferencePredictions) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  const std::string input = testing::GoldenDir("sgnet_objects_mst_k3") + "/input.npy";
+  const Outcome o = Taxel("run " + plan + " " + input + " --json -p " + Path("pred.json"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  auto expected = ReadNpy(testing::GoldenDir("sgnet_objects_mst_k3") + "/expected_output.npy");
+  ASSERT_TRUE(expected.ok());
+  std::ifstream in(Path("pred.json"));
+  const nlohmann::json report = nlohmann::json::parse(in);
+  ASSERT_EQ(report["predictions"].size(), 4u);
+  for (size_t b = 0; b < 4; ++b) {
+    const float* row = expected->data.data() + b * 36;
+    const size_t want = std::max_element(row, row + 36) - row;  // first maximum, as taxel documents
+    EXPECT_EQ(report["predictions"][b]["predicted"].get<size_t>(), want) << "sample " << b;
+    for (size_t c = 0; c < 36; ++c) EXPECT_EQ(report["predictions"][b]["scores"][c].get<float>(), row[c]);
+  }
+}
+
+TEST_F(CliTest, RunsADirectoryWithAccuracyAndCsv) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  auto batch = ReadNpy(testing::GoldenDir("sgnet_objects_mst_k3") + "/input.npy");
+  ASSERT_TRUE(batch.ok());
+  auto expected = ReadNpy(testing::GoldenDir("sgnet_objects_mst_k3") + "/expected_output.npy");
+  ASSERT_TRUE(expected.ok());
+  fs::create_directories(Path("split"));
+  const size_t per = 39 * 2 * 250;
+  std::vector<size_t> predicted;
+  for (size_t b = 0; b < 2; ++b) {
+    const float* row = expected->data.data() + b * 36;
+    predicted.push_back(std::max_element(row, row + 36) - row);
+    // Label each sample with its reference prediction: expected accuracy 100%.
+    FloatTensor one{{39, 2, 250}, {batch->data.begin() + b * per, batch->data.begin() + (b + 1) * per}};
+    ASSERT_TRUE(WriteNpy(Path("split/sample_" + std::to_string(b) + "_label_" + std::to_string(predicted[b]) + ".npy"), one).ok());
+  }
+  for (const char* mode : {"batch", "stream"}) {
+    const Outcome o = Taxel("run " + plan + " " + Path("split") + " --mode " + mode + " -j 2 -p " + Path("p.csv"));
+    ASSERT_EQ(o.exit_code, 0) << o.output;
+    EXPECT_NE(o.output.find("accuracy: 100.00% (2/2)"), std::string::npos) << o.output;
+    EXPECT_NE(o.output.find("confusion matrix"), std::string::npos);
+    std::ifstream csv(Path("p.csv"));
+    std::string header, line;
+    std::getline(csv, header);
+    EXPECT_EQ(header, "file,label,predicted,correct");
+    std::getline(csv, line);
+    EXPECT_EQ(line, "sample_0_label_" + std::to_string(predicted[0]) + ".npy," + std::to_string(predicted[0]) + "," +
+                        std::to_string(predicted[0]) + ",1");
+  }
+}
+
+TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  const Outcome p = Taxel("inspect " + plan + " --json");
+  ASSERT_EQ(p.exit_code, 0) << p.output;
+  const nlohmann::json j = nlohmann::json::parse(p.output);
+  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["steps"][0]["in_width"], 78);
+  // Parameter count of the model, against the weights file itself.
+  const Outcome m = Taxel("inspect " + Model() + " --json");
+  if (m.exit_code == 0) {  // the model's own weights_file resolves only with ../shared beside the repo
+    auto weights = SafetensorsFile::Open(GoldenWeights());
+    ASSERT_TRUE(weights.ok());
+    uint64_t total = 0;
+    for (const std::string& name : weights->names()) total += weights->Get(name)->data.size();
+    EXPECT_EQ(nlohmann::json::parse(m.output)["parameters"].get<uint64_t>(), total);
+  }
+}
+
+TEST_F(CliTest, BenchWritesLatencyPercentiles) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  const std::string input = testing::GoldenDir("sgnet_objects_mst_k3") + "/input.npy";
+  const Outcome o = Taxel("bench " + plan + " " + input + " -n 3 --warmup 1 --json " + Path("b.json"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  std::ifstream in(Path("b.json"));
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["runs"], 3);
+  EXPECT_LE(j["latency"]["p50"].get<double>(), j["latency"]["max"].get<double>());
+  EXPECT_GT(j["synaptic_ops_per_sample"]["dense"].get<double>(), j["synaptic_ops_per_sample"]["event_driven"].get<double>());
+}
+
+TEST_F(CliTest, BadInputGivesAClearErrorAndExitOne) {
+  std::ofstream(Path("bad.pbtxt")) << "ir_version: 1\nlayers { nme: \"x\" }\n";
+  Outcome o = Taxel("compile " + Path("bad.pbtxt") + " -o " + Path("bad.plan"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("taxel: error: " + Path("bad.pbtxt") + ": line 2"), std::string::npos) << o.output;
+  EXPECT_FALSE(fs::exists(Path("bad.plan")));
+
+  o = Taxel("compile " + Path("missing.pbtxt"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("missing.pbtxt"), std::string::npos) << o.output;
+
+  std::ofstream(Path("newer.pbtxt")) << "ir_version: 7\n";
+  o = Taxel("compile " + Path("newer.pbtxt"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("version 7"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("up to version 1"), std::string::npos) << o.output;
+
+  std::ofstream(Path("garbage.plan")) << "not a plan";
+  o = Taxel("run " + Path("garbage.plan") + " " + Path("x.npy"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("not a taxel plan"), std::string::npos) << o.output;
+}
+
+TEST_F(CliTest, BadSamplesAreRefusedWithoutTouchingOutputs) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  ASSERT_TRUE(WriteNpy(Path("short.npy"), FloatTensor{{39, 2, 100}, std::vector<float>(39 * 2 * 100, 0.f)}).ok());
+  std::ofstream(Path("p.csv")) << "previous";
+  Outcome o = Taxel("run " + plan + " " + Path("short.npy") + " -p " + Path("p.csv"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("expected shape [batch, 39, 2, 250]"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("[1, 39, 2, 100]"), std::string::npos) << o.output;
+  std::ifstream kept(Path("p.csv"));
+  std::string content((std::istreambuf_iterator<char>(kept)), {});
+  EXPECT_EQ(content, "previous");
+
+  // A truncated sample: the header promises more data than the file holds.
+  auto bytes = ReadFileToString(testing::GoldenDir("sgnet_objects_mst_k3") + "/input.npy");
+  ASSERT_TRUE(bytes.ok());
+  std::ofstream(Path("trunc.npy"), std::ios::binary) << bytes->substr(0, 1000);
+  o = Taxel("run " + plan + " " + Path("trunc.npy"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("trunc.npy"), std::string::npos) << o.output;
+
+  // Non-binary values for a binary-spike model.
+  ASSERT_TRUE(WriteNpy(Path("real.npy"), FloatTensor{{39, 2, 250}, std::vector<float>(39 * 2 * 250, 0.5f)}).ok());
+  o = Taxel("run " + plan + " " + Path("real.npy"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("binary spikes, found 0.5"), std::string::npos) << o.output;
+
+  // A compile that fails leaves an existing plan as it was.
+  const auto before = fs::file_size(plan);
+  std::ofstream(Path("bad.pbtxt")) << "ir_version: 1\n";
+  EXPECT_EQ(Taxel("compile " + Path("bad.pbtxt") + " -o " + plan).exit_code, 1);
+  EXPECT_EQ(fs::file_size(plan), before);
+  EXPECT_EQ(Taxel("compile " + Model() + " --weights " + GoldenWeights() + " -o " + Path("no/such/dir/x.plan")).exit_code, 1);
+}
+
+}  // namespace
+}  // namespace taxel
