@@ -33,7 +33,7 @@ const std::vector<float>& RealBins() {
   return bins;
 }
 
-enum class ConvKernel { kReference, kHopsOnInputs, kHopsOnOutputs, kEventColumns };
+enum class ConvKernel { kReference, kHopsOnInputs, kHopsOnInputsEvents, kHopsOnOutputs, kEventColumns };
 
 void BM_GraphConv(benchmark::State& state, ConvKernel kernel) {
   const auto order = kernel == ConvKernel::kEventColumns ? std::optional(ir::ConvOrder::kEventColumns)
@@ -51,6 +51,11 @@ void BM_GraphConv(benchmark::State& state, ConvKernel kernel) {
     switch (kernel) {
       case ConvKernel::kReference: kernels::reference::GraphConv(*op, x, out.data()); break;
       case ConvKernel::kHopsOnInputs: kernels::GraphConvHopsOnInputs(*op, x, out.data(), scratch.data()); break;
+      case ConvKernel::kHopsOnInputsEvents: {
+        const uint32_t n = kernels::GatherActive(x, width, active.data());
+        kernels::GraphConvHopsOnInputsEvents(*op, active.data(), n, out.data(), scratch.data());
+        break;
+      }
       case ConvKernel::kHopsOnOutputs: kernels::GraphConvHopsOnOutputs(*op, x, out.data(), scratch.data()); break;
       case ConvKernel::kEventColumns: {
         const uint32_t n = kernels::GatherActive(x, width, active.data());
@@ -65,6 +70,7 @@ void BM_GraphConv(benchmark::State& state, ConvKernel kernel) {
 }
 BENCHMARK_CAPTURE(BM_GraphConv, reference, ConvKernel::kReference);
 BENCHMARK_CAPTURE(BM_GraphConv, hops_on_inputs, ConvKernel::kHopsOnInputs);
+BENCHMARK_CAPTURE(BM_GraphConv, hops_on_inputs_events, ConvKernel::kHopsOnInputsEvents);
 BENCHMARK_CAPTURE(BM_GraphConv, hops_on_outputs, ConvKernel::kHopsOnOutputs);
 BENCHMARK_CAPTURE(BM_GraphConv, event_columns, ConvKernel::kEventColumns);
 

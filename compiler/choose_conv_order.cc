@@ -10,17 +10,30 @@ ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary
                             const ConvCostModel& model) {
   const double n = nodes, in = conv.in_channels, out = conv.out_channels, k = conv.k;
   const double nnz = conv.propagation ? static_cast<double>(conv.propagation->column.size()) : n;
+  double density = model.expected_input_density;
+  // A max over a window of bins has an event when any bin has one (independent bins: an
+  // upper bound, since events cluster in time).
+  if (conv.fused_input_pool) density = 1.0 - std::pow(1.0 - density, conv.fused_input_pool->window);
+  // A float read from a table too large for L1 costs about one more operation (measured with
+  // bench/ BM_GraphConv: the event-columns table streams from L2, the others stay in L1).
+  const double l1 = static_cast<double>(model.l1_bytes);
+  auto streamed = [&](double table_floats, double floats_read) {
+    return table_floats * sizeof(float) > l1 ? floats_read : 0.0;
+  };
   ConvCosts costs;
-  // Multiply-adds per time step.
-  costs.hops_on_inputs = k * nnz * in + n * (k + 1) * in * out;
-  costs.hops_on_outputs = n * (k + 1) * in * out + k * nnz * out;
-  const double column_bytes = n * in * n * out * sizeof(float);
-  if (binary_input && column_bytes <= static_cast<double>(model.max_event_column_bytes)) {
-    double density = model.expected_input_density;
-    // A max over a window of bins has an event when any bin has one (independent bins: an
-    // upper bound, since events cluster in time).
-    if (conv.fused_input_pool) density = 1.0 - std::pow(1.0 - density, conv.fused_input_pool->window);
-    costs.event_columns = density * n * in * n * out + n * out;  // one add per active input
+  const double projection = n * (k + 1) * in * out;  // sum_k Z_k W_k^T, every term
+  if (binary_input) {
+    // Each input event adds column j of P^0..P^K (n floats each).
+    const double column_adds = density * n * in * (k + 1) * n;
+    costs.hops_on_inputs = column_adds + streamed((k + 1) * n * n, column_adds) + projection;
+  } else {
+    costs.hops_on_inputs = k * nnz * in + projection;
+  }
+  costs.hops_on_outputs = projection + k * nnz * out;
+  const double column_floats = n * in * n * out;
+  if (binary_input && column_floats * sizeof(float) <= static_cast<double>(model.max_event_column_bytes)) {
+    const double adds = density * column_floats;  // one row of n*out per active input
+    costs.event_columns = adds + streamed(column_floats, adds) + n * out;
   }
   return costs;
 }

@@ -32,9 +32,11 @@ Status FusePoolIntoConv(ir::Model& model, PassLog& log);
 struct ConvCostModel {
   double expected_input_density = 0.08;  // fraction of input bins with an event (EvTouch: ~0.076)
   uint64_t max_event_column_bytes = uint64_t{64} << 20;
+  uint64_t l1_bytes = uint64_t{32} << 10;  // tables larger than this stream from L2 or beyond
 };
 struct ConvCosts {
-  double hops_on_inputs = 0, hops_on_outputs = 0, event_columns = -1;  // ops per step; -1 n/a
+  // Operations per time step (multiply-adds, adds, and floats streamed from beyond L1); -1: n/a.
+  double hops_on_inputs = 0, hops_on_outputs = 0, event_columns = -1;
 };
 ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
                             const ConvCostModel& model);

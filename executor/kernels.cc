@@ -66,7 +66,7 @@ namespace {
 // active row streams past, instead of loading and storing the output once per row. GCC vector
 // types keep the compiler from vectorizing across rows (with gathers) instead.
 typedef float Vec16 __attribute__((vector_size(64)));
-constexpr uint32_t kLanes = 16, kVectors = 4, kBlock = kLanes * kVectors;
+constexpr uint32_t kLanes = 16, kVectors = 4, kBlock = kLanes * kVectors;  // conv: 64 channels
 
 inline Vec16 Load(const float* p) {
   Vec16 v;
@@ -75,42 +75,33 @@ inline Vec16 Load(const float* p) {
 }
 inline void Store(float* p, Vec16 v) { std::memcpy(p, &v, sizeof v); }
 
-// out[0..width) += sum_t z[t] * w[t][0..width) (z == nullptr: all ones), terms in order.
-void AccumulateRows(const float* const* w, const float* z, uint32_t terms, uint32_t width,
-                    float* __restrict out) {
-  uint32_t begin = 0;
-  for (; begin + kBlock <= width; begin += kBlock) {
-    Vec16 acc[kVectors];
-    for (uint32_t v = 0; v < kVectors; ++v) acc[v] = Load(out + begin + v * kLanes);
-    if (z) {
-      for (uint32_t t = 0; t < terms; ++t) {
-        const float* row = w[t] + begin;
-        const float zt = z[t];
-        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += zt * Load(row + v * kLanes);
-      }
-    } else {
-      for (uint32_t t = 0; t < terms; ++t) {
-        const float* row = w[t] + begin;
-        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += Load(row + v * kLanes);
-      }
-    }
-    for (uint32_t v = 0; v < kVectors; ++v) Store(out + begin + v * kLanes, acc[v]);
+// out[begin, begin + V*16) += rows[a][same range] for every active a, in V registers.
+template <uint32_t V>
+void AddRowsBlock(const float* rows, uint32_t row_width, const uint32_t* active, uint32_t count,
+                  uint32_t begin, float* __restrict out) {
+  Vec16 acc[V];
+  for (uint32_t v = 0; v < V; ++v) acc[v] = Load(out + begin + v * kLanes);
+  for (uint32_t a = 0; a < count; ++a) {
+    const float* row = rows + size_t{active[a]} * row_width + begin;
+    for (uint32_t v = 0; v < V; ++v) acc[v] += Load(row + v * kLanes);
   }
-  for (uint32_t t = 0; t < terms && begin < width; ++t) {
-    for (uint32_t i = begin; i < width; ++i) out[i] += z ? z[t] * w[t][i] : w[t][i];
-  }
+  for (uint32_t v = 0; v < V; ++v) Store(out + begin + v * kLanes, acc[v]);
 }
 
 }  // namespace
 
 void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint32_t count,
              float* __restrict out) {
-  constexpr uint32_t kChunk = 64;  // row pointers gathered per pass
-  const float* row_ptrs[kChunk];
-  for (uint32_t first = 0; first < count; first += kChunk) {
-    const uint32_t n = std::min(kChunk, count - first);
-    for (uint32_t a = 0; a < n; ++a) row_ptrs[a] = rows + size_t{active[first + a]} * row_width;
-    AccumulateRows(row_ptrs, nullptr, n, row_width, out);
+  // Wide blocks first, so that a row of a narrow layer (128 outputs: 512 bytes) is read in one
+  // sequential sweep; the sum for each output is in active order whatever the blocking.
+  uint32_t begin = 0;
+  for (; begin + 8 * kLanes <= row_width; begin += 8 * kLanes) AddRowsBlock<8>(rows, row_width, active, count, begin, out);
+  for (; begin + 2 * kLanes <= row_width; begin += 2 * kLanes) AddRowsBlock<2>(rows, row_width, active, count, begin, out);
+  if (begin < row_width) {
+    for (uint32_t a = 0; a < count; ++a) {
+      const float* __restrict row = rows + size_t{active[a]} * row_width;
+      for (uint32_t i = begin; i < row_width; ++i) out[i] += row[i];
+    }
   }
 }
 
@@ -122,27 +113,29 @@ uint32_t GraphConvScratchSize(const plan::GraphConvOp& op) {
 namespace {
 
 // out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q], per taxel; z is channel-major.
+// Every term is taken, zero or not: a zero term adds exactly +-0, and skipping it costs more in
+// data-dependent branches than the multiply-add it saves. Terms are summed in (k, q) order.
 void ProjectHops(const plan::GraphConvOp& op, const float* z, float* __restrict out) {
-  const uint32_t n = op.nodes, in = op.in_channels, co = op.out_channels;
-  const float* terms_w[64];
-  float terms_z[64];
+  const uint32_t n = op.nodes, co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
+  const float* w = op.hop_weights.data();
   for (uint32_t i = 0; i < n; ++i) {
     float* __restrict o = out + size_t{i} * co;
-    std::memcpy(o, op.bias.data(), co * sizeof(float));
-    uint32_t terms = 0;
-    for (uint32_t kq = 0; kq < (op.hops + 1) * in; ++kq) {
-      if (terms == 64) {  // flush: wide layers have more terms than the local arrays hold
-        AccumulateRows(terms_w, terms_z, terms, co, o);
-        terms = 0;
+    uint32_t begin = 0;
+    for (; begin + kBlock <= co; begin += kBlock) {
+      Vec16 acc[kVectors];
+      for (uint32_t v = 0; v < kVectors; ++v) acc[v] = Load(op.bias.data() + begin + v * kLanes);
+      for (uint32_t t = 0; t < terms; ++t) {
+        const float zt = z[size_t{t} * n + i];
+        const float* row = w + size_t{t} * co + begin;
+        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += zt * Load(row + v * kLanes);
       }
-      // Zero terms are skipped without a branch: whether a taxel saw an event within k hops
-      // is data-dependent and would be mispredicted about half the time.
-      const float zv = z[size_t{kq} * n + i];
-      terms_w[terms] = op.hop_weights.data() + size_t{kq} * co;
-      terms_z[terms] = zv;
-      terms += zv != 0.f;
+      for (uint32_t v = 0; v < kVectors; ++v) Store(o + begin + v * kLanes, acc[v]);
     }
-    AccumulateRows(terms_w, terms_z, terms, co, o);
+    for (uint32_t c = begin; c < co; ++c) {
+      float acc = op.bias[c];
+      for (uint32_t t = 0; t < terms; ++t) acc += z[size_t{t} * n + i] * w[size_t{t} * co + c];
+      o[c] = acc;
+    }
   }
 }
 

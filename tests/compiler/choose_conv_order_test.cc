@@ -29,12 +29,25 @@ ir::TagConv HandConv() {
 
 TEST(EstimateConvCosts, HandComputed) {
   const compiler::ConvCosts c = compiler::EstimateConvCosts(HandConv(), 4, true, {});
-  // K*nnz*in + N*(K+1)*in*out = 2*6*2 + 4*3*2*3 = 24 + 72
-  EXPECT_DOUBLE_EQ(c.hops_on_inputs, 96);
+  // Binary input, event-driven propagation: density*N*in*(K+1)*N + N*(K+1)*in*out
+  //   = 0.08*4*2*3*4 + 4*3*2*3 = 7.68 + 72 (the P^k columns, 192 bytes, stay in L1)
+  EXPECT_NEAR(c.hops_on_inputs, 79.68, 1e-9);
+  // Real-valued input: K*nnz*in + N*(K+1)*in*out = 2*6*2 + 72
+  EXPECT_DOUBLE_EQ(compiler::EstimateConvCosts(HandConv(), 4, false, {}).hops_on_inputs, 96);
   // N*(K+1)*in*out + K*nnz*out = 72 + 2*6*3 = 72 + 36
   EXPECT_DOUBLE_EQ(c.hops_on_outputs, 108);
   // density * N*in*N*out + N*out = 0.08 * 96 + 12
   EXPECT_NEAR(c.event_columns, 19.68, 1e-9);
+}
+
+TEST(EstimateConvCosts, TablesLargerThanL1CountTheirReads) {
+  compiler::ConvCostModel model;
+  model.l1_bytes = 383;  // the event columns (384 bytes) no longer fit, the P^k columns (192) do
+  const compiler::ConvCosts c = compiler::EstimateConvCosts(HandConv(), 4, true, model);
+  EXPECT_NEAR(c.event_columns, 2 * 0.08 * 96 + 12, 1e-9);
+  EXPECT_NEAR(c.hops_on_inputs, 79.68, 1e-9);
+  model.l1_bytes = 191;
+  EXPECT_NEAR(compiler::EstimateConvCosts(HandConv(), 4, true, model).hops_on_inputs, 2 * 7.68 + 72, 1e-9);
 }
 
 TEST(EstimateConvCosts, WithoutAnOperatorNnzIsN) {
@@ -65,7 +78,8 @@ TEST(EstimateConvCosts, DensityAndFusedPooling) {
 }
 
 // The small network: N = 10, ring with chords (28 directed edges), K = 3, in = 2, out = 8:
-//   hops-on-inputs  = 3*28*2 + 10*4*2*8 = 168 + 640 = 808
+//   hops-on-inputs  = 3*28*2 + 10*4*2*8 = 168 + 640 = 808 (real-valued input)
+//                   = density * 10*2*4*10 + 640 = 800 density + 640 (binary: 704 at 0.08)
 //   hops-on-outputs = 640 + 3*28*8 = 640 + 672 = 1312
 //   event-columns   = density * 10*2*10*8 + 10*8 = 1600 density + 80 (208 at density 0.08)
 ir::ConvOrder ChosenOrder(const ir::Model& model, double density, compiler::PassLog* log = nullptr) {
@@ -88,9 +102,10 @@ ir::Model Network(bool binary, uint32_t channels = 2, uint32_t conv_out = 8, uin
 TEST(ChooseConvOrderPass, ChoiceFlipsWithExpectedDensity) {
   const ir::Model model = Network(true);
   EXPECT_EQ(ChosenOrder(model, 0.08), ir::ConvOrder::kEventColumns);
-  EXPECT_EQ(ChosenOrder(model, 0.4), ir::ConvOrder::kEventColumns);   // 720 < 808
-  EXPECT_EQ(ChosenOrder(model, 0.5), ir::ConvOrder::kHopsOnInputs);   // 880 > 808
-  EXPECT_EQ(ChosenOrder(model, 1.0), ir::ConvOrder::kHopsOnInputs);
+  EXPECT_EQ(ChosenOrder(model, 0.6), ir::ConvOrder::kEventColumns);   // 1040 < 1120
+  EXPECT_EQ(ChosenOrder(model, 0.8), ir::ConvOrder::kHopsOnInputs);   // 1360 > 1280
+  // Every bin active: propagating the events costs more than propagating 8 output channels.
+  EXPECT_EQ(ChosenOrder(model, 1.0), ir::ConvOrder::kHopsOnOutputs);  // 1440 > 1312
 }
 
 TEST(ChooseConvOrderPass, RealValuedInputNeverUsesEventColumns) {
@@ -104,7 +119,7 @@ TEST(ChooseConvOrderPass, LogsTheThreeCosts) {
   compiler::PassLog log;
   ChosenOrder(Network(true), 0.08, &log);
   EXPECT_NE(std::find(log.begin(), log.end(),
-                      "choose_conv_order: conv1: hops-on-inputs 808, hops-on-outputs 1312, "
+                      "choose_conv_order: conv1: hops-on-inputs 704, hops-on-outputs 1312, "
                       "event-columns 208 ops/step -> event-columns"),
             log.end())
       << ::testing::PrintToString(log);
