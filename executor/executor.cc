@@ -14,6 +14,13 @@ std::string ShapeString(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
+// Branch-free so that it vectorizes: the check runs over every value of a batch.
+bool AllZeroOrOne(const float* x, size_t n) {
+  int bad = 0;
+  for (size_t i = 0; i < n; ++i) bad |= (x[i] != 0.f) & (x[i] != 1.f);
+  return bad == 0;
+}
+
 // Runs samples [begin, end) with one stream; writes only those samples' slots of `result`.
 void RunSamples(const Executor& executor, const float* input, size_t begin, size_t end,
                 BatchResult& result) {
@@ -31,7 +38,7 @@ void RunSamples(const Executor& executor, const float* input, size_t begin, size
     std::fill(seen.begin(), seen.end(), false);
     for (uint32_t t = 0; t < t_bins; ++t) {
       // Inputs were checked for shape and values before the threads started.
-      (void)stream.Push(bins.data() + size_t{t} * width, width);
+      stream.PushUnchecked(bins.data() + size_t{t} * width);
       if (result.trace.empty()) continue;
       for (uint32_t s = 0; s < stream.steps_run_last_push(); ++s) {
         StepTrace& trace = result.trace[s];
@@ -88,7 +95,7 @@ Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<i
   }
   const size_t batch = static_cast<size_t>(got[0]);
   const size_t per_sample = size_t{in.width()} * in.time_bins;
-  if (in.binary) {
+  if (in.binary && !AllZeroOrOne(input, batch * per_sample)) {
     for (size_t k = 0; k < batch * per_sample; ++k) {
       if (input[k] != 0.f && input[k] != 1.f) {
         const size_t b = k / per_sample, r = k % per_sample;

@@ -17,6 +17,9 @@ class Stream {
  public:
   // Feeds one time bin: taxels*channels values, taxel-major (value [taxel][channel]).
   Status Push(const float* bin, size_t size);
+  // Push without its checks, for bins already known to hold taxels*channels values (and only
+  // 0/1 for a binary-spike plan), e.g. validated once for a whole recording.
+  void PushUnchecked(const float* bin);
   // Scores so far (spike rates over the steps seen, or per-class votes); updated by Push.
   const std::vector<float>& scores();
   uint32_t predicted_class();  // argmax of scores(); the lowest index on ties

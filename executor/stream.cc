@@ -71,7 +71,6 @@ Status Stream::Push(const float* bin, size_t size) {
                          " taxels x " + std::to_string(in.channels) + " channels = " +
                          std::to_string(in.width()) + " values, found " + std::to_string(size));
   }
-  uint32_t active_count = 0;
   if (in.binary) {
     for (uint32_t i = 0; i < in.width(); ++i) {
       if (bin[i] != 0.f && bin[i] != 1.f) {
@@ -81,24 +80,30 @@ Status Stream::Push(const float* bin, size_t size) {
                              std::to_string(bins_seen_));
       }
     }
-    active_count = kernels::GatherActive(bin, in.width(), input_active_.data());
   }
+  PushUnchecked(bin);
+  return Status::Ok();
+}
+
+void Stream::PushUnchecked(const float* bin) {
+  const plan::InputSpec& in = plan_->input;
+  const uint32_t active_count = in.binary ? kernels::GatherActive(bin, in.width(), input_active_.data()) : 0;
   ++bins_seen_;
   scores_fresh_ = false;
   const float* x = bin;
   const uint32_t* active = input_active_.data();
+  uint32_t count = active_count;
   bool has_active = in.binary;
   steps_run_ = 0;
   for (size_t i = 0; i < states_.size(); ++i) {
-    if (!RunStep(i, x, active, active_count, has_active)) break;
+    if (!RunStep(i, x, active, count, has_active)) break;
     ++steps_run_;
     const StepState& s = states_[i];
     x = s.out.data();
     active = s.active.data();
-    active_count = s.active_count;
+    count = s.active_count;
     has_active = s.has_active;
   }
-  return Status::Ok();
 }
 
 bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count,
