@@ -66,11 +66,12 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
   if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs) {
     // Event-driven propagation: an input event at taxel j adds column j of each P^k.
     const std::vector<double> powers = DensePowers(p, conv.k);
-    op.hop_columns.resize(powers.size());
+    const size_t stride = op.padded_nodes();
+    op.hop_columns.assign((conv.k + 1) * nodes * stride, 0.f);
     for (uint32_t k = 0; k <= conv.k; ++k) {
       for (size_t i = 0; i < nodes; ++i) {
         for (size_t j = 0; j < nodes; ++j) {
-          op.hop_columns[(k * nodes + j) * nodes + i] = static_cast<float>(powers[(k * nodes + i) * nodes + j]);
+          op.hop_columns[(k * nodes + j) * stride + i] = static_cast<float>(powers[(k * nodes + i) * nodes + j]);
         }
       }
     }

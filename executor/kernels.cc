@@ -107,7 +107,8 @@ void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint
 
 uint32_t GraphConvScratchSize(const plan::GraphConvOp& op) {
   const uint32_t n = op.nodes;
-  return std::max((op.hops + 1) * n * op.in_channels, 2 * n * op.out_channels);  // z, or Horner pair
+  // z (padded for the event-driven form), or the Horner pair of hops on outputs.
+  return std::max((op.hops + 1) * op.padded_nodes() * op.in_channels, 2 * n * op.out_channels);
 }
 
 namespace {
@@ -115,7 +116,7 @@ namespace {
 // out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q], per taxel; z is channel-major.
 // Every term is taken, zero or not: a zero term adds exactly +-0, and skipping it costs more in
 // data-dependent branches than the multiply-add it saves. Terms are summed in (k, q) order.
-void ProjectHops(const plan::GraphConvOp& op, const float* z, float* __restrict out) {
+void ProjectHops(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, float* __restrict out) {
   const uint32_t n = op.nodes, co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
   const float* w = op.hop_weights.data();
   for (uint32_t i = 0; i < n; ++i) {
@@ -125,7 +126,7 @@ void ProjectHops(const plan::GraphConvOp& op, const float* z, float* __restrict 
       Vec16 acc[kVectors];
       for (uint32_t v = 0; v < kVectors; ++v) acc[v] = Load(op.bias.data() + begin + v * kLanes);
       for (uint32_t t = 0; t < terms; ++t) {
-        const float zt = z[size_t{t} * n + i];
+        const float zt = z[size_t{t} * z_stride + i];
         const float* row = w + size_t{t} * co + begin;
         for (uint32_t v = 0; v < kVectors; ++v) acc[v] += zt * Load(row + v * kLanes);
       }
@@ -133,7 +134,7 @@ void ProjectHops(const plan::GraphConvOp& op, const float* z, float* __restrict 
     }
     for (uint32_t c = begin; c < co; ++c) {
       float acc = op.bias[c];
-      for (uint32_t t = 0; t < terms; ++t) acc += z[size_t{t} * n + i] * w[size_t{t} * co + c];
+      for (uint32_t t = 0; t < terms; ++t) acc += z[size_t{t} * z_stride + i] * w[size_t{t} * co + c];
       o[c] = acc;
     }
   }
@@ -159,25 +160,25 @@ void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* _
       }
     }
   }
-  ProjectHops(op, z, out);
+  ProjectHops(op, z, n, out);
 }
 
 void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
                                  float* __restrict out, float* scratch) {
-  const uint32_t n = op.nodes, in = op.in_channels;
-  float* __restrict z = scratch;
-  std::fill(z, z + size_t{op.hops + 1} * in * n, 0.f);
-  // Each input event at taxel j adds column j of every P^k: a few short contiguous adds
-  // instead of K sparse products over the whole graph.
+  const uint32_t n = op.nodes, in = op.in_channels, stride = op.padded_nodes();
+  float* __restrict z = scratch;  // z[k][q][i], rows padded to `stride`
+  std::fill(z, z + size_t{op.hops + 1} * in * stride, 0.f);
+  // Each input event at taxel j adds column j of every P^k: a few whole-vector adds instead of
+  // K sparse products over the whole graph.
   for (uint32_t a = 0; a < count; ++a) {
     const uint32_t j = active[a] / in, q = active[a] % in;
     for (uint32_t k = 0; k <= op.hops; ++k) {
-      const float* __restrict column = op.hop_columns.data() + (size_t{k} * n + j) * n;
-      float* __restrict zk = z + (size_t{k} * in + q) * n;
-      for (uint32_t i = 0; i < n; ++i) zk[i] += column[i];
+      const float* column = op.hop_columns.data() + (size_t{k} * n + j) * stride;
+      float* zk = z + (size_t{k} * in + q) * stride;
+      for (uint32_t i = 0; i < stride; i += kLanes) Store(zk + i, Load(zk + i) + Load(column + i));
     }
   }
-  ProjectHops(op, z, out);
+  ProjectHops(op, z, stride, out);
 }
 
 void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,

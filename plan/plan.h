@@ -43,8 +43,10 @@ struct GraphConvOp {
   std::vector<uint32_t> column;
   std::vector<float> value;
   std::vector<float> hop_weights;  // [K+1][in][out]
-  // Binary input, hops on inputs: column j of P^k, [K+1][nodes j][nodes i] = P^k[i][j].
+  // Binary input, hops on inputs: column j of P^k, [K+1][nodes j][padded_nodes() i] = P^k[i][j],
+  // each column zero-padded to a multiple of 16 floats so that adding one is whole vectors.
   std::vector<float> hop_columns;
+  uint32_t padded_nodes() const { return (nodes + 15) / 16 * 16; }
   std::vector<float> bias;         // [out] (zeros when the model has none)
   // kEventColumns: row (node*in + channel) of the folded operator, [nodes*in][nodes*out].
   std::vector<float> event_columns;

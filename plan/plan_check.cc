@@ -40,7 +40,7 @@ struct OpChecker {
     }
     TAXEL_RETURN_IF_ERROR(Size("hop weights", (op.hops + 1) * in * out, op.hop_weights.size()));
     if (!op.hop_columns.empty()) {
-      TAXEL_RETURN_IF_ERROR(Size("hop columns", (op.hops + 1) * n * n, op.hop_columns.size()));
+      TAXEL_RETURN_IF_ERROR(Size("hop columns", (op.hops + 1) * n * op.padded_nodes(), op.hop_columns.size()));
     }
     TAXEL_RETURN_IF_ERROR(Size("row_begin", n + 1, op.row_begin.size()));
     TAXEL_RETURN_IF_ERROR(Size("value", op.column.size(), op.value.size()));
