@@ -137,9 +137,13 @@ int InspectPlan(const std::string& path, bool json) {
                      {"in_width", step.in_width}, {"out_width", step.out_width},
                      {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
   }
+  auto exec = executor::Executor::Create(*plan, path);
+  if (!exec.ok()) return ReportError(exec.status());
+  const size_t state_bytes = exec->NewStream().state_bytes();
   if (json) {
     std::printf("%s\n", nlohmann::json({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
-                                        {"steps", steps}, {"parameter_bytes", floats * 4}}).dump(1).c_str());
+                                        {"steps", steps}, {"parameter_bytes", floats * 4},
+                                        {"stream_state_bytes", state_bytes}}).dump(1).c_str());
     return 0;
   }
   std::printf("plan %s (version %u, model %s): input %u taxels x %u channels x %u bins, %s\n", path.c_str(),
@@ -152,7 +156,8 @@ int InspectPlan(const std::string& path, bool json) {
                 s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
                 static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()));
   }
-  std::printf("parameters: %.1f KiB\n", floats * 4 / 1024.0);
+  std::printf("parameters: %.1f KiB; state per stream: %.1f KiB (allocated once, none per step)\n",
+              floats * 4 / 1024.0, state_bytes / 1024.0);
   return 0;
 }
 

@@ -25,6 +25,7 @@ class Stream {
   uint32_t predicted_class();  // argmax of scores(); the lowest index on ties
   void Reset();
   uint64_t bins_seen() const { return bins_seen_; }
+  size_t state_bytes() const;  // everything the stream allocated once, for sizing a target
 
   // Introspection for tests and tracing: how many plan steps ran on the last Push, a step's
   // current output and (LIF steps) membrane.

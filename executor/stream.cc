@@ -48,6 +48,15 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
   scores_.assign(p.num_outputs(), 0.f);
 }
 
+size_t Stream::state_bytes() const {
+  size_t bytes = input_active_.size() * sizeof(uint32_t) + scores_.size() * sizeof(float);
+  for (const StepState& s : states_) {
+    bytes += (s.out.size() + s.membrane.size() + s.window.size() + s.pooled.size() + s.scratch.size()) * sizeof(float) +
+             (s.active.size() + s.pooled_active.size()) * sizeof(uint32_t) + s.rate_sums.size() * sizeof(double);
+  }
+  return bytes;
+}
+
 void Stream::Reset() {
   for (StepState& s : states_) {
     std::fill(s.out.begin(), s.out.end(), 0.f);
