@@ -113,29 +113,49 @@ uint32_t GraphConvScratchSize(const plan::GraphConvOp& op) {
 
 namespace {
 
+// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q] for taxels i0..i0+N-1 together: the N
+// taxels share every weight load, and their N * kVectors independent sums keep the adders busy
+// (one taxel alone waits on its own add latency).
+template <uint32_t N>
+void ProjectHopsBlock(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, uint32_t i0,
+                      uint32_t begin, float* __restrict out) {
+  const uint32_t co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
+  Vec16 acc[N][kVectors];
+  for (uint32_t v = 0; v < kVectors; ++v) {
+    const Vec16 bias = Load(op.bias.data() + begin + v * kLanes);
+    for (uint32_t m = 0; m < N; ++m) acc[m][v] = bias;
+  }
+  for (uint32_t t = 0; t < terms; ++t) {
+    const float* row = op.hop_weights.data() + size_t{t} * co + begin;
+    const float* zt = z + size_t{t} * z_stride + i0;
+    for (uint32_t v = 0; v < kVectors; ++v) {
+      const Vec16 w = Load(row + v * kLanes);
+      for (uint32_t m = 0; m < N; ++m) acc[m][v] += zt[m] * w;
+    }
+  }
+  for (uint32_t m = 0; m < N; ++m) {
+    for (uint32_t v = 0; v < kVectors; ++v) Store(out + size_t{i0 + m} * co + begin + v * kLanes, acc[m][v]);
+  }
+}
+
 // out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q], per taxel; z is channel-major.
 // Every term is taken, zero or not: a zero term adds exactly +-0, and skipping it costs more in
 // data-dependent branches than the multiply-add it saves. Terms are summed in (k, q) order.
 void ProjectHops(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, float* __restrict out) {
   const uint32_t n = op.nodes, co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
   const float* w = op.hop_weights.data();
+  uint32_t begin = 0;
+  for (; begin + kBlock <= co; begin += kBlock) {
+    uint32_t i = 0;
+    for (; i + 4 <= n; i += 4) ProjectHopsBlock<4>(op, z, z_stride, i, begin, out);
+    for (; i < n; ++i) ProjectHopsBlock<1>(op, z, z_stride, i, begin, out);
+  }
+  if (begin == co) return;
   for (uint32_t i = 0; i < n; ++i) {
-    float* __restrict o = out + size_t{i} * co;
-    uint32_t begin = 0;
-    for (; begin + kBlock <= co; begin += kBlock) {
-      Vec16 acc[kVectors];
-      for (uint32_t v = 0; v < kVectors; ++v) acc[v] = Load(op.bias.data() + begin + v * kLanes);
-      for (uint32_t t = 0; t < terms; ++t) {
-        const float zt = z[size_t{t} * z_stride + i];
-        const float* row = w + size_t{t} * co + begin;
-        for (uint32_t v = 0; v < kVectors; ++v) acc[v] += zt * Load(row + v * kLanes);
-      }
-      for (uint32_t v = 0; v < kVectors; ++v) Store(o + begin + v * kLanes, acc[v]);
-    }
     for (uint32_t c = begin; c < co; ++c) {
       float acc = op.bias[c];
       for (uint32_t t = 0; t < terms; ++t) acc += z[size_t{t} * z_stride + i] * w[size_t{t} * co + c];
-      o[c] = acc;
+      out[size_t{i} * co + c] = acc;
     }
   }
 }
