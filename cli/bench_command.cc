@@ -35,24 +35,47 @@ Percentiles Summarize(std::vector<double> v) {
   return p;
 }
 
-// Accumulates a sample really needs when every binary input is handled event by event: each
-// input event or spike adds one weight per outgoing synapse. Dense: every synapse every step.
+// Synaptic operations a sample really needs when every binary input is handled event by event:
+// each input event or spike adds one weight per outgoing synapse (for the graph conv, the
+// nonzeros of the folded operator's column). Dense: every synapse at every step.
 struct SynapticOps {
   double event_driven = 0, dense = 0;
 };
 
-// Input events per sample after max-pooling over time (what a fused pool+conv consumes).
-double PooledEvents(const SampleSet& samples, uint32_t window, uint32_t stride) {
+// Events per input (taxel, channel) per sample, after max-pooling over time when the conv reads
+// its input through a window (what a fused pool+conv consumes).
+std::vector<double> EventsPerInput(const SampleSet& samples, uint32_t window, uint32_t stride) {
+  const size_t width = static_cast<size_t>(samples.sample_shape[0] * samples.sample_shape[1]);
   const size_t t_bins = static_cast<size_t>(samples.sample_shape[2]);
-  const size_t series = samples.data.size() / t_bins;
-  double events = 0;
-  for (size_t s = 0; s < series; ++s) {
-    const float* x = samples.data.data() + s * t_bins;
-    for (size_t start = 0; start + window <= t_bins; start += stride) {
-      events += std::any_of(x + start, x + start + window, [](float v) { return v != 0.f; });
+  std::vector<double> events(width, 0.0);
+  for (size_t s = 0; s < samples.size(); ++s) {
+    for (size_t i = 0; i < width; ++i) {
+      const float* x = samples.data.data() + (s * width + i) * t_bins;
+      for (size_t start = 0; start + window <= t_bins; start += stride) {
+        events[i] += std::any_of(x + start, x + start + window, [](float v) { return v != 0.f; });
+      }
     }
   }
-  return events / samples.size();
+  for (double& e : events) e /= static_cast<double>(samples.size());
+  return events;
+}
+
+// Outputs one input event of the conv reaches: taxels within K hops (nonzero P^k) times channels.
+double ConvFanOut(const plan::GraphConvOp& conv, uint32_t input) {
+  const uint32_t n = conv.nodes, co = conv.out_channels;
+  if (!conv.event_columns.empty()) {
+    const float* row = conv.event_columns.data() + size_t{input} * n * co;
+    return static_cast<double>(std::count_if(row, row + size_t{n} * co, [](float v) { return v != 0.f; }));
+  }
+  if (conv.hop_columns.empty()) return static_cast<double>(n) * co;
+  const uint32_t j = input / conv.in_channels, stride = conv.padded_nodes();
+  double reached = 0;
+  for (uint32_t i = 0; i < n; ++i) {
+    bool any = false;
+    for (uint32_t k = 0; k <= conv.hops; ++k) any = any || conv.hop_columns[(size_t{k} * n + j) * stride + i] != 0.f;
+    reached += any;
+  }
+  return reached * co;
 }
 
 SynapticOps CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
@@ -64,19 +87,17 @@ SynapticOps CountSynapticOps(const executor::Executor& exec, const SampleSet& sa
   auto result = exec.RunBatch(samples.data.data(), shape, options);
   SynapticOps ops;
   if (!result.ok()) return ops;
-  double input_events = 0;
-  for (float v : samples.data) input_events += v != 0.f;
-  double events_in = input_events / samples.size();  // events feeding the current step
+  double events_in = 0;  // events (input bins or spikes) per sample feeding the current step
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     const plan::Step& step = plan.steps[i];
     const double steps = step.time_steps_out;
     if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      if (conv->pool_window > 1 || conv->pool_stride > 1) {
-        events_in = PooledEvents(samples, conv->pool_window, conv->pool_stride);
+      const std::vector<double> events = EventsPerInput(samples, conv->pool_window, conv->pool_stride);
+      for (uint32_t input = 0; input < step.in_width; ++input) {
+        const double fan_out = ConvFanOut(*conv, input);
+        ops.dense += steps * fan_out;
+        ops.event_driven += events[input] * fan_out;
       }
-      const double fan_out = static_cast<double>(conv->nodes) * conv->out_channels;
-      ops.dense += steps * step.in_width * fan_out;
-      ops.event_driven += events_in >= 0 ? events_in * fan_out : steps * step.in_width * fan_out;
     } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
       ops.dense += steps * static_cast<double>(linear->in_features) * linear->out_features;
       ops.event_driven += events_in * linear->out_features;
