@@ -40,6 +40,7 @@ Percentiles Summarize(std::vector<double> v) {
 // nonzeros of the folded operator's column). Dense: every synapse at every step.
 struct SynapticOps {
   double event_driven = 0, dense = 0;
+  std::vector<std::pair<std::string, double>> spike_rates;  // per LIF step: spikes / (neuron * step)
 };
 
 // Events per input (taxel, channel) per sample, after max-pooling over time when the conv reads
@@ -106,6 +107,7 @@ SynapticOps CountSynapticOps(const executor::Executor& exec, const SampleSet& sa
       double spikes = 0;
       for (uint32_t c : result->trace[i].spike_counts) spikes += c;
       events_in = spikes / samples.size();
+      ops.spike_rates.push_back({step.name, events_in / (steps * step.out_width)});
     }
   }
   return ops;
@@ -176,6 +178,12 @@ int RunBench(const BenchArgs& args) {
               p.min, p.p50, p.p90, p.p99, p.max);
   if (!args.stream) std::printf("per sample (p50): %.4g ms\n", p.p50 / args.batch);
   std::printf("synaptic operations per sample: %.3g event-driven, %.3g dense\n", ops.event_driven, ops.dense);
+  std::printf("spike rates:");
+  for (const auto& [name, rate] : ops.spike_rates) {
+    std::printf(" %s %.2f%%", name.c_str(), 100 * rate);
+    report["spike_rates"][name] = rate;
+  }
+  std::printf("\n");
   if (!args.json_path.empty()) {
     if (Status s = WriteFileAtomically(args.json_path, report.dump(1) + "\n"); !s.ok()) return ReportError(s);
   }
