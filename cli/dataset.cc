@@ -9,12 +9,6 @@
 namespace taxel::cli {
 namespace {
 
-std::string ShapeString(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 Expected<SampleSet> LoadDirectory(const std::string& dir) {
   static const std::regex kName(R"(sample_(\d+)_label_(\d+)\.npy)");
   struct Entry {
@@ -47,13 +41,13 @@ Expected<SampleSet> LoadDirectory(const std::string& dir) {
     if (set.sample_shape.empty()) {
       if (tensor->shape.size() != 3) {
         return Status::Error(e.path + ": expected one sample [taxels, channels, time bins], found shape " +
-                             ShapeString(tensor->shape));
+                             ShapeToString(tensor->shape));
       }
       set.sample_shape = tensor->shape;
       set.data.reserve(entries.size() * tensor->data.size());
     } else if (tensor->shape != set.sample_shape) {
-      return Status::Error(e.path + ": expected shape " + ShapeString(set.sample_shape) +
-                           " like " + set.files.front() + ", found " + ShapeString(tensor->shape));
+      return Status::Error(e.path + ": expected shape " + ShapeToString(set.sample_shape) +
+                           " like " + set.files.front() + ", found " + ShapeToString(tensor->shape));
     }
     set.data.insert(set.data.end(), tensor->data.begin(), tensor->data.end());
     set.files.push_back(e.path);
@@ -77,7 +71,7 @@ Expected<SampleSet> LoadSamples(const std::string& path) {
   if (shape.size() == 3) shape.insert(shape.begin(), 1);
   if (shape.size() != 4) {
     return Status::Error(path + ": expected [taxels, channels, time bins] or [batch, taxels, channels, "
-                         "time bins], found shape " + ShapeString(tensor->shape));
+                         "time bins], found shape " + ShapeToString(tensor->shape));
   }
   set.sample_shape.assign(shape.begin() + 1, shape.end());
   set.data = std::move(tensor->data);

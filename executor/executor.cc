@@ -4,15 +4,10 @@
 #include <thread>
 
 #include "plan/plan_io.h"
+#include "support/tensor_io.h"
 
 namespace taxel::executor {
 namespace {
-
-std::string ShapeString(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
 
 // Branch-free so that it vectorizes: the check runs over every value of a batch.
 bool AllZeroOrOne(const float* x, size_t n) {
@@ -91,7 +86,7 @@ Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<i
   if (got.size() != 4 || got[0] < 1 || std::vector<int64_t>(got.begin() + 1, got.end()) != want) {
     return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +
                          std::to_string(in.channels) + ", " + std::to_string(in.time_bins) +
-                         "] (batch, taxels, channels, time bins), found " + ShapeString(shape));
+                         "] (batch, taxels, channels, time bins), found " + ShapeToString(shape));
   }
   const size_t batch = static_cast<size_t>(got[0]);
   const size_t per_sample = size_t{in.width()} * in.time_bins;

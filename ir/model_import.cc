@@ -55,12 +55,6 @@ class WeightFiles {
   std::map<std::string, std::unique_ptr<SafetensorsFile>> files_;
 };
 
-std::string ShapeString(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& default_file,
                               WeightFiles& files) {
   Tensor tensor;
@@ -73,13 +67,13 @@ Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& defaul
       int64_t expected = 1;
       for (int64_t d : tensor.shape) {
         if (__builtin_mul_overflow(expected, d, &expected) || expected > kMaxTensorElements) {
-          return Status::Error("inline tensor declares shape " + ShapeString(tensor.shape) +
+          return Status::Error("inline tensor declares shape " + ShapeToString(tensor.shape) +
                                ", more than " + std::to_string(kMaxTensorElements) + " values");
         }
       }
       if (tensor.shape.empty()) expected = static_cast<int64_t>(tensor.values.size());
       if (static_cast<int64_t>(tensor.values.size()) != expected) {
-        return Status::Error("inline tensor declares shape " + ShapeString(tensor.shape) + " (" +
+        return Status::Error("inline tensor declares shape " + ShapeToString(tensor.shape) + " (" +
                              std::to_string(expected) + " values), found " +
                              std::to_string(tensor.values.size()) + " values");
       }
@@ -103,8 +97,8 @@ Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& defaul
       if (!loaded.ok()) return loaded.status();
       if (!tensor.shape.empty() && tensor.shape != loaded->shape) {
         return Status::Error("tensor '" + tensor.origin + "' declared with shape " +
-                             ShapeString(tensor.shape) + ", file holds " +
-                             ShapeString(loaded->shape));
+                             ShapeToString(tensor.shape) + ", file holds " +
+                             ShapeToString(loaded->shape));
       }
       tensor.shape = loaded->shape;
       tensor.values = std::move(loaded->data);

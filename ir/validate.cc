@@ -19,12 +19,6 @@ std::string Str(double v) {
   return buf;
 }
 
-std::string ShapeString(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 // Builds "field 'x': expected E, found F" errors for one place of the model.
 class Where {
  public:
@@ -44,11 +38,11 @@ Status CheckTensor(const Where& where, const std::string& field, const Tensor& t
                    const std::vector<int64_t>& expected_shape, bool required) {
   if (!tensor.present) {
     if (!required) return Status::Ok();
-    return where.Field(field, "a tensor of shape " + ShapeString(expected_shape), "none");
+    return where.Field(field, "a tensor of shape " + ShapeToString(expected_shape), "none");
   }
   if (tensor.shape != expected_shape) {
-    return where.Field(field, "shape " + ShapeString(expected_shape),
-                       ShapeString(tensor.shape) + " (" + tensor.origin + ")");
+    return where.Field(field, "shape " + ShapeToString(expected_shape),
+                       ShapeToString(tensor.shape) + " (" + tensor.origin + ")");
   }
   return Status::Ok();
 }

@@ -52,14 +52,6 @@ void AppendFloats(std::string* out, const std::vector<float>& values) {
   for (float v : values) AppendLittleEndian(out, BitCast<uint32_t>(v), 4);
 }
 
-std::string ShapeToString(const std::vector<int64_t>& shape) {
-  std::string text = "[";
-  for (size_t i = 0; i < shape.size(); ++i) {
-    if (i > 0) text += ", ";
-    text += std::to_string(shape[i]);
-  }
-  return text + "]";
-}
 
 // "39*2*250", the form used when explaining a byte count.
 std::string ShapeAsProduct(const std::vector<int64_t>& shape) {
@@ -787,6 +779,15 @@ Status WriteSafetensors(const std::string& path,
   Expected<std::string> bytes = EncodeSafetensors(tensors);
   if (!bytes.ok()) return bytes.status().WithContext(path);
   return WriteFileAtomically(path, *bytes);
+}
+
+std::string ShapeToString(const std::vector<int64_t>& shape) {
+  std::string text = "[";
+  for (size_t i = 0; i < shape.size(); ++i) {
+    if (i > 0) text += ", ";
+    text += std::to_string(shape[i]);
+  }
+  return text + "]";
 }
 
 }  // namespace taxel

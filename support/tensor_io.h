@@ -21,6 +21,9 @@ struct FloatTensor {
   int64_t num_elements() const;
 };
 
+// "[39, 2, 250]", for messages.
+std::string ShapeToString(const std::vector<int64_t>& shape);
+
 // Rejects anything above this many elements (absurd sizes in headers must not allocate).
 inline constexpr int64_t kMaxTensorElements = int64_t{1} << 31;
 
