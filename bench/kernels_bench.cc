@@ -165,3 +165,61 @@ BENCHMARK_CAPTURE(BM_LinearFc1, event_rows, LinearKernel::kEventRows);
 
 }  // namespace
 }  // namespace taxel::bench
+
+namespace taxel::bench {
+namespace {
+
+// Listing the spikes of the conv layer (2496 neurons, real spike patterns): the bit-mask kernel
+// against the plain loop it replaced.
+void BM_GatherActive(benchmark::State& state, bool plain_loop) {
+  const LayerInputs& rec = RecordedLayers();
+  TAXEL_BENCH_NEEDS(!rec.conv_spikes.empty(), "golden case or EvTouch data missing");
+  const uint32_t n = static_cast<uint32_t>(rec.conv_currents[0].size());
+  std::vector<std::vector<float>> patterns;
+  for (size_t t = 0; t < std::min<size_t>(rec.conv_spikes.size(), 256); ++t) {
+    std::vector<float> x(n, 0.f);
+    for (uint32_t a : rec.conv_spikes[t]) x[a] = 1.f;
+    patterns.push_back(std::move(x));
+  }
+  std::vector<uint32_t> active(n);
+  size_t t = 0;
+  for (auto _ : state) {
+    const float* x = patterns[t++ % patterns.size()].data();
+    uint32_t count = 0;
+    if (plain_loop) {
+      for (uint32_t i = 0; i < n; ++i) {
+        if (x[i] != 0.f) active[count++] = i;
+      }
+    } else {
+      count = kernels::GatherActive(x, n, active.data());
+    }
+    benchmark::DoNotOptimize(count);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK_CAPTURE(BM_GatherActive, plain_loop, true);
+BENCHMARK_CAPTURE(BM_GatherActive, bit_mask, false);
+
+// Inference-time batch norm as a per-channel affine map (used when folding is switched off).
+void BM_ChannelAffine(benchmark::State& state) {
+  const LayerInputs& rec = RecordedLayers();
+  TAXEL_BENCH_NEEDS(!rec.conv_currents.empty(), "golden case or EvTouch data missing");
+  plan::ChannelAffineOp op;
+  op.channels = 64;
+  op.scale.assign(64, 0.75f);
+  op.shift.assign(64, -0.125f);
+  const uint32_t n = static_cast<uint32_t>(rec.conv_currents[0].size());
+  std::vector<float> out(n);
+  size_t t = 0;
+  for (auto _ : state) {
+    kernels::ChannelAffine(op, rec.conv_currents[t++ % rec.conv_currents.size()].data(), n, out.data());
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_ChannelAffine);
+
+}  // namespace
+}  // namespace taxel::bench

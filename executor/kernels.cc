@@ -245,10 +245,15 @@ void GraphConvEventColumns(const plan::GraphConvOp& op, const uint32_t* active, 
   AddRows(op.event_columns.data(), width, active, count, out);
 }
 
-void ChannelAffine(const plan::ChannelAffineOp& op, const float* x, uint32_t width, float* out) {
+void ChannelAffine(const plan::ChannelAffineOp& op, const float* __restrict x, uint32_t width,
+                   float* __restrict out) {
   const uint32_t c = op.channels;
-  for (uint32_t i = 0; i < width; i += c) {
-    for (uint32_t k = 0; k < c; ++k) out[i + k] = x[i + k] * op.scale[k] + op.shift[k];
+  const float* __restrict scale = op.scale.data();
+  const float* __restrict shift = op.shift.data();
+  for (size_t row = 0; row < width; row += c) {  // size_t: 32-bit index wrap-around blocks vectorizing
+    const float* __restrict in = x + row;
+    float* __restrict o = out + row;
+    for (uint32_t k = 0; k < c; ++k) o[k] = in[k] * scale[k] + shift[k];
   }
 }
 

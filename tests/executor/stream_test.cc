@@ -251,3 +251,39 @@ TEST(PredictedClass, AllZeroScoresPickClassZero) {
 
 }  // namespace
 }  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// A population readout: 3 classes of 2 output neurons each; a class scores the mean rate of its
+// group, computed here from the traced spike counts (an independent path to the same number).
+TEST(VotingReadout, ClassScoreIsTheMeanRateOfItsGroup) {
+  testing::ModelBuilder b(10, 2, 20, /*binary=*/true, /*seed=*/11);
+  b.Conv("conv1", 2, 8).Lif("spike1").Flatten("flatten").Linear("fc1", 6).Lif("spike2");
+  b.SpikeRate("rate").Voting("vote", 3, 2);
+  const executor::Executor exec = testing::MakeExecutor(b.Build());
+  std::mt19937 rng(5);
+  const std::vector<float> input = testing::RandomBinary(4 * 10 * 2 * 20, rng, 0.3);
+  executor::BatchOptions options;
+  options.trace = true;
+  auto result = exec.RunBatch(input.data(), {4, 10, 2, 20}, options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  ASSERT_EQ(result->num_outputs, 3u);
+  size_t lif = 0;
+  for (size_t i = 0; i < exec.plan().steps.size(); ++i) {
+    if (std::holds_alternative<plan::LifOp>(exec.plan().steps[i].op)) lif = i;  // the last LIF
+  }
+  const executor::StepTrace& spikes = result->trace[lif];
+  float total = 0;
+  for (uint32_t s = 0; s < 4; ++s) {
+    for (uint32_t c = 0; c < 3; ++c) {
+      const float r0 = spikes.spike_counts[s * 6 + 2 * c] / 20.f, r1 = spikes.spike_counts[s * 6 + 2 * c + 1] / 20.f;
+      EXPECT_FLOAT_EQ(result->scores[s * 3 + c], (r0 + r1) / 2) << "sample " << s << " class " << c;
+      total += result->scores[s * 3 + c];
+    }
+  }
+  EXPECT_GT(total, 0.f) << "the network never spikes: the test would prove nothing";
+}
+
+}  // namespace
+}  // namespace taxel
