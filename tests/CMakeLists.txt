@@ -20,6 +20,7 @@ taxel_test(compiler_tests
     compiler/fold_batch_norm_test.cc
     compiler/fuse_pool_into_conv_test.cc
     compiler/choose_conv_order_test.cc
+    compiler/shipped_models_test.cc
   LIBS taxel_compiler taxel_executor)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
