@@ -47,7 +47,33 @@ class SpikingGraphNet(torch.nn.Module):
         mem = mem * self.decay * (1.0 - spike) + current
         return mem, (mem > self.thresh).float()
 
-    def forward(self, x):  # x [39, 2, T]
+    def lif_over_time(self, currents):  # [T, ...] -> spikes [T, ...]
+        mem = torch.zeros_like(currents[0])
+        spike = torch.zeros_like(currents[0])
+        out = torch.empty_like(currents)
+        for t in range(currents.shape[0]):
+            mem, spike = self.lif(mem, spike, currents[t])
+            out[t] = spike
+        return out
+
+    def forward_layer_major(self, x):  # x [39, 2, T]: each layer over all steps, then the next
+        w = self.w
+        if self.pool:
+            x = torch.nn.functional.max_pool1d(x, self.pool[0], self.pool[1])
+        z = x.permute(2, 0, 1)  # [T, 39, 2]
+        out = w["conv1.bias"].expand(z.shape[0], z.shape[1], -1).clone()
+        for hop in range(self.k + 1):
+            if hop:
+                z = torch.matmul(self.p, z)
+            out = out + torch.matmul(z, w[f"conv1.lins.{hop}.weight"].t())
+        if self.tdbn:
+            out = 0.5 * (out - w["bn1.running_mean"]) / torch.sqrt(w["bn1.running_var"] + 1e-5) * w["bn1.weight"] + w["bn1.bias"]
+        spikes = self.lif_over_time(out).reshape(out.shape[0], -1)
+        for name in ("fc1", "fc2", "fc3"):
+            spikes = self.lif_over_time(torch.nn.functional.linear(spikes, w[name + ".weight"], w[name + ".bias"]))
+        return spikes.sum(0) / spikes.shape[0]
+
+    def forward(self, x):  # x [39, 2, T], step-major as the reference's per-step loop
         w = self.w
         if self.pool:
             x = torch.nn.functional.max_pool1d(x, self.pool[0], self.pool[1])
@@ -96,15 +122,16 @@ def main():
         with torch.no_grad():
             gx = torch.from_numpy(np.load(os.path.join(d, "input.npy")))
             want = torch.from_numpy(np.load(os.path.join(d, "expected_output.npy")))
-            got = torch.stack([net(gx[b]) for b in range(gx.shape[0])])
-            assert torch.equal(got, want), f"{case}: this reference does not reproduce the golden output"
-            net(xs[0])
-            start = time.perf_counter()
-            for x in xs:
-                net(x)
-            ms = 1e3 * (time.perf_counter() - start) / len(xs)
-        results[case] = ms
-        print(f"{case}: {ms:.2f} ms per sample (PyTorch {torch.__version__}, 1 thread, {len(xs)} samples)")
+            for mode, fn in (("step-major", net.forward), ("layer-major", net.forward_layer_major)):
+                got = torch.stack([fn(gx[b]) for b in range(gx.shape[0])])
+                assert torch.equal(got, want), f"{case} {mode}: does not reproduce the golden output"
+                fn(xs[0])
+                start = time.perf_counter()
+                for x in xs:
+                    fn(x)
+                ms = 1e3 * (time.perf_counter() - start) / len(xs)
+                results[f"{case} {mode}"] = ms
+                print(f"{case} {mode}: {ms:.2f} ms per sample (PyTorch {torch.__version__}, 1 thread, {len(xs)} samples)")
     print(json.dumps(results))
 
 

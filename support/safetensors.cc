@@ -1,0 +1,320 @@
+// .safetensors reading and writing (SafetensorsFile, WriteSafetensors in support/tensor_io.h).
+#include "support/tensor_io.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "support/tensor_bytes.h"
+
+namespace taxel {
+
+using internal::AppendFloats;
+using internal::AppendLittleEndian;
+using internal::BitCast;
+using internal::CheckedElementCount;
+using internal::DecodeElements;
+using internal::DecodeF32;
+using internal::DecodeF64;
+using internal::ElementDecoder;
+using internal::FileError;
+using internal::LoadLittleEndian;
+using internal::ShapeAsProduct;
+using internal::ValidateTensorForWriting;
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// .safetensors
+
+// Decoders only .safetensors needs; DecodeF32 and DecodeF64 are shared (support/tensor_bytes.h).
+float DecodeBF16(const char* p) {
+  return BitCast<float>(static_cast<uint32_t>(LoadLittleEndian(p, 2) << 16));
+}
+float DecodeF16(const char* p) {
+  const auto bits = static_cast<uint32_t>(LoadLittleEndian(p, 2));
+  const uint32_t exponent = (bits >> 10) & 0x1f;
+  const uint32_t mantissa = bits & 0x3ff;
+  float magnitude;
+  if (exponent == 0) {
+    magnitude = std::ldexp(static_cast<float>(mantissa), -24);  // zero or subnormal
+  } else if (exponent == 31) {
+    magnitude = mantissa != 0 ? std::numeric_limits<float>::quiet_NaN()
+                              : std::numeric_limits<float>::infinity();
+  } else {
+    magnitude = std::ldexp(static_cast<float>(mantissa | 0x400), static_cast<int>(exponent) - 25);
+  }
+  return (bits & 0x8000) != 0 ? -magnitude : magnitude;
+}
+
+constexpr uint64_t kMaxSafetensorsHeaderBytes = uint64_t{100} << 20;
+constexpr const char* kMetadataKey = "__metadata__";
+
+struct SafetensorsDtype {
+  const char* name;
+  int size;
+  ElementDecoder decode;  // nullptr: recognised (so the file opens) but Get() refuses it
+};
+
+constexpr SafetensorsDtype kSafetensorsDtypes[] = {
+    {"F32", 4, DecodeF32},   {"F64", 8, DecodeF64},   {"F16", 2, DecodeF16},
+    {"BF16", 2, DecodeBF16}, {"BOOL", 1, nullptr},    {"U8", 1, nullptr},
+    {"I8", 1, nullptr},      {"I16", 2, nullptr},     {"U16", 2, nullptr},
+    {"I32", 4, nullptr},     {"U32", 4, nullptr},     {"I64", 8, nullptr},
+    {"U64", 8, nullptr},     {"F8_E4M3", 1, nullptr}, {"F8_E5M2", 1, nullptr},
+};
+
+const SafetensorsDtype* LookUpSafetensorsDtype(const std::string& name) {
+  for (const SafetensorsDtype& dtype : kSafetensorsDtypes) {
+    if (name == dtype.name) return &dtype;
+  }
+  return nullptr;
+}
+
+// Mirrors SafetensorsFile::Entry, which is private to the class.
+struct SafetensorsEntry {
+  const SafetensorsDtype* dtype = nullptr;
+  std::vector<int64_t> shape;
+  uint64_t begin = 0, end = 0;
+};
+
+// Type checks before every access: nlohmann's accessors throw (or abort, without exceptions)
+// on a type mismatch, and a hostile header must only ever produce a Status.
+Expected<uint64_t> JsonToUnsigned(const nlohmann::json& value, const std::string& what) {
+  if (!value.is_number_unsigned()) {
+    return Status::Error(what + " must be a non-negative integer, found " + value.dump());
+  }
+  return value.get<uint64_t>();
+}
+
+Expected<std::vector<int64_t>> ParseSafetensorsShape(const nlohmann::json& entry) {
+  const auto it = entry.find("shape");
+  if (it == entry.end() || !it->is_array()) {
+    return Status::Error("'shape' is missing or not an array");
+  }
+  std::vector<int64_t> shape;
+  for (const nlohmann::json& dim : *it) {
+    TAXEL_ASSIGN_OR_RETURN(uint64_t value, JsonToUnsigned(dim, "shape dimension"));
+    if (value > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
+      return Status::Error("shape dimension " + std::to_string(value) + " does not fit in 64 bits");
+    }
+    shape.push_back(static_cast<int64_t>(value));
+  }
+  return shape;
+}
+
+Expected<SafetensorsEntry> ParseSafetensorsEntry(const nlohmann::json& entry, uint64_t data_size) {
+  if (!entry.is_object()) return Status::Error("entry is not a JSON object");
+  SafetensorsEntry parsed;
+
+  const auto dtype = entry.find("dtype");
+  if (dtype == entry.end() || !dtype->is_string()) {
+    return Status::Error("'dtype' is missing or not a string");
+  }
+  parsed.dtype = LookUpSafetensorsDtype(dtype->get<std::string>());
+  if (parsed.dtype == nullptr) {
+    return Status::Error("unknown dtype '" + dtype->get<std::string>() + "'");
+  }
+
+  TAXEL_ASSIGN_OR_RETURN(parsed.shape, ParseSafetensorsShape(entry));
+  TAXEL_ASSIGN_OR_RETURN(int64_t count, CheckedElementCount(parsed.shape));
+
+  const auto offsets = entry.find("data_offsets");
+  if (offsets == entry.end() || !offsets->is_array() || offsets->size() != 2) {
+    return Status::Error("'data_offsets' is missing or not a [begin, end] pair");
+  }
+  TAXEL_ASSIGN_OR_RETURN(parsed.begin, JsonToUnsigned((*offsets)[0], "data_offsets begin"));
+  TAXEL_ASSIGN_OR_RETURN(parsed.end, JsonToUnsigned((*offsets)[1], "data_offsets end"));
+  if (parsed.begin > parsed.end || parsed.end > data_size) {
+    return Status::Error("data_offsets [" + std::to_string(parsed.begin) + ", " +
+                         std::to_string(parsed.end) + "] are out of range of the " +
+                         std::to_string(data_size) + "-byte data section");
+  }
+  const uint64_t expected_bytes = static_cast<uint64_t>(count) * parsed.dtype->size;
+  if (parsed.end - parsed.begin != expected_bytes) {
+    return Status::Error(
+        "shape " + ShapeToString(parsed.shape) + " of " + parsed.dtype->name + " needs " +
+        ShapeAsProduct(parsed.shape) + "*" + std::to_string(parsed.dtype->size) + " = " +
+        std::to_string(expected_bytes) + " bytes, data_offsets [" + std::to_string(parsed.begin) +
+        ", " + std::to_string(parsed.end) + "] hold " + std::to_string(parsed.end - parsed.begin));
+  }
+  return parsed;
+}
+
+// Locates and parses the JSON header; `data_offset` receives where the data section starts.
+Expected<nlohmann::json> ParseSafetensorsHeader(const std::string& bytes, uint64_t* data_offset) {
+  if (bytes.size() < 8) {
+    return Status::Error("truncated: file is " + std::to_string(bytes.size()) +
+                         " bytes, shorter than the 8-byte header length");
+  }
+  const uint64_t header_length = LoadLittleEndian(bytes.data(), 8);
+  if (header_length > kMaxSafetensorsHeaderBytes) {
+    return Status::Error("header length " + std::to_string(header_length) +
+                         " exceeds the limit of " + std::to_string(kMaxSafetensorsHeaderBytes) +
+                         " bytes (100 MB)");
+  }
+  if (header_length > bytes.size() - 8) {
+    return Status::Error("truncated: header length " + std::to_string(header_length) +
+                         " is larger than the " + std::to_string(bytes.size() - 8) +
+                         " bytes after the length field");
+  }
+  const char* header_begin = bytes.data() + 8;
+  nlohmann::json header = nlohmann::json::parse(header_begin, header_begin + header_length, nullptr,
+                                                /*allow_exceptions=*/false);
+  if (header.is_discarded()) return Status::Error("header is not valid JSON");
+  if (!header.is_object()) return Status::Error("header is not a JSON object");
+  *data_offset = 8 + header_length;
+  return header;
+}
+
+bool IsValidUtf8(const std::string& text) {
+  size_t i = 0;
+  while (i < text.size()) {
+    const auto lead = static_cast<unsigned char>(text[i]);
+    size_t length;
+    uint32_t code_point;
+    if (lead < 0x80) {
+      length = 1, code_point = lead;
+    } else if ((lead & 0xe0) == 0xc0) {
+      length = 2, code_point = lead & 0x1f;
+    } else if ((lead & 0xf0) == 0xe0) {
+      length = 3, code_point = lead & 0x0f;
+    } else if ((lead & 0xf8) == 0xf0) {
+      length = 4, code_point = lead & 0x07;
+    } else {
+      return false;
+    }
+    if (i + length > text.size()) return false;
+    for (size_t k = 1; k < length; ++k) {
+      const auto byte = static_cast<unsigned char>(text[i + k]);
+      if ((byte & 0xc0) != 0x80) return false;
+      code_point = (code_point << 6) | (byte & 0x3f);
+    }
+    static constexpr uint32_t kMinForLength[] = {0, 0, 0x80, 0x800, 0x10000};
+    if (code_point < kMinForLength[length] || code_point > 0x10ffff ||
+        (code_point >= 0xd800 && code_point <= 0xdfff)) {
+      return false;  // overlong, out of range or a surrogate
+    }
+    i += length;
+  }
+  return true;
+}
+
+Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>& tensors) {
+  nlohmann::json header = nlohmann::json::object();
+  uint64_t offset = 0;
+  // std::map iterates in name order, which gives the sorted, contiguous layout.
+  for (const auto& [name, tensor] : tensors) {
+    if (name == kMetadataKey) return Status::Error("'__metadata__' is reserved, not a tensor name");
+    if (!IsValidUtf8(name)) return Status::Error("tensor name '" + name + "' is not valid UTF-8");
+    Status valid = ValidateTensorForWriting(tensor);
+    if (!valid.ok()) return valid.WithContext("tensor '" + name + "'");
+    const uint64_t size = tensor.data.size() * uint64_t{4};
+    nlohmann::json entry = nlohmann::json::object();
+    entry["dtype"] = "F32";
+    entry["shape"] = tensor.shape;
+    entry["data_offsets"] = nlohmann::json::array({offset, offset + size});
+    header[name] = std::move(entry);
+    offset += size;
+  }
+  // Names were checked to be UTF-8, so `replace` never triggers; it only guarantees that dump()
+  // cannot throw.
+  std::string header_text = header.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  header_text.append((8 - header_text.size() % 8) % 8, ' ');  // 8-byte aligned data section
+
+  std::string bytes;
+  bytes.reserve(8 + header_text.size() + offset);
+  AppendLittleEndian(&bytes, header_text.size(), 8);
+  bytes += header_text;
+  for (const auto& entry : tensors) AppendFloats(&bytes, entry.second.data);
+  return bytes;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Public API.
+
+Expected<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
+  TAXEL_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
+  return Parse(std::move(bytes), path);
+}
+
+Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
+                                                 const std::string& name_for_errors) {
+  SafetensorsFile file;
+  Expected<nlohmann::json> header = ParseSafetensorsHeader(bytes, &file.data_offset_);
+  if (!header.ok()) return header.status().WithContext(name_for_errors);
+
+  const uint64_t data_size = bytes.size() - file.data_offset_;
+  for (auto it = header->begin(); it != header->end(); ++it) {
+    if (it.key() == kMetadataKey) continue;
+    Expected<SafetensorsEntry> parsed = ParseSafetensorsEntry(it.value(), data_size);
+    if (!parsed.ok()) {
+      return parsed.status().WithContext(name_for_errors + ": tensor '" + it.key() + "'");
+    }
+    Entry& entry = file.entries_[it.key()];
+    entry.dtype = parsed->dtype->name;
+    entry.shape = std::move(parsed->shape);
+    entry.begin = parsed->begin;
+    entry.end = parsed->end;
+  }
+  file.path_ = name_for_errors;
+  file.bytes_ = std::move(bytes);
+  return file;
+}
+
+std::vector<std::string> SafetensorsFile::names() const {
+  std::vector<std::string> result;
+  result.reserve(entries_.size());
+  for (const auto& entry : entries_) result.push_back(entry.first);
+  return result;
+}
+
+bool SafetensorsFile::contains(const std::string& name) const { return entries_.count(name) != 0; }
+
+Expected<FloatTensor> SafetensorsFile::Get(const std::string& name) const {
+  const auto it = entries_.find(name);
+  if (it == entries_.end()) {
+    constexpr size_t kMaxListed = 20;
+    std::string listed;
+    size_t shown = 0;
+    for (const auto& entry : entries_) {
+      if (shown == kMaxListed) {
+        listed += ", ...";
+        break;
+      }
+      listed += (shown++ == 0 ? "" : ", ") + entry.first;
+    }
+    return FileError(path_, "no tensor named '" + name + "' (the file has " +
+                                std::to_string(entries_.size()) + ": " + listed + ")");
+  }
+  const Entry& entry = it->second;
+  // Parse() only stores dtypes from the table, so the lookup succeeds.
+  const SafetensorsDtype* dtype = LookUpSafetensorsDtype(entry.dtype);
+  if (dtype == nullptr || dtype->decode == nullptr) {
+    return FileError(path_, "tensor '" + name + "' has dtype " + entry.dtype +
+                                "; only F32, F64, F16 and BF16 can be read as float");
+  }
+  FloatTensor tensor;
+  tensor.shape = entry.shape;
+  // Parse() checked that [begin, end) lies in the data section and matches the shape.
+  const int64_t count = static_cast<int64_t>((entry.end - entry.begin) / dtype->size);
+  tensor.data =
+      DecodeElements(bytes_.data() + data_offset_ + entry.begin, count, dtype->size, dtype->decode);
+  return tensor;
+}
+
+Status WriteSafetensors(const std::string& path,
+                        const std::map<std::string, FloatTensor>& tensors) {
+  Expected<std::string> bytes = EncodeSafetensors(tensors);
+  if (!bytes.ok()) return bytes.status().WithContext(path);
+  return WriteFileAtomically(path, *bytes);
+}
+
+}  // namespace taxel
