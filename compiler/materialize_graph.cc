@@ -40,7 +40,9 @@ Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
       if (j != i) by_distance.push_back({Distance(sensor.positions[i], sensor.positions[j]), j});
     }
     // Equal distances go to the lower taxel index, so the graph does not depend on sort order.
-    std::sort(by_distance.begin(), by_distance.end());
+    // Only the k nearest are ordered: O(n) per taxel, not O(n log n).
+    std::nth_element(by_distance.begin(), by_distance.begin() + (k - 1), by_distance.end());
+    std::sort(by_distance.begin(), by_distance.begin() + k);
     for (uint32_t r = 0; r < k; ++r) {
       const uint32_t j = by_distance[r].second;
       pairs.insert({std::min(i, j), std::max(i, j)});
@@ -49,35 +51,40 @@ Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
   return ToDirected({pairs.begin(), pairs.end()});
 }
 
-// Prim's algorithm from `root`. Among edges of equal length it takes the one whose visited
-// end was visited first, then the lowest unvisited index: deterministic, and any tie-break
-// gives a tree of the same total length.
+// Prim's algorithm from `root`, O(n^2). Among edges of equal length it takes the one whose
+// visited end was visited first, then the lowest unvisited index: deterministic, and any
+// tie-break gives a tree of the same total length.
 Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, double radius) {
   const uint32_t n = sensor.num_taxels;
   if (root >= n || sensor.positions.size() != n) {
     return Status::Error("mst: expected a root below " + std::to_string(n) + " and a position per taxel");
   }
-  std::vector<bool> visited(n, false);
-  std::vector<uint32_t> visit_order = {root};
-  visited[root] = true;
+  constexpr uint32_t kNone = UINT32_MAX;
+  // For each unvisited taxel: its nearest visited taxel (the earliest visited among equals).
+  std::vector<double> best(n, INFINITY);
+  std::vector<uint32_t> best_from(n, kNone), visit_rank(n, kNone);
   std::vector<std::pair<uint32_t, uint32_t>> tree;
-  while (visit_order.size() < n) {
-    double best = INFINITY;
-    uint32_t best_from = 0, best_to = 0;
-    for (uint32_t from : visit_order) {
-      for (uint32_t to = 0; to < n; ++to) {
-        if (visited[to]) continue;
-        const double d = Distance(sensor.positions[from], sensor.positions[to]);
-        if (d < best) {
-          best = d;
-          best_from = from;
-          best_to = to;
-        }
+  uint32_t current = root;
+  for (uint32_t rank = 0; rank < n; ++rank) {
+    visit_rank[current] = rank;
+    if (rank > 0) tree.push_back({best_from[current], current});
+    for (uint32_t to = 0; to < n; ++to) {
+      if (visit_rank[to] != kNone) continue;
+      const double d = Distance(sensor.positions[current], sensor.positions[to]);
+      if (d < best[to]) {  // strict: an earlier-visited end keeps an equal distance
+        best[to] = d;
+        best_from[to] = current;
       }
     }
-    visited[best_to] = true;
-    visit_order.push_back(best_to);
-    tree.push_back({best_from, best_to});
+    uint32_t next = kNone;
+    for (uint32_t to = 0; to < n; ++to) {
+      if (visit_rank[to] != kNone) continue;
+      if (next == kNone || best[to] < best[next] ||
+          (best[to] == best[next] && visit_rank[best_from[to]] < visit_rank[best_from[next]])) {
+        next = to;  // ascending `to`: the lowest index wins the remaining ties
+      }
+    }
+    current = next;
   }
   std::set<std::pair<uint32_t, uint32_t>> in_tree;
   for (auto [a, b] : tree) in_tree.insert({std::min(a, b), std::max(a, b)});
