@@ -105,10 +105,10 @@ void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint
   }
 }
 
-uint32_t GraphConvScratchSize(const plan::GraphConvOp& op) {
-  const uint32_t n = op.nodes;
+size_t GraphConvScratchSize(const plan::GraphConvOp& op) {
   // z (padded for the event-driven form), or the Horner pair of hops on outputs.
-  return std::max((op.hops + 1) * op.padded_nodes() * op.in_channels, 2 * n * op.out_channels);
+  return std::max(size_t{op.hops + 1} * op.padded_nodes() * op.in_channels,
+                  size_t{2} * op.nodes * op.out_channels);
 }
 
 namespace {

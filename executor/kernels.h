@@ -3,6 +3,7 @@
 // sparse inputs and are tested against the references.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "plan/plan.h"
@@ -20,7 +21,7 @@ void TileBias(const float* bias, uint32_t nodes, uint32_t channels, float* out);
 void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint32_t count, float* out);
 
 // Scratch floats the graph-conv kernels need for `op`.
-uint32_t GraphConvScratchSize(const plan::GraphConvOp& op);
+size_t GraphConvScratchSize(const plan::GraphConvOp& op);
 void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* out, float* scratch);
 void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* out, float* scratch);
 // x binary, given by its active indices; needs op.hop_columns.
