@@ -185,7 +185,7 @@ int RunBench(const BenchArgs& args) {
   }
   std::printf("\n");
   if (!args.json_path.empty()) {
-    if (Status s = WriteFileAtomically(args.json_path, report.dump(1) + "\n"); !s.ok()) return ReportError(s);
+    if (Status s = WriteFileAtomically(args.json_path, JsonText(report) + "\n"); !s.ok()) return ReportError(s);
   }
   return 0;
 }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "executor/executor.h"
@@ -20,5 +21,15 @@ Expected<executor::Executor> LoadExecutor(const std::string& path, const std::st
 
 // Prints "taxel: error: ..." to stderr and returns 1.
 int ReportError(const Status& status);
+
+// `path` made absolute against the working directory (unchanged if that fails).
+std::string AbsolutePath(const std::string& path);
+
+// Whether the file is named .plan or starts with the plan format's magic bytes (else it is taken
+// as a model file).
+bool IsPlanFile(const std::string& path);
+
+// JSON text that never throws: bytes that are not UTF-8 (names come from files) are replaced.
+std::string JsonText(const nlohmann::json& value);
 
 }  // namespace taxel::cli

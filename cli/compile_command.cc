@@ -27,7 +27,7 @@ int RunCompile(const CompileArgs& args) {
   if (args.conv_order == "hops-on-inputs") options.force_conv_order = ir::ConvOrder::kHopsOnInputs;
   if (args.conv_order == "hops-on-outputs") options.force_conv_order = ir::ConvOrder::kHopsOnOutputs;
   if (args.conv_order == "event-columns") options.force_conv_order = ir::ConvOrder::kEventColumns;
-  const std::string weights = args.weights.empty() ? "" : std::filesystem::absolute(args.weights).string();
+  const std::string weights = args.weights.empty() ? "" : AbsolutePath(args.weights);
   auto compiled = compiler::CompileModelFile(args.model, options, weights);
   if (!compiled.ok()) return ReportError(compiled.status());
   const std::string output = args.output.empty()

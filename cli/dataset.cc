@@ -18,10 +18,12 @@ Expected<SampleSet> LoadDirectory(const std::string& dir) {
   };
   std::vector<Entry> entries;
   std::error_code ec;
-  for (const auto& item : std::filesystem::directory_iterator(dir, ec)) {
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::filesystem::directory_entry& item = *it;
     std::smatch m;
     const std::string name = item.path().filename().string();
-    if (!item.is_regular_file() || !std::regex_match(name, m, kName)) continue;
+    std::error_code type_ec;
+    if (!item.is_regular_file(type_ec) || !std::regex_match(name, m, kName)) continue;
     if (m[1].length() > 12 || m[2].length() > 6) {
       return Status::Error(item.path().string() + ": sample index or label too large");
     }
@@ -58,12 +60,9 @@ Expected<SampleSet> LoadDirectory(const std::string& dir) {
 
 }  // namespace
 
-bool SampleSet::all_labelled() const {
-  return std::all_of(labels.begin(), labels.end(), [](int32_t l) { return l >= 0; });
-}
-
 Expected<SampleSet> LoadSamples(const std::string& path) {
-  if (std::filesystem::is_directory(path)) return LoadDirectory(path);
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return LoadDirectory(path);
   auto tensor = ReadNpy(path);
   if (!tensor.ok()) return tensor.status();
   SampleSet set;
@@ -72,6 +71,9 @@ Expected<SampleSet> LoadSamples(const std::string& path) {
   if (shape.size() != 4) {
     return Status::Error(path + ": expected [taxels, channels, time bins] or [batch, taxels, channels, "
                          "time bins], found shape " + ShapeToString(tensor->shape));
+  }
+  if (shape[0] == 0) {
+    return Status::Error(path + ": expected at least one sample, found shape " + ShapeToString(tensor->shape));
   }
   set.sample_shape.assign(shape.begin() + 1, shape.end());
   set.data = std::move(tensor->data);

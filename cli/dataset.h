@@ -15,7 +15,6 @@ struct SampleSet {
   std::vector<int64_t> sample_shape;  // [taxels, channels, T]
   std::vector<float> data;          // [samples][taxels][channels][T]
   size_t size() const { return labels.size(); }
-  bool all_labelled() const;
 };
 
 // A directory: every sample_<i>_label_<c>.npy in it, ordered by i; all must share one shape.

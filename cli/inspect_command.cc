@@ -76,7 +76,7 @@ int InspectModel(const std::string& path, bool json) {
       j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
                              {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});
     }
-    std::printf("%s\n", j.dump(1).c_str());
+    std::printf("%s\n", JsonText(j).c_str());
     return 0;
   }
   std::printf("model %s (ir_version %u, producer \"%s\")\n", model->name.c_str(), model->ir_version,
@@ -126,9 +126,10 @@ std::string OpDetail(const plan::Op& op) {
 }
 
 int InspectPlan(const std::string& path, bool json) {
-  auto plan = plan::ReadPlanFile(path);
-  if (!plan.ok()) return ReportError(plan.status());
-  if (Status s = plan::CheckPlan(*plan, path); !s.ok()) return ReportError(s);
+  auto loaded = executor::Executor::Load(path);  // reads and checks the plan
+  if (!loaded.ok()) return ReportError(loaded.status());
+  const executor::Executor* exec = &*loaded;
+  const plan::Plan* plan = &exec->plan();
   uint64_t floats = 0;
   nlohmann::json steps = nlohmann::json::array();
   for (const plan::Step& step : plan->steps) {
@@ -137,13 +138,11 @@ int InspectPlan(const std::string& path, bool json) {
                      {"in_width", step.in_width}, {"out_width", step.out_width},
                      {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
   }
-  auto exec = executor::Executor::Create(*plan, path);
-  if (!exec.ok()) return ReportError(exec.status());
   const size_t state_bytes = exec->NewStream().state_bytes();
   if (json) {
-    std::printf("%s\n", nlohmann::json({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
-                                        {"steps", steps}, {"parameter_bytes", floats * 4},
-                                        {"stream_state_bytes", state_bytes}}).dump(1).c_str());
+    std::printf("%s\n", JsonText({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
+                                   {"steps", steps}, {"parameter_bytes", floats * 4},
+                                   {"stream_state_bytes", state_bytes}}).c_str());
     return 0;
   }
   std::printf("plan %s (version %u, model %s): input %u taxels x %u channels x %u bins, %s\n", path.c_str(),
@@ -170,7 +169,7 @@ void AddInspectCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("file", *path, "Model file (.pbtxt/.pb) or plan file (.plan)")->required();
   cmd->add_flag("--json", *json, "Print as JSON");
   cmd->callback([path, json, &exit_code] {
-    exit_code = std::filesystem::path(*path).extension() == ".plan" ? InspectPlan(*path, *json)
+    exit_code = IsPlanFile(*path) ? InspectPlan(*path, *json)
                                                                      : InspectModel(*path, *json);
   });
 }

@@ -111,7 +111,13 @@ int RunRun(const RunArgs& args) {
   if (!outcome.ok()) return ReportError(outcome.status());
 
   size_t labelled = 0, correct = 0;
-  std::vector<std::vector<uint32_t>> confusion(outputs, std::vector<uint32_t>(outputs, 0));
+  // Rows and columns up to the largest label or prediction seen, not the model's output count.
+  uint32_t classes = 0;
+  for (size_t b = 0; b < samples->size(); ++b) {
+    if (samples->labels[b] < 0) continue;
+    classes = std::max({classes, static_cast<uint32_t>(samples->labels[b]) + 1, outcome->predictions[b] + 1});
+  }
+  std::vector<std::vector<uint32_t>> confusion(classes, std::vector<uint32_t>(classes, 0));
   for (size_t b = 0; b < samples->size(); ++b) {
     if (samples->labels[b] < 0) continue;
     ++labelled;
@@ -142,27 +148,27 @@ int RunRun(const RunArgs& args) {
       }
       nlohmann::json full = report;
       full["predictions"] = rows;
-      text = full.dump(1) + "\n";
+      text = JsonText(full) + "\n";
     } else {
       text = PredictionsCsv(*samples, *outcome);
     }
     if (Status s = WriteFileAtomically(args.predictions, text); !s.ok()) return ReportError(s);
   }
   if (args.json) {
-    std::printf("%s\n", report.dump(1).c_str());
+    std::printf("%s\n", JsonText(report).c_str());
     return 0;
   }
   std::printf("model %s: %zu samples, %s mode, %d thread(s)\n", exec->plan().model_name.c_str(),
               samples->size(), args.mode.c_str(), args.threads);
   if (labelled) std::printf("accuracy: %.2f%% (%zu/%zu)\n", accuracy, correct, labelled);
   std::printf("throughput: %.0f samples/s (%.3f ms per sample)\n", samples->size() / outcome->seconds, ms_per_sample);
-  if (labelled && outputs <= 64) {
+  if (labelled && classes <= 64) {
     std::printf("confusion matrix (row: true label, column: predicted; '.' = 0):\n     ");
-    for (uint32_t c = 0; c < outputs; ++c) std::printf("%3u", c);
+    for (uint32_t c = 0; c < classes; ++c) std::printf("%3u", c);
     std::printf("\n");
-    for (uint32_t r = 0; r < outputs; ++r) {
+    for (uint32_t r = 0; r < classes; ++r) {
       std::printf("%4u ", r);
-      for (uint32_t c = 0; c < outputs; ++c) {
+      for (uint32_t c = 0; c < classes; ++c) {
         if (confusion[r][c]) std::printf("%3u", confusion[r][c]); else std::printf("  .");
       }
       std::printf("\n");

@@ -1,5 +1,6 @@
 #include "compiler/lower_to_plan.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "ir/validate.h"
@@ -28,6 +29,13 @@ std::vector<double> DensePowers(const ir::PropagationOperator& p, uint32_t hops)
     }
   }
   return powers;
+}
+
+// Dense tables the compiler builds (P^k in double, P^k columns, event columns) stay below this.
+constexpr double kMaxDenseTableBytes = double{uint64_t{256} << 20};
+
+double PowersBytes(const ir::TagConv& conv, uint32_t nodes) {
+  return (conv.k + 1.0) * nodes * nodes * sizeof(double);
 }
 
 plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary_input) {
@@ -63,7 +71,10 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
       }
     }
   }
-  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs) {
+  // The dense P^k columns are worth it only while small; past the budget the executor
+  // propagates through the sparse P instead (same results within rounding).
+  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs &&
+      PowersBytes(conv, nodes) <= kMaxDenseTableBytes) {
     // Event-driven propagation: an input event at taxel j adds column j of each P^k.
     const std::vector<double> powers = DensePowers(p, conv.k);
     const size_t stride = op.padded_nodes();
@@ -153,6 +164,15 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
     } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
       if (!conv->propagation) return Status::Error("layer '" + layer.name + "': graph not normalized before lowering");
       // Event columns add one column per nonzero input, whatever its value: 0/1 inputs only.
+      const double n = model.sensor.num_taxels;
+      const double column_bytes = std::max(static_cast<double>(conv->in_channels) * conv->out_channels * n * n * sizeof(float),
+                                           PowersBytes(*conv, model.sensor.num_taxels));
+      if (conv->order == ir::ConvOrder::kEventColumns && column_bytes > kMaxDenseTableBytes) {
+        return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs a " +
+                             std::to_string(static_cast<uint64_t>(column_bytes) >> 20) + " MiB table, over the " +
+                             std::to_string(static_cast<uint64_t>(kMaxDenseTableBytes) >> 20) +
+                             " MiB limit; use hops-on-inputs or hops-on-outputs");
+      }
       if (conv->order == ir::ConvOrder::kEventColumns && !step.binary_input) {
         return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs binary (0/1) "
                              "input, found real values; use hops-on-inputs or hops-on-outputs");

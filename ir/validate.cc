@@ -97,8 +97,10 @@ Status ValidateSensor(const Sensor& sensor, const Where& where) {
   }
   for (size_t i = 0; i < sensor.positions.size(); ++i) {
     for (double c : sensor.positions[i]) {
-      if (!std::isfinite(c)) {
-        return where.Field("positions[" + Str(i) + "]", "finite coordinates", "a non-finite value");
+      // Bounded so that distances between taxels (squares of differences) stay finite.
+      if (!std::isfinite(c) || std::fabs(c) > kMaxCoordinate) {
+        return where.Field("positions[" + Str(i) + "]", "finite coordinates within +-1e15",
+                           std::isfinite(c) ? Str(c) : "a non-finite value");
       }
     }
   }

@@ -15,6 +15,7 @@ inline constexpr uint32_t kMaxChannels = 1u << 14;
 inline constexpr uint32_t kMaxTimeBins = 1u << 20;
 inline constexpr uint32_t kMaxHops = 16;
 inline constexpr uint32_t kMaxFeatures = 1u << 22;
+inline constexpr double kMaxCoordinate = 1e15;
 
 struct ModelAnalysis {
   std::vector<size_t> order;        // layer indices from the input to the output

@@ -195,6 +195,12 @@ TEST_F(CliTest, BadSamplesAreRefusedWithoutTouchingOutputs) {
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.output.find("trunc.npy"), std::string::npos) << o.output;
 
+  // An empty batch.
+  ASSERT_TRUE(WriteNpy(Path("empty.npy"), FloatTensor{{0, 39, 2, 250}, {}}).ok());
+  o = Taxel("run " + plan + " " + Path("empty.npy"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("expected at least one sample, found shape [0, 39, 2, 250]"), std::string::npos) << o.output;
+
   // Non-binary values for a binary-spike model.
   ASSERT_TRUE(WriteNpy(Path("real.npy"), FloatTensor{{39, 2, 250}, std::vector<float>(39 * 2 * 250, 0.5f)}).ok());
   o = Taxel("run " + plan + " " + Path("real.npy"));

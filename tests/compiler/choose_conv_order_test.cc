@@ -197,3 +197,30 @@ TEST(ChooseConvOrder, ForcedOrdersAgreeExactlyInSpikesOnBinaryInput) {
 
 }  // namespace
 }  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// A large skin: forcing the folded operator (4096^2 taxel pairs x 2 x 3 channels = 384 MiB) is
+// refused with the size, instead of allocating it; the cost model's own choice compiles.
+TEST(ChooseConvOrderPass, ForcedEventColumnsOverTheTableBudgetIsRefused) {
+  testing::ModelBuilder b(4096, 2, 4, /*binary=*/true);
+  b.Conv("conv1", 1, 3).Lif("spike1").Flatten("flatten").Linear("fc1", 2).Lif("spike2").SpikeRate();
+  const ir::Model model = b.Build();
+  compiler::CompileOptions forced;
+  forced.force_conv_order = ir::ConvOrder::kEventColumns;
+  auto refused = compiler::CompileModel(model, forced);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("event-columns needs a 384 MiB table, over the 256 MiB limit"),
+            std::string::npos)
+      << refused.status().message();
+  auto compiled = compiler::CompileModel(model, {});
+  ASSERT_TRUE(compiled.ok()) << compiled.status().message();
+  const auto& conv = std::get<plan::GraphConvOp>(compiled->plan.steps[0].op);
+  EXPECT_NE(conv.strategy, plan::ConvStrategy::kEventColumns);
+  // Streaming 4096-float columns per event costs more than propagating 3 output channels.
+  EXPECT_EQ(conv.strategy, plan::ConvStrategy::kHopsOnOutputs);
+}
+
+}  // namespace
+}  // namespace taxel
