@@ -22,7 +22,6 @@ if(TAXEL_NATIVE)
 endif()
 
 find_package(Protobuf REQUIRED)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)

@@ -79,26 +79,32 @@ double ConvFanOut(const plan::GraphConvOp& conv, uint32_t input) {
   return reached * co;
 }
 
-SynapticOps CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
+Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
   const plan::Plan& plan = exec.plan();
   std::vector<int64_t> shape = {static_cast<int64_t>(samples.size())};
   shape.insert(shape.end(), samples.sample_shape.begin(), samples.sample_shape.end());
   executor::BatchOptions options;
   options.trace = true;
   auto result = exec.RunBatch(samples.data.data(), shape, options);
+  if (!result.ok()) return result.status();
   SynapticOps ops;
-  if (!result.ok()) return ops;
   double events_in = 0;  // events (input bins or spikes) per sample feeding the current step
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     const plan::Step& step = plan.steps[i];
     const double steps = step.time_steps_out;
     if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      const std::vector<double> events = EventsPerInput(samples, conv->pool_window, conv->pool_stride);
+      // Per-input event counts are known for a conv reading the model input; deeper ones
+      // are charged their mean fan-out per incoming spike.
+      std::vector<double> events;
+      if (i == 0) events = EventsPerInput(samples, conv->pool_window, conv->pool_stride);
+      double fan_out_sum = 0;
       for (uint32_t input = 0; input < step.in_width; ++input) {
         const double fan_out = ConvFanOut(*conv, input);
+        fan_out_sum += fan_out;
         ops.dense += steps * fan_out;
-        ops.event_driven += events[input] * fan_out;
+        if (i == 0) ops.event_driven += events[input] * fan_out;
       }
+      if (i != 0) ops.event_driven += events_in * fan_out_sum / step.in_width;
     } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
       ops.dense += steps * static_cast<double>(linear->in_features) * linear->out_features;
       ops.event_driven += events_in * linear->out_features;
@@ -119,8 +125,10 @@ int RunBench(const BenchArgs& args) {
   auto samples = LoadSamples(args.input);
   if (!samples.ok()) return ReportError(samples.status());
   const plan::InputSpec& in = exec->plan().input;
-  if (samples->sample_shape != std::vector<int64_t>{in.taxels, in.channels, in.time_bins}) {
-    return ReportError(Status::Error(args.input + ": samples do not have the plan's input shape"));
+  const std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
+  if (samples->sample_shape != want) {
+    return ReportError(Status::Error(args.input + ": expected samples of shape " + ShapeToString(want) +
+                                     " (the plan's input), found " + ShapeToString(samples->sample_shape)));
   }
   const size_t per_sample = samples->data.size() / samples->size();
   // One batch of `batch` samples, cycling through the inputs.
@@ -163,7 +171,9 @@ int RunBench(const BenchArgs& args) {
   }
   bar.Finish();
   const Percentiles p = Summarize(latencies);
-  const SynapticOps ops = CountSynapticOps(*exec, *samples);
+  auto counted = CountSynapticOps(*exec, *samples);
+  if (!counted.ok()) return ReportError(counted.status());
+  const SynapticOps& ops = *counted;
   const char* unit = args.stream ? "us per time bin" : "ms per batch";
   nlohmann::json report = {
       {"model", exec->plan().model_name}, {"mode", args.stream ? "stream" : "batch"},

@@ -55,6 +55,7 @@ class Stream {
   std::shared_ptr<const plan::Plan> plan_;
   std::vector<StepState> states_;
   std::vector<uint32_t> input_active_;
+  bool gather_input_ = false;  // list the input's events for the first step
   std::vector<float> scores_;
   bool scores_fresh_ = false;
   uint64_t bins_seen_ = 0;

@@ -46,6 +46,12 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
     if (std::holds_alternative<plan::SpikeRateOp>(step.op)) s.rate_sums.assign(step.out_width, 0.0);
   }
   scores_.assign(p.num_outputs(), 0.f);
+  // The input's event list is needed unless the first step pools its input first (and lists
+  // the pooled events itself).
+  const auto* first_conv = std::get_if<plan::GraphConvOp>(&p.steps[0].op);
+  const bool pools_first = std::holds_alternative<plan::TemporalMaxPoolOp>(p.steps[0].op) ||
+                           (first_conv && (first_conv->pool_window > 1 || first_conv->pool_stride > 1));
+  gather_input_ = p.input.binary && !pools_first;
 }
 
 size_t Stream::state_bytes() const {
@@ -96,13 +102,13 @@ Status Stream::Push(const float* bin, size_t size) {
 
 void Stream::PushUnchecked(const float* bin) {
   const plan::InputSpec& in = plan_->input;
-  const uint32_t active_count = in.binary ? kernels::GatherActive(bin, in.width(), input_active_.data()) : 0;
+  const uint32_t active_count = gather_input_ ? kernels::GatherActive(bin, in.width(), input_active_.data()) : 0;
   ++bins_seen_;
   scores_fresh_ = false;
   const float* x = bin;
   const uint32_t* active = input_active_.data();
   uint32_t count = active_count;
-  bool has_active = in.binary;
+  bool has_active = gather_input_;
   steps_run_ = 0;
   for (size_t i = 0; i < states_.size(); ++i) {
     if (!RunStep(i, x, active, count, has_active)) break;

@@ -14,8 +14,7 @@ namespace pb = ::taxel::schema;
 
 class TensorSink {
  public:
-  TensorSink(std::string file, std::map<std::string, FloatTensor>* out)
-      : file_(std::move(file)), out_(out) {}
+  explicit TensorSink(std::map<std::string, FloatTensor>* out) : out_(out) {}
 
   void Put(const Tensor& tensor, const std::string& key, pb::Tensor* proto) {
     for (int64_t d : tensor.shape) proto->add_shape(static_cast<uint32_t>(d));
@@ -27,7 +26,6 @@ class TensorSink {
   }
 
  private:
-  std::string file_;
   std::map<std::string, FloatTensor>* out_;
 };
 
@@ -125,7 +123,7 @@ Expected<std::string> ModelToText(const Model& model, const std::string& weights
   in->set_channels(model.input.channels);
   in->set_time_bins(model.input.time_bins);
   in->set_kind(model.input.binary ? pb::Input::BINARY_SPIKES : pb::Input::REAL_VALUES);
-  TensorSink sink(weights_name, tensors_out);
+  TensorSink sink(tensors_out);
   for (const Layer& layer : model.layers) {
     TAXEL_RETURN_IF_ERROR(ExportLayer(layer, sink, proto.add_layers()));
   }

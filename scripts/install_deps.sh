@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what taxel needs to build and test on Debian 12, if anything is missing.
 set -euo pipefail
-packages=(cmake g++ make libeigen3-dev libsuitesparse-dev libprotobuf-dev protobuf-compiler
+packages=(cmake g++ make libsuitesparse-dev libprotobuf-dev protobuf-compiler
           libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev)
 missing=()
 for p in "${packages[@]}"; do
