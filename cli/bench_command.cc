@@ -149,9 +149,7 @@ int RunBench(const BenchArgs& args) {
   for (int r = 0; r < args.warmup + args.runs; ++r) {
     if (args.stream) {
       const float* s = samples->data.data() + (r % samples->size()) * per_sample;
-      for (uint32_t i = 0; i < in.width(); ++i) {
-        for (uint32_t t = 0; t < in.time_bins; ++t) bins[size_t{t} * in.width() + i] = s[size_t{i} * in.time_bins + t];
-      }
+      executor::ToTimeMajor(s, in.width(), in.time_bins, bins.data());
       stream.Reset();
       for (uint32_t t = 0; t < in.time_bins; ++t) {
         const auto t0 = std::chrono::steady_clock::now();

@@ -64,15 +64,17 @@ Expected<Outcome> RunStreaming(const executor::Executor& exec, const SampleSet& 
     return probe.status().WithContext(samples.files[0]);
   }
   executor::Stream stream = exec.NewStream();
-  std::vector<float> bin(in.width());
+  std::vector<float> bins(size_t{in.width()} * in.time_bins);
   ProgressBar bar("streaming", samples.size());
   const auto start = std::chrono::steady_clock::now();
   for (size_t b = 0; b < samples.size(); ++b) {
     const float* sample = samples.data.data() + b * in.width() * in.time_bins;
+    executor::ToTimeMajor(sample, in.width(), in.time_bins, bins.data());
     stream.Reset();
     for (uint32_t t = 0; t < in.time_bins; ++t) {
-      for (uint32_t i = 0; i < in.width(); ++i) bin[i] = sample[size_t{i} * in.time_bins + t];
-      if (Status s = stream.Push(bin.data(), bin.size()); !s.ok()) return s.WithContext(samples.files[b]);
+      if (Status s = stream.Push(bins.data() + size_t{t} * in.width(), in.width()); !s.ok()) {
+        return s.WithContext(samples.files[b]);
+      }
     }
     outcome.predictions.push_back(stream.predicted_class());
     outcome.scores.insert(outcome.scores.end(), stream.scores().begin(), stream.scores().end());

@@ -21,8 +21,7 @@ Status FoldBatchNorm(ir::Model& model, PassLog& log) {
       conv->bias = ir::Tensor{{channels}, std::vector<float>(channels, 0.f), "folded", true};
     }
     for (uint32_t c = 0; c < channels; ++c) {
-      const double s = double{bn->alpha} * bn->v_th * bn->gamma.values[c] /
-                       std::sqrt(double{bn->running_var.values[c]} + bn->eps);
+      const double s = bn->scale(c);
       for (ir::Tensor& w : conv->hop_weights) {
         for (uint32_t k = 0; k < conv->in_channels; ++k) {
           float& v = w.values[c * conv->in_channels + k];

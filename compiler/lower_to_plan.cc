@@ -94,8 +94,7 @@ plan::ChannelAffineOp LowerBatchNorm(const ir::BatchNorm& bn) {
   plan::ChannelAffineOp op;
   op.channels = bn.channels;
   for (uint32_t c = 0; c < bn.channels; ++c) {
-    const double s = double{bn.alpha} * bn.v_th * bn.gamma.values[c] /
-                     std::sqrt(double{bn.running_var.values[c]} + bn.eps);
+    const double s = bn.scale(c);
     op.scale.push_back(static_cast<float>(s));
     op.shift.push_back(static_cast<float>(bn.beta.values[c] - s * bn.running_mean.values[c]));
   }

@@ -26,9 +26,7 @@ void RunSamples(const Executor& executor, const float* input, size_t begin, size
   std::vector<bool> seen(plan.steps.size());
   for (size_t b = begin; b < end; ++b) {
     const float* sample = input + b * width * t_bins;
-    for (uint32_t i = 0; i < width; ++i) {
-      for (uint32_t t = 0; t < t_bins; ++t) bins[size_t{t} * width + i] = sample[size_t{i} * t_bins + t];
-    }
+    ToTimeMajor(sample, width, t_bins, bins.data());
     stream.Reset();
     std::fill(seen.begin(), seen.end(), false);
     for (uint32_t t = 0; t < t_bins; ++t) {
@@ -59,6 +57,12 @@ void RunSamples(const Executor& executor, const float* input, size_t begin, size
 }
 
 }  // namespace
+
+void ToTimeMajor(const float* sample, uint32_t width, uint32_t time_bins, float* bins) {
+  for (uint32_t i = 0; i < width; ++i) {
+    for (uint32_t t = 0; t < time_bins; ++t) bins[size_t{t} * width + i] = sample[size_t{i} * time_bins + t];
+  }
+}
 
 Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
   TAXEL_RETURN_IF_ERROR(plan::CheckPlan(plan, name));

@@ -12,6 +12,10 @@
 
 namespace taxel::executor {
 
+// One sample in the EvTouch layout [taxels*channels][T] (time last) to the bins a Stream takes,
+// [T][taxels*channels]; `bins` holds width*time_bins floats.
+void ToTimeMajor(const float* sample, uint32_t width, uint32_t time_bins, float* bins);
+
 // Per-sample running state for a robot's control loop. Created once; Push never allocates.
 class Stream {
  public:

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -58,6 +59,9 @@ struct Tensor {
 struct TemporalMaxPool {
   uint32_t window = 0;
   uint32_t stride = 0;
+
+  // Output steps from `steps` inputs: floor((T - window) / stride) + 1, no padding.
+  uint32_t output_steps(uint32_t steps) const { return steps < window ? 0 : (steps - window) / stride + 1; }
 };
 
 // Sparse normalized propagation operator P (out = P x), rows = target taxels. Computed by the
@@ -100,6 +104,11 @@ struct BatchNorm {
   float alpha = 0.f;
   float v_th = 0.f;
   Tensor gamma, beta, running_mean, running_var;
+
+  // Inference-time y = scale(c) * (x - running_mean[c]) + beta[c], in double.
+  double scale(uint32_t c) const {
+    return double{alpha} * v_th * gamma.values[c] / std::sqrt(double{running_var.values[c]} + eps);
+  }
 };
 
 enum class LifReset { kUnspecified, kToZero, kSubtract };

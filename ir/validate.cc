@@ -201,7 +201,7 @@ struct ShapeInference {
                          Str(pool.window));
     }
     ValueShape out = in;
-    out.time_steps = (in.time_steps - pool.window) / pool.stride + 1;
+    out.time_steps = pool.output_steps(in.time_steps);
     return out;
   }
   Expected<ValueShape> operator()(const TagConv& conv) const {
@@ -229,7 +229,7 @@ struct ShapeInference {
     out.dims[1] = conv.out_channels;
     out.binary = false;
     if (conv.fused_input_pool) {
-      out.time_steps = (in.time_steps - conv.fused_input_pool->window) / conv.fused_input_pool->stride + 1;
+      out.time_steps = conv.fused_input_pool->output_steps(in.time_steps);
     }
     return out;
   }
