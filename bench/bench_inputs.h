@@ -39,12 +39,10 @@ inline std::optional<executor::Executor> MakeExecutor(const testing::GoldenCase&
 
 // One sample's bins, time-major [T][taxels*channels].
 inline std::vector<float> TimeMajor(const testing::EvTouchSplit& split, size_t sample) {
-  const size_t width = static_cast<size_t>(split.shape[1] * split.shape[2]), t_bins = static_cast<size_t>(split.shape[3]);
-  std::vector<float> bins(width * t_bins);
-  const float* x = split.data.data() + sample * width * t_bins;
-  for (size_t i = 0; i < width; ++i) {
-    for (size_t t = 0; t < t_bins; ++t) bins[t * width + i] = x[i * t_bins + t];
-  }
+  const uint32_t width = static_cast<uint32_t>(split.shape[1] * split.shape[2]);
+  const uint32_t t_bins = static_cast<uint32_t>(split.shape[3]);
+  std::vector<float> bins(size_t{width} * t_bins);
+  executor::ToTimeMajor(split.data.data() + sample * width * t_bins, width, t_bins, bins.data());
   return bins;
 }
 
