@@ -4,6 +4,12 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 shared="${TAXEL_SHARED_DIR:-$root/../shared}"
+for needed in "$shared/data/Ev-Objects.zip" "$shared/golden/sgnet_objects_mst_k3/weights.safetensors"; do
+  if [ ! -f "$needed" ]; then
+    echo "main_job: $needed not found; set TAXEL_SHARED_DIR to the folder holding data/ and golden/" >&2
+    exit 1
+  fi
+done
 "$root/scripts/install_deps.sh"
 "$root/scripts/build.sh"
 taxel="$root/build/cli/taxel"
