@@ -18,8 +18,11 @@ if [ ! -d "$data/Ev-Objects/test" ]; then
   mkdir -p "$data"
   (cd "$data" && cmake -E tar xf "$shared/data/Ev-Objects.zip")
 fi
-for model in tactile_sgnet_objects sgcn_objects; do
+# The models' weights are the golden cases' (random until trained weights ship).
+for pair in tactile_sgnet_objects:sgnet_objects_mst_k3 sgcn_objects:sgcn_objects_mst_k3_w5s2_tdbn; do
+  model="${pair%%:*}" golden="${pair##*:}"
   echo "== $model"
-  "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v
+  "$taxel" compile "$root/models/$model.pbtxt" --weights "$shared/golden/$golden/weights.safetensors" \
+    -o "$root/build/$model.plan" -v
   "$taxel" run "$root/build/$model.plan" "$data/Ev-Objects/test" -p "$root/build/$model.predictions.csv"
 done
