@@ -35,6 +35,7 @@ add_subdirectory(plan)
 add_subdirectory(compiler)
 add_subdirectory(executor)
 add_subdirectory(cli)
+add_subdirectory(examples)
 
 if(TAXEL_BUILD_TESTS OR TAXEL_BUILD_BENCH)
   # Shared by tests and benchmarks: where the reference material is, and real EvTouch samples.

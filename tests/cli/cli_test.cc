@@ -151,6 +151,27 @@ TEST_F(CliTest, BenchWritesLatencyPercentiles) {
   EXPECT_GT(j["synaptic_ops_per_sample"]["dense"].get<double>(), j["synaptic_ops_per_sample"]["event_driven"].get<double>());
 }
 
+// examples/control_loop.cc, the streaming API as a robot would use it: its final prediction for
+// golden sample 0 is the reference's.
+TEST_F(CliTest, ControlLoopExamplePredictsTheReferenceClass) {
+  TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
+  const std::string plan = CompilePlan();
+  auto batch = ReadNpy(testing::GoldenDir("sgnet_objects_mst_k3") + "/input.npy");
+  auto expected = ReadNpy(testing::GoldenDir("sgnet_objects_mst_k3") + "/expected_output.npy");
+  ASSERT_TRUE(batch.ok() && expected.ok());
+  const size_t per = 39 * 2 * 250;
+  ASSERT_TRUE(WriteNpy(Path("s0.npy"), FloatTensor{{39, 2, 250}, {batch->data.begin(), batch->data.begin() + per}}).ok());
+  const size_t want = std::max_element(expected->data.begin(), expected->data.begin() + 36) - expected->data.begin();
+  const std::string cmd = std::string(TAXEL_BINARY_DIR) + "/examples/control_loop " + plan + " " + Path("s0.npy");
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  std::array<char, 4096> buf;
+  for (size_t n; (n = fread(buf.data(), 1, buf.size(), pipe)) > 0;) output.append(buf.data(), n);
+  EXPECT_EQ(pclose(pipe), 0) << output;
+  EXPECT_NE(output.find("bin 250: class " + std::to_string(want) + " "), std::string::npos) << output;
+}
+
 TEST_F(CliTest, BadInputGivesAClearErrorAndExitOne) {
   std::ofstream(Path("bad.pbtxt")) << "ir_version: 1\nlayers { nme: \"x\" }\n";
   Outcome o = Taxel("compile " + Path("bad.pbtxt") + " -o " + Path("bad.plan"));

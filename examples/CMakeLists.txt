@@ -1,0 +1,2 @@
+add_executable(control_loop control_loop.cc)
+target_link_libraries(control_loop PRIVATE taxel_executor)
