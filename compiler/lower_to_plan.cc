@@ -12,19 +12,32 @@ std::vector<float> BiasOrZeros(const ir::Tensor& bias, uint32_t size) {
   return bias.present ? bias.values : std::vector<float>(size, 0.f);
 }
 
-// Dense P^k for k = 0..K in double, [k][i][j].
-std::vector<double> DensePowers(const ir::PropagationOperator& p, uint32_t hops) {
+// Whether the normalize_graph pass kept every power of P a dense table needs.
+bool HasAllPowers(const ir::TagConv& conv) {
+  return conv.k < 2 || conv.propagation_powers.size() == conv.k - 1;
+}
+
+// Dense P^k for k = 0..K in double, [k][i][j]: from the sparse powers normalize_graph built, or
+// (a conv assembled without that pass) by dense products with P.
+std::vector<double> DensePowers(const ir::TagConv& conv) {
+  const ir::PropagationOperator& p = *conv.propagation;
   const size_t n = p.size;
-  std::vector<double> powers((hops + 1) * n * n, 0.0);
+  std::vector<double> powers((conv.k + 1) * n * n, 0.0);
   for (size_t i = 0; i < n; ++i) powers[i * n + i] = 1.0;
-  for (uint32_t k = 1; k <= hops; ++k) {
+  for (uint32_t k = 1; k <= conv.k; ++k) {
+    double* dense = &powers[k * n * n];
+    if (k == 1 || k - 2 < conv.propagation_powers.size()) {
+      const ir::PropagationOperator& pk = k == 1 ? p : conv.propagation_powers[k - 2];
+      for (size_t i = 0; i < n; ++i) {
+        for (uint32_t e = pk.row_begin[i]; e < pk.row_begin[i + 1]; ++e) dense[i * n + pk.column[e]] = pk.value[e];
+      }
+      continue;
+    }
     const double* prev = &powers[(k - 1) * n * n];
-    double* cur = &powers[k * n * n];
     for (size_t i = 0; i < n; ++i) {
       for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
-        const double v = p.value[e];
         const double* src = prev + size_t{p.column[e]} * n;
-        for (size_t j = 0; j < n; ++j) cur[i * n + j] += v * src[j];
+        for (size_t j = 0; j < n; ++j) dense[i * n + j] += p.value[e] * src[j];
       }
     }
   }
@@ -73,10 +86,10 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
   }
   // The dense P^k columns are worth it only while small; past the budget the executor
   // propagates through the sparse P instead (same results within rounding).
-  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs &&
+  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs && HasAllPowers(conv) &&
       PowersBytes(conv, nodes) <= kMaxDenseTableBytes) {
     // Event-driven propagation: an input event at taxel j adds column j of each P^k.
-    const std::vector<double> powers = DensePowers(p, conv.k);
+    const std::vector<double> powers = DensePowers(conv);
     const size_t stride = op.padded_nodes();
     op.hop_columns.assign((conv.k + 1) * nodes * stride, 0.f);
     for (uint32_t k = 0; k <= conv.k; ++k) {
@@ -120,7 +133,7 @@ plan::LinearOp LowerLinear(const ir::Linear& linear) {
 
 std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes) {
   const size_t n = nodes, in = conv.in_channels, out = conv.out_channels;
-  const std::vector<double> powers = DensePowers(*conv.propagation, conv.k);
+  const std::vector<double> powers = DensePowers(conv);
   std::vector<float> columns(n * in * n * out);
   for (size_t j = 0; j < n; ++j) {
     for (size_t q = 0; q < in; ++q) {
@@ -166,7 +179,7 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
       const double n = model.sensor.num_taxels;
       const double column_bytes = std::max(static_cast<double>(conv->in_channels) * conv->out_channels * n * n * sizeof(float),
                                            PowersBytes(*conv, model.sensor.num_taxels));
-      if (conv->order == ir::ConvOrder::kEventColumns && column_bytes > kMaxDenseTableBytes) {
+      if (conv->order == ir::ConvOrder::kEventColumns && (column_bytes > kMaxDenseTableBytes || !HasAllPowers(*conv))) {
         return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs a " +
                              std::to_string(static_cast<uint64_t>(column_bytes) >> 20) + " MiB table, over the " +
                              std::to_string(static_cast<uint64_t>(kMaxDenseTableBytes) >> 20) +

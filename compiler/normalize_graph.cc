@@ -13,6 +13,18 @@ struct CsFree {
 };
 using CsMatrix = std::unique_ptr<cs_di, CsFree>;
 
+// A compressed-column matrix as compressed rows (rows = targets).
+ir::PropagationOperator ToRows(const cs_di* columns, uint32_t n) {
+  ir::PropagationOperator op;
+  op.size = n;
+  CsMatrix by_rows(cs_di_transpose(columns, 1));  // the transpose's columns are the rows
+  if (!by_rows) return op;
+  op.row_begin.assign(by_rows->p, by_rows->p + n + 1);
+  op.column.assign(by_rows->i, by_rows->i + by_rows->p[n]);
+  op.value.assign(by_rows->x, by_rows->x + by_rows->p[n]);
+  return op;
+}
+
 // P = D^-1/2 A D^-1/2 (or A), rows = targets, as PyG's gcn_norm: the degree of a taxel counts
 // its incoming edges (with self loops when asked), duplicate edges add up, and a taxel of
 // degree 0 gets no messages.
@@ -44,15 +56,38 @@ Expected<ir::PropagationOperator> BuildOperator(const ir::EdgeList& edges, uint3
       }
     }
   }
-  // The transpose's compressed columns are P's compressed rows.
-  CsMatrix by_rows(cs_di_transpose(a, 1));
-  if (!by_rows) return Status::Error("out of memory transposing the adjacency matrix");
-  ir::PropagationOperator op;
-  op.size = n;
-  op.row_begin.assign(by_rows->p, by_rows->p + n + 1);
-  op.column.assign(by_rows->i, by_rows->i + by_rows->p[n]);
-  op.value.assign(by_rows->x, by_rows->x + by_rows->p[n]);
+  ir::PropagationOperator op = ToRows(a, n);
+  if (op.row_begin.empty()) return Status::Error("out of memory transposing the adjacency matrix");
   return op;
+}
+
+// P^2 .. P^K by repeated sparse products, while their nonzeros stay within a budget (on a
+// large, well-connected skin P^K fills in towards n^2, and then nothing downstream wants it).
+std::vector<ir::PropagationOperator> BuildPowers(const ir::PropagationOperator& p, uint32_t hops) {
+  constexpr uint64_t kMaxPowerNonzeros = uint64_t{1} << 24;
+  std::vector<ir::PropagationOperator> powers;
+  if (hops < 2) return powers;
+  // Back to compressed columns: CXSparse multiplies in that form.
+  const uint32_t n = p.size;
+  CsMatrix triplets(cs_di_spalloc(n, n, static_cast<int>(p.column.size()), 1, 1));
+  if (!triplets) return powers;
+  for (uint32_t i = 0; i < n; ++i) {
+    for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
+      cs_di_entry(triplets.get(), static_cast<int>(i), static_cast<int>(p.column[e]), p.value[e]);
+    }
+  }
+  CsMatrix base(cs_di_compress(triplets.get()));
+  if (!base) return powers;
+  CsMatrix current(cs_di_multiply(base.get(), base.get()));
+  uint64_t nonzeros = 0;
+  for (uint32_t k = 2; k <= hops && current; ++k) {
+    nonzeros += static_cast<uint64_t>(current->p[n]);
+    if (nonzeros > kMaxPowerNonzeros) return {};
+    powers.push_back(ToRows(current.get(), n));
+    if (k < hops) current.reset(cs_di_multiply(current.get(), base.get()));
+  }
+  if (powers.size() != hops - 1) return {};  // out of memory on the way
+  return powers;
 }
 
 }  // namespace
@@ -70,6 +105,14 @@ Status NormalizeGraph(ir::Model& model, PassLog& log) {
                   std::to_string(op->size) + ", " + std::to_string(op->column.size()) +
                   " nonzeros" + (conv->symmetric_normalization ? ", D^-1/2 A D^-1/2" : ", A") +
                   (conv->add_self_loops ? " with self loops" : ""));
+    conv->propagation_powers = BuildPowers(*op, conv->k);
+    if (conv->k >= 2) {
+      size_t nonzeros = 0;
+      for (const ir::PropagationOperator& power : conv->propagation_powers) nonzeros += power.column.size();
+      log.back() += conv->propagation_powers.empty()
+                        ? "; P^2..P^K not kept (over the size budget)"
+                        : "; P^2..P^" + std::to_string(conv->k) + ": " + std::to_string(nonzeros) + " nonzeros";
+    }
     conv->propagation = std::move(op).value();
   }
   return Status::Ok();

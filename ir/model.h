@@ -93,6 +93,8 @@ struct TagConv {
 
   // Filled in by compiler passes.
   std::optional<PropagationOperator> propagation;
+  // P^2 .. P^K, for the dense per-event tables; empty when K < 2 or they would be too large.
+  std::vector<PropagationOperator> propagation_powers;
   std::optional<TemporalMaxPool> fused_input_pool;  // fuse_pool_into_conv
   bool folded_batch_norm = false;                   // fold_batch_norm
   ConvOrder order = ConvOrder::kUnchosen;           // choose_conv_order

@@ -163,3 +163,32 @@ TEST(NormalizeGraphPass, NeedsAMaterializedGraph) {
 
 }  // namespace
 }  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// The K hops' powers, built with CXSparse products: on the path 0-1-2 (P[0][1] = P[1][0] =
+// P[1][2] = P[2][1] = 1/sqrt(2)), P^2 = [[.5 0 .5] [0 1 0] [.5 0 .5]] and P^3 = P.
+TEST(NormalizeGraphPass, BuildsThePowersTheHopsNeed) {
+  testing::ModelBuilder b(3, 1, 4, false);
+  b.Graph(testing::Undirected({{0, 1}, {1, 2}})).Conv("conv", 3, 1);
+  ir::Model model = b.Lif("spike").Flatten("flatten").SpikeRate().Build();
+  compiler::PassLog log;
+  ASSERT_TRUE(compiler::NormalizeGraph(model, log).ok());
+  const ir::TagConv& conv = std::get<ir::TagConv>(model.layers[0].kind);
+  ASSERT_EQ(conv.propagation_powers.size(), 2u);
+  const double a = 1 / std::sqrt(2.0);
+  const Dense p2 = ToDense(conv.propagation_powers[0]), p3 = ToDense(conv.propagation_powers[1]);
+  const Dense want2 = {{0.5, 0, 0.5}, {0, 1, 0}, {0.5, 0, 0.5}}, want3 = {{0, a, 0}, {a, 0, a}, {0, a, 0}};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_NEAR(p2[i][j], want2[i][j], 1e-15) << i << "," << j;
+      EXPECT_NEAR(p3[i][j], want3[i][j], 1e-15) << i << "," << j;
+    }
+  }
+  ExpectValidCsr(conv.propagation_powers[0], 3);
+  EXPECT_NE(log[0].find("P^2..P^3: 9 nonzeros"), std::string::npos) << log[0];  // 5 + 4
+}
+
+}  // namespace
+}  // namespace taxel
