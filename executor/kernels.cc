@@ -7,6 +7,10 @@
 #include <immintrin.h>
 #endif
 
+// Vec16 values are passed between inline helpers in this file only, so the ABI note GCC gives
+// for 64-byte vectors on targets without AVX-512 does not apply.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
 namespace taxel::kernels {
 
 namespace {
