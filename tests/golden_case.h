@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <ostream>
 #include <string>
 
 #include "compiler/pipeline.h"
@@ -16,6 +17,9 @@ struct GoldenCase {
   std::string name;        // directory under golden/
   std::string model_file;  // under models/
 };
+
+// gtest prints parameters with this (and not as raw bytes) in test names and messages.
+inline void PrintTo(const GoldenCase& c, std::ostream* os) { *os << c.name; }
 
 inline const GoldenCase kSgnetObjects{"sgnet_objects_mst_k3", "tactile_sgnet_objects.pbtxt"};
 inline const GoldenCase kSgcnObjects{"sgcn_objects_mst_k3_w5s2_tdbn", "sgcn_objects.pbtxt"};

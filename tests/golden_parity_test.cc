@@ -22,6 +22,8 @@ struct Variant {
   compiler::CompileOptions options;
 };
 
+void PrintTo(const Variant& v, std::ostream* os) { *os << v.label; }
+
 std::vector<Variant> Variants() {
   std::vector<Variant> v;
   v.push_back({"default", {}});

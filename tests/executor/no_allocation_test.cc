@@ -34,6 +34,10 @@ struct Case {
   bool fuse;
 };
 
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << c.golden->name << (c.order ? std::string(" ") + ir::ConvOrderName(*c.order) : "") << (c.fuse ? "" : " unfused");
+}
+
 class NoAllocationPerStep : public ::testing::TestWithParam<Case> {};
 
 TEST_P(NoAllocationPerStep, PushAndScoresNeverAllocate) {
