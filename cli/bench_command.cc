@@ -81,11 +81,9 @@ double ConvFanOut(const plan::GraphConvOp& conv, uint32_t input) {
 
 Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
   const plan::Plan& plan = exec.plan();
-  std::vector<int64_t> shape = {static_cast<int64_t>(samples.size())};
-  shape.insert(shape.end(), samples.sample_shape.begin(), samples.sample_shape.end());
   executor::BatchOptions options;
   options.trace = true;
-  auto result = exec.RunBatch(samples.data.data(), shape, options);
+  auto result = exec.RunBatch(samples.data.data(), samples.batch_shape(samples.size()), options);
   if (!result.ok()) return result.status();
   SynapticOps ops;
   double events_in = 0;  // events (input bins or spikes) per sample feeding the current step
@@ -125,11 +123,7 @@ int RunBench(const BenchArgs& args) {
   auto samples = LoadSamples(args.input);
   if (!samples.ok()) return ReportError(samples.status());
   const plan::InputSpec& in = exec->plan().input;
-  const std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
-  if (samples->sample_shape != want) {
-    return ReportError(Status::Error(args.input + ": expected samples of shape " + ShapeToString(want) +
-                                     " (the plan's input), found " + ShapeToString(samples->sample_shape)));
-  }
+  if (Status s = exec->CheckInputShape(samples->batch_shape(1)); !s.ok()) return ReportError(s.WithContext(args.input));
   const size_t per_sample = samples->data.size() / samples->size();
   // One batch of `batch` samples, cycling through the inputs.
   std::vector<float> batch_data;
@@ -137,8 +131,7 @@ int RunBench(const BenchArgs& args) {
     const float* s = samples->data.data() + (b % samples->size()) * per_sample;
     batch_data.insert(batch_data.end(), s, s + per_sample);
   }
-  std::vector<int64_t> shape = {args.batch};
-  shape.insert(shape.end(), samples->sample_shape.begin(), samples->sample_shape.end());
+  const std::vector<int64_t> shape = samples->batch_shape(static_cast<size_t>(args.batch));
   executor::BatchOptions options;
   options.threads = args.threads;
 

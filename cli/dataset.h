@@ -15,6 +15,12 @@ struct SampleSet {
   std::vector<int64_t> sample_shape;  // [taxels, channels, T]
   std::vector<float> data;          // [samples][taxels][channels][T]
   size_t size() const { return labels.size(); }
+  // [count, taxels, channels, T]: the shape of `count` consecutive samples.
+  std::vector<int64_t> batch_shape(size_t count) const {
+    std::vector<int64_t> shape = {static_cast<int64_t>(count)};
+    shape.insert(shape.end(), sample_shape.begin(), sample_shape.end());
+    return shape;
+  }
 };
 
 // A directory: every sample_<i>_label_<c>.npy in it, ordered by i; all must share one shape.

@@ -39,11 +39,9 @@ Expected<Outcome> RunBatches(const executor::Executor& exec, const SampleSet& sa
   const auto start = std::chrono::steady_clock::now();
   for (size_t begin = 0; begin < samples.size(); begin += kChunk) {
     const size_t count = std::min(kChunk, samples.size() - begin);
-    std::vector<int64_t> shape = {static_cast<int64_t>(count)};
-    shape.insert(shape.end(), samples.sample_shape.begin(), samples.sample_shape.end());
     executor::BatchOptions options;
     options.threads = threads;
-    auto result = exec.RunBatch(samples.data.data() + begin * per_sample, shape, options);
+    auto result = exec.RunBatch(samples.data.data() + begin * per_sample, samples.batch_shape(count), options);
     if (!result.ok()) return result.status().WithContext(samples.files[begin]);
     outcome.predictions.insert(outcome.predictions.end(), result->predictions.begin(), result->predictions.end());
     outcome.scores.insert(outcome.scores.end(), result->scores.begin(), result->scores.end());
@@ -59,10 +57,7 @@ Expected<Outcome> RunStreaming(const executor::Executor& exec, const SampleSet& 
   Outcome outcome;
   outcome.num_outputs = exec.plan().num_outputs();
   const plan::InputSpec& in = exec.plan().input;
-  if (samples.sample_shape != std::vector<int64_t>{in.taxels, in.channels, in.time_bins}) {
-    auto probe = exec.RunBatch(samples.data.data(), samples.sample_shape);  // for its shape message
-    return probe.status().WithContext(samples.files[0]);
-  }
+  TAXEL_RETURN_IF_ERROR(exec.CheckInputShape(samples.batch_shape(1)).WithContext(samples.files[0]));
   executor::Stream stream = exec.NewStream();
   std::vector<float> bins(size_t{in.width()} * in.time_bins);
   ProgressBar bar("streaming", samples.size());

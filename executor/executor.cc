@@ -81,18 +81,22 @@ Stream Executor::NewStream() const {
   return stream;
 }
 
+Status Executor::CheckInputShape(const std::vector<int64_t>& shape) const {
+  const plan::InputSpec& in = plan_->input;
+  const std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
+  const bool one_sample = shape == want;
+  const bool batch = shape.size() == 4 && shape[0] >= 1 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want;
+  if (one_sample || batch) return Status::Ok();
+  return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +
+                       std::to_string(in.channels) + ", " + std::to_string(in.time_bins) +
+                       "] (batch, taxels, channels, time bins), found " + ShapeToString(shape));
+}
+
 Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<int64_t>& shape,
                                          const BatchOptions& options) const {
+  TAXEL_RETURN_IF_ERROR(CheckInputShape(shape));
   const plan::InputSpec& in = plan_->input;
-  std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
-  std::vector<int64_t> got = shape;
-  if (got.size() == 3) got.insert(got.begin(), 1);
-  if (got.size() != 4 || got[0] < 1 || std::vector<int64_t>(got.begin() + 1, got.end()) != want) {
-    return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +
-                         std::to_string(in.channels) + ", " + std::to_string(in.time_bins) +
-                         "] (batch, taxels, channels, time bins), found " + ShapeToString(shape));
-  }
-  const size_t batch = static_cast<size_t>(got[0]);
+  const size_t batch = shape.size() == 3 ? 1 : static_cast<size_t>(shape[0]);
   const size_t per_sample = size_t{in.width()} * in.time_bins;
   if (in.binary && !AllZeroOrOne(input, batch * per_sample)) {
     for (size_t k = 0; k < batch * per_sample; ++k) {

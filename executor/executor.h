@@ -41,9 +41,8 @@ class Stream {
   friend class Executor;
   struct StepState {
     std::vector<float> out;
-    std::vector<uint32_t> active;  // indices of nonzero outputs, for binary outputs
+    std::vector<uint32_t> active;  // indices of nonzero outputs, kept for binary outputs
     uint32_t active_count = 0;
-    bool has_active = false;
     std::vector<float> membrane;  // LIF
     std::vector<float> window;    // temporal pooling ring buffer, [window][in_width]
     uint64_t raw_steps = 0;
@@ -54,12 +53,15 @@ class Stream {
     uint64_t rate_steps = 0;
   };
   explicit Stream(std::shared_ptr<const plan::Plan> plan);
-  bool RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count, bool has_active);
+  // Runs step `index` on this bin's input `x`; for a binary input, `active` lists its nonzeros.
+  // Returns false when the step emits nothing this bin (a pooling window still filling).
+  bool RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count);
 
   std::shared_ptr<const plan::Plan> plan_;
   std::vector<StepState> states_;
   std::vector<uint32_t> input_active_;
   bool gather_input_ = false;  // list the input's events for the first step
+  size_t rate_step_ = 0;       // the spike-rate step, whose sums the scores come from
   std::vector<float> scores_;
   bool scores_fresh_ = false;
   uint64_t bins_seen_ = 0;
@@ -100,6 +102,10 @@ class Executor {
 
   // input: [batch, taxels, channels, T] float32 in the EvTouch layout (time last); `shape`
   // may also be [taxels, channels, T] for one sample.
+  // Whether `shape` is one sample [taxels, channels, T] or a batch [B >= 1, taxels, channels, T]
+  // of the plan's input; the error says what was expected and found.
+  Status CheckInputShape(const std::vector<int64_t>& shape) const;
+
   Expected<BatchResult> RunBatch(const float* input, const std::vector<int64_t>& shape,
                                  const BatchOptions& options = {}) const;
 

@@ -22,6 +22,8 @@ bool PushWindow(const float* x, uint32_t width, uint32_t window, uint32_t stride
   return true;
 }
 
+bool Pools(const plan::GraphConvOp& conv) { return conv.pool_window > 1 || conv.pool_stride > 1; }
+
 }  // namespace
 
 Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {
@@ -38,19 +40,24 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
       s.window.assign(size_t{pool->window} * step.in_width, 0.f);
     }
     if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      s.window.assign(size_t{conv->pool_window} * step.in_width, 0.f);
-      s.pooled.assign(step.in_width, 0.f);
-      s.pooled_active.assign(step.in_width, 0);
+      if (Pools(*conv)) {
+        s.window.assign(size_t{conv->pool_window} * step.in_width, 0.f);
+        s.pooled.assign(step.in_width, 0.f);
+        s.pooled_active.assign(step.in_width, 0);
+      }
       s.scratch.assign(kernels::GraphConvScratchSize(*conv), 0.f);
     }
-    if (std::holds_alternative<plan::SpikeRateOp>(step.op)) s.rate_sums.assign(step.out_width, 0.0);
+    if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
+      s.rate_sums.assign(step.out_width, 0.0);
+      rate_step_ = i;
+    }
   }
   scores_.assign(p.num_outputs(), 0.f);
   // The input's event list is needed unless the first step pools its input first (and lists
   // the pooled events itself).
   const auto* first_conv = std::get_if<plan::GraphConvOp>(&p.steps[0].op);
   const bool pools_first = std::holds_alternative<plan::TemporalMaxPoolOp>(p.steps[0].op) ||
-                           (first_conv && (first_conv->pool_window > 1 || first_conv->pool_stride > 1));
+                           (first_conv && Pools(*first_conv));
   gather_input_ = p.input.binary && !pools_first;
 }
 
@@ -71,7 +78,6 @@ void Stream::Reset() {
     s.raw_steps = 0;
     s.rate_steps = 0;
     s.active_count = 0;
-    s.has_active = false;
   }
   std::fill(scores_.begin(), scores_.end(), 0.f);
   scores_fresh_ = true;
@@ -108,36 +114,32 @@ void Stream::PushUnchecked(const float* bin) {
   const float* x = bin;
   const uint32_t* active = input_active_.data();
   uint32_t count = active_count;
-  bool has_active = gather_input_;
   steps_run_ = 0;
   for (size_t i = 0; i < states_.size(); ++i) {
-    if (!RunStep(i, x, active, count, has_active)) break;
+    if (!RunStep(i, x, active, count)) break;
     ++steps_run_;
     const StepState& s = states_[i];
     x = s.out.data();
     active = s.active.data();
     count = s.active_count;
-    has_active = s.has_active;
   }
 }
 
-bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count,
-                     bool has_active) {
+bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count) {
+  // A binary input always arrives with its event list (CheckPlan makes binary_input follow from
+  // the steps before; LIF and pooling of binary values list their outputs, and the stream lists
+  // the model input unless the first step pools it and lists the pooled events itself).
   const plan::Step& step = plan_->steps[index];
   StepState& s = states_[index];
-  s.has_active = false;
   if (const auto* pool = std::get_if<plan::TemporalMaxPoolOp>(&step.op)) {
     if (!PushWindow(x, step.in_width, pool->window, pool->stride, s.window, s.raw_steps, s.out.data())) {
       return false;
     }
-    if (step.binary_input) {
-      s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
-      s.has_active = true;
-    }
+    if (step.binary_input) s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
     return true;
   }
   if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-    if (conv->pool_window > 1 || conv->pool_stride > 1) {
+    if (Pools(*conv)) {
       if (!PushWindow(x, step.in_width, conv->pool_window, conv->pool_stride, s.window, s.raw_steps,
                       s.pooled.data())) {
         return false;
@@ -146,19 +148,14 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
       if (step.binary_input) {
         active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
         active = s.pooled_active.data();
-        has_active = true;
       }
     }
     switch (conv->strategy) {
-      case plan::ConvStrategy::kEventColumns:
-        if (!has_active) {
-          active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
-          active = s.pooled_active.data();
-        }
+      case plan::ConvStrategy::kEventColumns:  // binary input only (CheckPlan)
         kernels::GraphConvEventColumns(*conv, active, active_count, s.out.data());
         break;
       case plan::ConvStrategy::kHopsOnInputs:
-        if (has_active && !conv->hop_columns.empty()) {
+        if (step.binary_input && !conv->hop_columns.empty()) {
           kernels::GraphConvHopsOnInputsEvents(*conv, active, active_count, s.out.data(), s.scratch.data());
         } else {
           kernels::GraphConvHopsOnInputs(*conv, x, s.out.data(), s.scratch.data());
@@ -176,11 +173,10 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
   }
   if (const auto* lif = std::get_if<plan::LifOp>(&step.op)) {
     s.active_count = kernels::LifStep(*lif, x, step.in_width, s.membrane.data(), s.out.data(), s.active.data());
-    s.has_active = true;
     return true;
   }
   if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
-    if (has_active) {
+    if (step.binary_input) {
       std::copy(linear->bias.begin(), linear->bias.end(), s.out.begin());
       kernels::AddRows(linear->weight_by_input.data(), linear->out_features, active, active_count, s.out.data());
     } else {
@@ -189,7 +185,7 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
     return true;
   }
   if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
-    if (has_active) {
+    if (step.binary_input) {
       for (uint32_t a = 0; a < active_count; ++a) s.rate_sums[active[a]] += x[active[a]];
     } else {
       for (uint32_t i = 0; i < step.in_width; ++i) s.rate_sums[i] += x[i];
@@ -204,25 +200,20 @@ const std::vector<float>& Stream::scores() {
   if (scores_fresh_) return scores_;
   const plan::Plan& p = *plan_;
   // Rates from the spike-rate step, then the population vote if the plan ends in one.
-  for (size_t i = 0; i < p.steps.size(); ++i) {
-    if (!std::holds_alternative<plan::SpikeRateOp>(p.steps[i].op)) continue;
-    const StepState& s = states_[i];
-    std::vector<float>& rates = states_[i].out;
-    for (size_t k = 0; k < rates.size(); ++k) {
-      rates[k] = s.rate_steps ? static_cast<float>(s.rate_sums[k] / static_cast<double>(s.rate_steps)) : 0.f;
+  StepState& s = states_[rate_step_];
+  std::vector<float>& rates = s.out;
+  for (size_t k = 0; k < rates.size(); ++k) {
+    rates[k] = s.rate_steps ? static_cast<float>(s.rate_sums[k] / static_cast<double>(s.rate_steps)) : 0.f;
+  }
+  if (rate_step_ + 1 < p.steps.size()) {
+    const auto& vote = std::get<plan::VotingOp>(p.steps[rate_step_ + 1].op);
+    for (uint32_t c = 0; c < vote.num_classes; ++c) {
+      double sum = 0.0;
+      for (uint32_t g = 0; g < vote.group_size; ++g) sum += rates[c * vote.group_size + g];
+      scores_[c] = static_cast<float>(sum / vote.group_size);
     }
-    const float* current = rates.data();
-    if (i + 1 < p.steps.size()) {
-      const auto& vote = std::get<plan::VotingOp>(p.steps[i + 1].op);
-      for (uint32_t c = 0; c < vote.num_classes; ++c) {
-        double sum = 0.0;
-        for (uint32_t g = 0; g < vote.group_size; ++g) sum += current[c * vote.group_size + g];
-        scores_[c] = static_cast<float>(sum / vote.group_size);
-      }
-    } else {
-      std::copy(rates.begin(), rates.end(), scores_.begin());
-    }
-    break;
+  } else {
+    std::copy(rates.begin(), rates.end(), scores_.begin());
   }
   scores_fresh_ = true;
   return scores_;
