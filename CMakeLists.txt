@@ -34,6 +34,7 @@ add_subdirectory(ir)
 add_subdirectory(plan)
 add_subdirectory(compiler)
 add_subdirectory(executor)
+add_subdirectory(train)
 add_subdirectory(cli)
 add_subdirectory(examples)
 

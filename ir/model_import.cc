@@ -34,7 +34,9 @@ class ErrorCollector : public google::protobuf::io::ErrorCollector {
 // Safetensors files opened once per import, keyed by resolved path.
 class WeightFiles {
  public:
-  explicit WeightFiles(std::filesystem::path base_dir) : base_dir_(std::move(base_dir)) {}
+  WeightFiles(std::filesystem::path base_dir, bool skip_external)
+      : base_dir_(std::move(base_dir)), skip_external_(skip_external) {}
+  bool skip_external() const { return skip_external_; }
 
   Expected<const SafetensorsFile*> Get(const std::string& relative) {
     std::filesystem::path path = relative;
@@ -52,6 +54,7 @@ class WeightFiles {
 
  private:
   std::filesystem::path base_dir_;
+  bool skip_external_ = false;
   std::map<std::string, std::unique_ptr<SafetensorsFile>> files_;
 };
 
@@ -91,6 +94,10 @@ Expected<Tensor> ImportTensor(const pb::Tensor& proto, const std::string& defaul
         return Status::Error("external tensor in '" + file + "' has an empty key");
       }
       tensor.origin = file + ":" + proto.external().key();
+      if (files.skip_external()) {
+        tensor.present = false;  // architecture only: the caller fills the tensor
+        break;
+      }
       auto weights = files.Get(file);
       if (!weights.ok()) return weights.status();
       auto loaded = (*weights)->Get(proto.external().key());
@@ -252,7 +259,7 @@ Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
   model.input.binary = proto.input().kind() == pb::Input::BINARY_SPIKES;
   model.input.kind_specified = proto.input().kind() != pb::Input::KIND_UNSPECIFIED;
 
-  WeightFiles files(std::filesystem::path(path).parent_path());
+  WeightFiles files(std::filesystem::path(path).parent_path(), options.architecture_only);
   for (int i = 0; i < proto.layers_size(); ++i) {
     const pb::Layer& p = proto.layers(i);
     const std::string& weights = options.weights_file_override.empty()

@@ -15,6 +15,9 @@ struct ImportOptions {
   // Replaces the model's weights_file (external tensors naming no file of their own), e.g. to
   // run one architecture with several trained weight files.
   std::string weights_file_override;
+  // Reads no weights file: external tensors are left absent (present == false) for a trainer
+  // to initialize. Inline tensors are still read.
+  bool architecture_only = false;
 };
 
 Expected<Model> ImportModelFile(const std::string& path, const ImportOptions& options = {});

@@ -29,3 +29,7 @@ add_dependencies(cli_tests taxel control_loop)
 # Its own binary: it replaces the global operator new.
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)
 
+taxel_test(train_tests
+  SOURCES
+    train/golden_training_test.cc
+  LIBS taxel_train taxel_compiler taxel_executor)

@@ -1,0 +1,55 @@
+// Helpers for the training tests: networks from IR models, losses, and gradients read back in
+// the model's own tensor layout.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <utility>
+#include <vector>
+
+#include "tests/test_models.h"
+#include "train/network.h"
+#include "train/trainer.h"
+
+namespace taxel::testing {
+
+inline std::unique_ptr<train::Network> MustBuild(const ir::Model& model, const train::NetworkOptions& options = {}) {
+  return Must(train::Network::Build(model, options), "build network");
+}
+
+// The loss of one training-mode forward over `batch` samples.
+inline double TrainingLoss(train::Network& net, const std::vector<float>& samples, const std::vector<int32_t>& labels) {
+  const auto batch = static_cast<uint32_t>(labels.size());
+  const train::Activation& rates = net.Forward(samples.data(), batch, train::Mode::kTrain);
+  return train::MseOneHotLoss(rates.values.data(), labels.data(), batch, net.outputs(), nullptr);
+}
+
+// Runs forward and backward and returns the loss; gradients are left in the parameters.
+inline double LossAndGradients(train::Network& net, const std::vector<float>& samples,
+                               const std::vector<int32_t>& labels) {
+  const auto batch = static_cast<uint32_t>(labels.size());
+  net.ZeroGrad();
+  const train::Activation& rates = net.Forward(samples.data(), batch, train::Mode::kTrain);
+  std::vector<float> grad(rates.values.size());
+  const double loss = train::MseOneHotLoss(rates.values.data(), labels.data(), batch, net.outputs(), grad.data());
+  net.Backward(grad.data());
+  return loss;
+}
+
+// The gradients written into a copy of `model` in place of the values, so that they can be
+// compared tensor by tensor in the model's [out, in] layout.
+inline ir::Model GradientsAsModel(train::Network& net, const ir::Model& model) {
+  ir::Model out = model;
+  std::vector<train::Parameter*> params = net.parameters();
+  for (train::Parameter* p : params) std::swap(p->value, p->grad);
+  Status written = net.WriteBack(out);
+  for (train::Parameter* p : params) std::swap(p->value, p->grad);
+  EXPECT_TRUE(written.ok()) << written.message();
+  return out;
+}
+
+inline size_t SampleSize(const ir::Model& model) {
+  return size_t{model.input.taxels} * model.input.channels * model.input.time_bins;
+}
+
+}  // namespace taxel::testing

@@ -1,0 +1,121 @@
+// Threshold-dependent batch norm (tdBN): y = alpha * V_th * gamma * (x - mean) / sqrt(var + eps)
+// + beta per channel. Training uses the statistics of the batch over (samples, time, taxels) and
+// updates the running ones as PyTorch's BatchNorm does (momentum, unbiased variance); evaluation
+// uses the running statistics, in the same double arithmetic as the compiler's fold.
+#include <cassert>
+#include <cmath>
+
+#include "train/layers.h"
+
+namespace taxel::train {
+namespace {
+
+class BatchNormLayer final : public TrainLayer {
+ public:
+  BatchNormLayer(const std::string& name, const ir::BatchNorm& bn, float momentum)
+      : TrainLayer(name), bn_(bn), channels_(bn.channels), momentum_(momentum) {
+    gamma_.name = name + ".gamma";
+    gamma_.value = bn.gamma.values;
+    gamma_.grad.assign(channels_, 0.f);
+    beta_.name = name + ".beta";
+    beta_.value = bn.beta.values;
+    beta_.grad.assign(channels_, 0.f);
+    running_mean_.name = name + ".running_mean";
+    running_mean_.value = bn.running_mean.values;
+    running_var_.name = name + ".running_var";
+    running_var_.value = bn.running_var.values;
+  }
+
+  void Forward(const Activation& in, Activation& out, Mode mode) override {
+    assert(in.width % channels_ == 0);
+    out.Resize(in.batch, in.steps, in.width);
+    const size_t n = in.values.size();
+    const double gain = double{bn_.alpha} * bn_.v_th;
+    if (mode == Mode::kEval) {
+      for (uint32_t c = 0; c < channels_; ++c) {
+        scale_[c] = gain * gamma_.value[c] / std::sqrt(double{running_var_.value[c]} + bn_.eps);
+      }
+      for (size_t i = 0; i < n; ++i) {
+        const uint32_t c = i % channels_;
+        out.values[i] = static_cast<float>(scale_[c] * (double{in.values[i]} - running_mean_.value[c]) + beta_.value[c]);
+      }
+      return;
+    }
+    const double count = static_cast<double>(n / channels_);
+    std::vector<double> sum(channels_, 0.0), squares(channels_, 0.0);
+    for (size_t i = 0; i < n; ++i) sum[i % channels_] += in.values[i];
+    for (uint32_t c = 0; c < channels_; ++c) mean_[c] = sum[c] / count;
+    for (size_t i = 0; i < n; ++i) {
+      const double d = in.values[i] - mean_[i % channels_];
+      squares[i % channels_] += d * d;
+    }
+    for (uint32_t c = 0; c < channels_; ++c) {
+      const double var = squares[c] / count;
+      inv_std_[c] = 1.0 / std::sqrt(var + bn_.eps);
+      const double unbiased = count > 1 ? var * count / (count - 1) : var;
+      running_mean_.value[c] = static_cast<float>((1.0 - momentum_) * running_mean_.value[c] + momentum_ * mean_[c]);
+      running_var_.value[c] = static_cast<float>((1.0 - momentum_) * running_var_.value[c] + momentum_ * unbiased);
+    }
+    normalized_.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t c = i % channels_;
+      const double xhat = (in.values[i] - mean_[c]) * inv_std_[c];
+      normalized_[i] = static_cast<float>(xhat);
+      out.values[i] = static_cast<float>(gain * gamma_.value[c] * xhat + beta_.value[c]);
+    }
+  }
+
+  void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
+                const float*) override {
+    const size_t n = in.values.size();
+    const double count = static_cast<double>(n / channels_);
+    const double gain = double{bn_.alpha} * bn_.v_th;
+    std::vector<double> sum_g(channels_, 0.0), sum_g_xhat(channels_, 0.0);
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t c = i % channels_;
+      sum_g[c] += grad_out[i];
+      sum_g_xhat[c] += double{grad_out[i]} * normalized_[i];
+    }
+    for (uint32_t c = 0; c < channels_; ++c) {
+      beta_.grad[c] += static_cast<float>(sum_g[c]);
+      gamma_.grad[c] += static_cast<float>(gain * sum_g_xhat[c]);
+    }
+    if (grad_in == nullptr) return;
+    // dx = a * inv_std / M * (M g - sum g - xhat sum(g xhat)), with a = gain * gamma.
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t c = i % channels_;
+      const double a = gain * gamma_.value[c] * inv_std_[c];
+      grad_in[i] = static_cast<float>(a * (grad_out[i] - sum_g[c] / count - normalized_[i] * sum_g_xhat[c] / count));
+    }
+  }
+
+  std::vector<Parameter*> parameters() override { return {&gamma_, &beta_}; }
+
+  void WriteBack(ir::LayerKind& kind) const override {
+    auto& bn = std::get<ir::BatchNorm>(kind);
+    bn.gamma.values = gamma_.value;
+    bn.beta.values = beta_.value;
+    bn.running_mean.values = running_mean_.value;
+    bn.running_var.values = running_var_.value;
+  }
+
+  std::vector<Parameter*> buffers() override { return {&running_mean_, &running_var_}; }
+
+ private:
+  ir::BatchNorm bn_;
+  uint32_t channels_;
+  double momentum_;
+  Parameter gamma_, beta_;
+  Parameter running_mean_, running_var_;  // no gradient
+  std::vector<double> mean_ = std::vector<double>(channels_), inv_std_ = std::vector<double>(channels_),
+                      scale_ = std::vector<double>(channels_);
+  std::vector<float> normalized_;
+};
+
+}  // namespace
+
+std::unique_ptr<TrainLayer> MakeBatchNorm(const std::string& name, const ir::BatchNorm& bn, float momentum) {
+  return std::make_unique<BatchNormLayer>(name, bn, momentum);
+}
+
+}  // namespace taxel::train

@@ -1,0 +1,65 @@
+#include "train/init.h"
+
+#include <cmath>
+#include <random>
+
+namespace taxel::train {
+namespace {
+
+class Uniform {
+ public:
+  explicit Uniform(uint64_t seed) : engine_(seed) {}
+  // The top 53 bits of the engine as a double in [0, 1): fixed across standard libraries, unlike
+  // std::uniform_real_distribution.
+  float Next(double bound) {
+    const double u = static_cast<double>(engine_() >> 11) * 0x1.0p-53;
+    return static_cast<float>((2.0 * u - 1.0) * bound);
+  }
+
+ private:
+  std::mt19937_64 engine_;
+};
+
+void Fill(ir::Tensor& tensor, std::vector<int64_t> shape, Uniform& draw, double bound) {
+  tensor.shape = std::move(shape);
+  size_t count = 1;
+  for (int64_t d : tensor.shape) count *= static_cast<size_t>(d);
+  tensor.values.resize(count);
+  for (float& v : tensor.values) v = draw.Next(bound);
+  tensor.present = true;
+  if (tensor.origin.empty()) tensor.origin = "initialized";
+}
+
+void Constant(ir::Tensor& tensor, uint32_t size, float value) {
+  tensor.shape = {size};
+  tensor.values.assign(size, value);
+  tensor.present = true;
+  if (tensor.origin.empty()) tensor.origin = "initialized";
+}
+
+}  // namespace
+
+void InitializeParameters(ir::Model& model, uint64_t seed) {
+  Uniform draw(seed);
+  for (ir::Layer& layer : model.layers) {
+    if (auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
+      const double bound = 1.0 / std::sqrt(static_cast<double>(conv->in_channels) * (conv->k + 1));
+      conv->hop_weights.resize(conv->k + 1);
+      for (ir::Tensor& w : conv->hop_weights) Fill(w, {conv->out_channels, conv->in_channels}, draw, bound);
+      // An authored conv without a bias keeps none; one whose bias lives in a weights file not
+      // read (architecture only) gets one.
+      if (conv->bias.present || !conv->bias.origin.empty()) Fill(conv->bias, {conv->out_channels}, draw, bound);
+    } else if (auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
+      const double bound = 1.0 / std::sqrt(static_cast<double>(linear->in_features));
+      Fill(linear->weight, {linear->out_features, linear->in_features}, draw, bound);
+      if (linear->bias.present || !linear->bias.origin.empty()) Fill(linear->bias, {linear->out_features}, draw, bound);
+    } else if (auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
+      Constant(bn->gamma, bn->channels, 1.f);
+      Constant(bn->beta, bn->channels, 0.f);
+      Constant(bn->running_mean, bn->channels, 0.f);
+      Constant(bn->running_var, bn->channels, 1.f);
+    }
+  }
+}
+
+}  // namespace taxel::train

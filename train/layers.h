@@ -1,0 +1,99 @@
+// The trainable layers: each runs a whole batch layer-major (all time steps of a layer before the
+// next layer, which is exact because no spiking layer feeds back into an earlier one) and keeps
+// what its backward pass needs. Values are rows of `width` floats; row b * steps + t is sample b
+// at time step t, so a node-major [taxels, channels] step is one row, as Flatten expects.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ir/model.h"
+
+namespace taxel::train {
+
+struct Activation {
+  uint32_t batch = 0;
+  uint32_t steps = 0;  // 1 once time is reduced
+  uint32_t width = 0;
+  std::vector<float> values;  // [batch * steps][width]
+  // For binary values: the indices of the 1s of each row (event-driven linear and conv).
+  bool binary = false;
+  std::vector<uint32_t> active;
+  std::vector<uint32_t> active_begin;  // rows + 1
+
+  size_t rows() const { return size_t{batch} * steps; }
+  void Resize(uint32_t b, uint32_t s, uint32_t w) {
+    batch = b, steps = s, width = w;
+    values.assign(rows() * width, 0.f);
+    binary = false;
+  }
+  const float* row(size_t r) const { return values.data() + r * width; }
+  float* row(size_t r) { return values.data() + r * width; }
+  void ListActive();  // fills active/active_begin from values (which must be 0/1)
+};
+
+// A trained tensor in the layout its kernels want; `ToIr`/`FromIr` convert from the model's.
+struct Parameter {
+  std::string name;  // "<layer>.<field>", as in exported weights
+  std::vector<float> value;
+  std::vector<float> grad;
+};
+
+enum class Mode { kTrain, kEval };
+
+// How LIF layers turn membranes into spikes. kSmooth replaces the step by a sigmoid of slope 1/width
+// with its exact derivative, so that finite differences can check the backward pass.
+struct SpikeFunction {
+  enum Kind { kStepWithRectangularSurrogate, kSmooth } kind = kStepWithRectangularSurrogate;
+  float surrogate_half_width = 0.5f;  // |v - threshold| < this passes gradient 1
+  float smooth_width = 0.1f;
+};
+
+class TrainLayer {
+ public:
+  virtual ~TrainLayer() = default;
+  const std::string& name() const { return name_; }
+
+  // Sets `out`'s shape and values from `in`. In kTrain mode it keeps what Backward needs and
+  // (batch norm) uses and updates batch statistics.
+  virtual void Forward(const Activation& in, Activation& out, Mode mode) = 0;
+
+  // From dL/d(out) adds into every parameter's grad; writes dL/d(in) into grad_in unless it is
+  // null. Where grad_in_mask (same shape as in) is 0 the value of grad_in is not needed.
+  virtual void Backward(const Activation& in, const Activation& out, const float* grad_out,
+                        float* grad_in, const float* grad_in_mask) = 0;
+
+  virtual std::vector<Parameter*> parameters() { return {}; }
+  // State that is not trained but changes in training (running statistics; grad stays empty).
+  virtual std::vector<Parameter*> buffers() { return {}; }
+
+  // Entries of this layer's output whose gradient it uses (LIF: where the surrogate is nonzero),
+  // passed as grad_in_mask to the layer below it; null when it uses all of them.
+  virtual const float* output_gradient_mask() const { return nullptr; }
+
+  // Writes trained values (and running statistics) back into the IR layer they came from.
+  virtual void WriteBack(ir::LayerKind& kind) const = 0;
+
+ protected:
+  explicit TrainLayer(std::string name) : name_(std::move(name)) {}
+
+ private:
+  std::string name_;
+};
+
+// Factories, one per file. Each copies the IR layer's tensors, which must be present; the
+// TAGConv's propagation operator must have been computed (compiler::NormalizeGraph).
+std::unique_ptr<TrainLayer> MakeTemporalMaxPool(const std::string& name, const ir::TemporalMaxPool& pool);
+std::unique_ptr<TrainLayer> MakeTagConv(const std::string& name, const ir::TagConv& conv,
+                                        uint32_t nodes, bool needs_input_gradient);
+std::unique_ptr<TrainLayer> MakeBatchNorm(const std::string& name, const ir::BatchNorm& bn,
+                                          float momentum);
+std::unique_ptr<TrainLayer> MakeLif(const std::string& name, const ir::Lif& lif,
+                                    const SpikeFunction& spike);
+std::unique_ptr<TrainLayer> MakeLinear(const std::string& name, const ir::Linear& linear,
+                                       bool needs_input_gradient);
+std::unique_ptr<TrainLayer> MakeSpikeRate(const std::string& name);
+
+}  // namespace taxel::train

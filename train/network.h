@@ -1,0 +1,64 @@
+// A model as a trainable network: the IR's layer chain as TrainLayers, run layer-major over a
+// batch, with backpropagation through time. Built from an authored (uncompiled) IR model whose
+// tensors are all present; trained values go back into a copy of that IR for export.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ir/model.h"
+#include "support/status.h"
+#include "train/layers.h"
+
+namespace taxel::train {
+
+struct NetworkOptions {
+  SpikeFunction spike;
+  float batch_norm_momentum = 0.1f;
+  // Compute input gradients of linear layers only where the LIF below uses them (its surrogate
+  // is nonzero). Off gives the plain dense computation, for tests of the skip.
+  bool skip_unused_input_gradients = true;
+};
+
+class Network {
+ public:
+  // Refuses, with the layer and reason, models it cannot train: branches, layers without a
+  // backward pass (voting), an output that is not a spike-rate readout, compiled-only fields.
+  static Expected<std::unique_ptr<Network>> Build(const ir::Model& model, const NetworkOptions& options = {});
+
+  // `samples`: [batch][taxels][channels][T] as EvTouch stores them. Returns [batch][outputs].
+  const Activation& Forward(const float* samples, uint32_t batch, Mode mode);
+  // After a kTrain Forward: adds dL/d(parameter) for `grad_output` = dL/d(output), [batch][outputs].
+  void Backward(const float* grad_output);
+  void ZeroGrad();
+
+  std::vector<Parameter*> parameters();
+  std::vector<Parameter*> buffers();
+  uint32_t outputs() const { return outputs_; }
+  const std::vector<int64_t>& sample_shape() const { return sample_shape_; }
+
+  // Copies every trained tensor and running statistic into `model`, which must be the model the
+  // network was built from (or an architecture-identical one).
+  Status WriteBack(ir::Model& model) const;
+
+  // For tests and traces: the value a layer emitted in the last Forward, by IR layer name; null
+  // for unknown names and for layers that emit their input unchanged (flatten).
+  const Activation* output_of(const std::string& layer_name) const;
+  // The value a layer received.
+  const Activation* input_of(const std::string& layer_name) const;
+
+ private:
+  Network() = default;
+  std::vector<std::unique_ptr<TrainLayer>> layers_;
+  std::vector<size_t> ir_index_;           // by layer: index in the IR model's layers
+  std::vector<Activation> values_;         // values_[i] feeds layers_[i]; the last is the output
+  std::vector<std::vector<float>> grads_;  // same shapes as values_
+  std::vector<bool> needs_gradient_;       // by value: whether any layer below it has parameters
+  NetworkOptions options_;
+  std::vector<int64_t> sample_shape_;
+  bool binary_input_ = false;
+  uint32_t outputs_ = 0;
+};
+
+}  // namespace taxel::train
