@@ -7,6 +7,8 @@
 #include <string>
 
 #include "executor/executor.h"
+#include "ir/model.h"
+#include "train/trainer.h"
 #include "support/status.h"
 
 namespace taxel::cli {
@@ -15,6 +17,8 @@ void AddCompileCommand(CLI::App& app, int& exit_code);
 void AddRunCommand(CLI::App& app, int& exit_code);
 void AddInspectCommand(CLI::App& app, int& exit_code);
 void AddBenchCommand(CLI::App& app, int& exit_code);
+void AddTrainCommand(CLI::App& app, int& exit_code);
+void AddSweepCommand(CLI::App& app, int& exit_code);
 
 // A plan file (.plan), or a model file compiled in memory with the default passes.
 Expected<executor::Executor> LoadExecutor(const std::string& path, const std::string& weights_override);
@@ -28,6 +32,24 @@ std::string AbsolutePath(const std::string& path);
 // Whether the file is named .plan or starts with the plan format's magic bytes (else it is taken
 // as a model file).
 bool IsPlanFile(const std::string& path);
+
+// The options `taxel train` and `taxel sweep` share.
+struct TrainCommonArgs {
+  uint32_t epochs = 100;
+  uint64_t seed = 0;
+  uint32_t batch_size = 1;
+  double learning_rate = 1e-3;
+  uint32_t lr_step_epochs = 40;
+  double lr_step_factor = 0.1;
+  bool shuffle = false;
+  bool init_from_model = false;
+};
+void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args);
+train::TrainOptions TrainOptionsFrom(const TrainCommonArgs& args);
+// The model's architecture with fresh weights from args.seed (or its own, --init-from-model).
+Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainCommonArgs& args);
+// What identifies a run for resuming (JSON text).
+std::string RunConfigJson(const std::string& model, const std::string& data, const TrainCommonArgs& args);
 
 // JSON text that never throws: bytes that are not UTF-8 (names come from files) are replaced.
 std::string JsonText(const nlohmann::json& value);

@@ -11,6 +11,8 @@ int main(int argc, char** argv) {
   taxel::cli::AddRunCommand(app, exit_code);
   taxel::cli::AddInspectCommand(app, exit_code);
   taxel::cli::AddBenchCommand(app, exit_code);
+  taxel::cli::AddTrainCommand(app, exit_code);
+  taxel::cli::AddSweepCommand(app, exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }

@@ -25,7 +25,7 @@ void Adam::Step(double learning_rate) {
     Parameter& p = *parameters_[k];
     Moments& s = moments_[k];
     float* value = p.value.data();
-    const float* grad = p.grad.data();
+    float* grad = p.grad.data();
     float* m = s.m.data();
     float* v = s.v.data();
     float* v_max = options_.amsgrad ? s.v_max.data() : s.v.data();
@@ -33,9 +33,10 @@ void Adam::Step(double learning_rate) {
       const float g = grad[i];
       m[i] = b1 * m[i] + (1.f - b1) * g;
       v[i] = b2 * v[i] + (1.f - b2) * (g * g);
-      if (v[i] > v_max[i]) v_max[i] = v[i];
+      v_max[i] = v[i] > v_max[i] ? v[i] : v_max[i];
       const float denom = std::sqrt(v_max[i]) * inv_sqrt_correction2 + eps;
       value[i] -= step_size * (m[i] / denom);
+      grad[i] = 0.f;  // ready for the next step's accumulation
     }
   }
 }

@@ -20,6 +20,7 @@ struct AdamOptions {
 class Adam {
  public:
   Adam(std::vector<Parameter*> parameters, const AdamOptions& options = {});
+  // Updates every parameter from its grad, then zeroes the grad (one pass over the memory).
   void Step(double learning_rate);
 
   // The moments and step count, for checkpoints: per parameter, m, v and v_max.

@@ -26,66 +26,90 @@ class BatchNormLayer final : public TrainLayer {
     running_var_.value = bn.running_var.values;
   }
 
+  // Values are blocks of `channels_` (one taxel at one step); loops walk the blocks so that the
+  // channel is the inner index and no element needs a division to find its channel.
   void Forward(const Activation& in, Activation& out, Mode mode) override {
     assert(in.width % channels_ == 0);
     out.Resize(in.batch, in.steps, in.width);
-    const size_t n = in.values.size();
+    const uint32_t c_count = channels_;
+    const size_t blocks = in.values.size() / c_count;
     const double gain = double{bn_.alpha} * bn_.v_th;
+    const float* x = in.values.data();
+    float* y = out.values.data();
     if (mode == Mode::kEval) {
-      for (uint32_t c = 0; c < channels_; ++c) {
+      for (uint32_t c = 0; c < c_count; ++c) {
         scale_[c] = gain * gamma_.value[c] / std::sqrt(double{running_var_.value[c]} + bn_.eps);
       }
-      for (size_t i = 0; i < n; ++i) {
-        const uint32_t c = i % channels_;
-        out.values[i] = static_cast<float>(scale_[c] * (double{in.values[i]} - running_mean_.value[c]) + beta_.value[c]);
+      for (size_t b = 0; b < blocks; ++b) {
+        for (uint32_t c = 0; c < c_count; ++c) {
+          const size_t i = b * c_count + c;
+          y[i] = static_cast<float>(scale_[c] * (double{x[i]} - running_mean_.value[c]) + beta_.value[c]);
+        }
       }
       return;
     }
-    const double count = static_cast<double>(n / channels_);
-    std::vector<double> sum(channels_, 0.0), squares(channels_, 0.0);
-    for (size_t i = 0; i < n; ++i) sum[i % channels_] += in.values[i];
-    for (uint32_t c = 0; c < channels_; ++c) mean_[c] = sum[c] / count;
-    for (size_t i = 0; i < n; ++i) {
-      const double d = in.values[i] - mean_[i % channels_];
-      squares[i % channels_] += d * d;
+    const double count = static_cast<double>(blocks);
+    std::vector<double> sum(c_count, 0.0), squares(c_count, 0.0);
+    for (size_t b = 0; b < blocks; ++b) {
+      for (uint32_t c = 0; c < c_count; ++c) sum[c] += x[b * c_count + c];
     }
-    for (uint32_t c = 0; c < channels_; ++c) {
+    for (uint32_t c = 0; c < c_count; ++c) mean_[c] = sum[c] / count;
+    for (size_t b = 0; b < blocks; ++b) {
+      for (uint32_t c = 0; c < c_count; ++c) {
+        const double d = x[b * c_count + c] - mean_[c];
+        squares[c] += d * d;
+      }
+    }
+    for (uint32_t c = 0; c < c_count; ++c) {
       const double var = squares[c] / count;
       inv_std_[c] = 1.0 / std::sqrt(var + bn_.eps);
       const double unbiased = count > 1 ? var * count / (count - 1) : var;
       running_mean_.value[c] = static_cast<float>((1.0 - momentum_) * running_mean_.value[c] + momentum_ * mean_[c]);
       running_var_.value[c] = static_cast<float>((1.0 - momentum_) * running_var_.value[c] + momentum_ * unbiased);
+      scale_[c] = gain * gamma_.value[c];
     }
-    normalized_.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-      const uint32_t c = i % channels_;
-      const double xhat = (in.values[i] - mean_[c]) * inv_std_[c];
-      normalized_[i] = static_cast<float>(xhat);
-      out.values[i] = static_cast<float>(gain * gamma_.value[c] * xhat + beta_.value[c]);
+    normalized_.resize(in.values.size());
+    for (size_t b = 0; b < blocks; ++b) {
+      for (uint32_t c = 0; c < c_count; ++c) {
+        const size_t i = b * c_count + c;
+        const double xhat = (x[i] - mean_[c]) * inv_std_[c];
+        normalized_[i] = static_cast<float>(xhat);
+        y[i] = static_cast<float>(scale_[c] * xhat + beta_.value[c]);
+      }
     }
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
                 const float*) override {
-    const size_t n = in.values.size();
-    const double count = static_cast<double>(n / channels_);
+    const uint32_t c_count = channels_;
+    const size_t blocks = in.values.size() / c_count;
+    const double count = static_cast<double>(blocks);
     const double gain = double{bn_.alpha} * bn_.v_th;
-    std::vector<double> sum_g(channels_, 0.0), sum_g_xhat(channels_, 0.0);
-    for (size_t i = 0; i < n; ++i) {
-      const uint32_t c = i % channels_;
-      sum_g[c] += grad_out[i];
-      sum_g_xhat[c] += double{grad_out[i]} * normalized_[i];
+    std::vector<double> sum_g(c_count, 0.0), sum_g_xhat(c_count, 0.0);
+    for (size_t b = 0; b < blocks; ++b) {
+      for (uint32_t c = 0; c < c_count; ++c) {
+        const size_t i = b * c_count + c;
+        sum_g[c] += grad_out[i];
+        sum_g_xhat[c] += double{grad_out[i]} * normalized_[i];
+      }
     }
-    for (uint32_t c = 0; c < channels_; ++c) {
+    for (uint32_t c = 0; c < c_count; ++c) {
       beta_.grad[c] += static_cast<float>(sum_g[c]);
       gamma_.grad[c] += static_cast<float>(gain * sum_g_xhat[c]);
     }
     if (grad_in == nullptr) return;
-    // dx = a * inv_std / M * (M g - sum g - xhat sum(g xhat)), with a = gain * gamma.
-    for (size_t i = 0; i < n; ++i) {
-      const uint32_t c = i % channels_;
-      const double a = gain * gamma_.value[c] * inv_std_[c];
-      grad_in[i] = static_cast<float>(a * (grad_out[i] - sum_g[c] / count - normalized_[i] * sum_g_xhat[c] / count));
+    // dx = a * inv_std * (g - mean(g) - xhat * mean(g xhat)), with a = gain * gamma.
+    std::vector<double> a(c_count), mean_g(c_count), mean_g_xhat(c_count);
+    for (uint32_t c = 0; c < c_count; ++c) {
+      a[c] = gain * gamma_.value[c] * inv_std_[c];
+      mean_g[c] = sum_g[c] / count;
+      mean_g_xhat[c] = sum_g_xhat[c] / count;
+    }
+    for (size_t b = 0; b < blocks; ++b) {
+      for (uint32_t c = 0; c < c_count; ++c) {
+        const size_t i = b * c_count + c;
+        grad_in[i] = static_cast<float>(a[c] * (grad_out[i] - mean_g[c] - normalized_[i] * mean_g_xhat[c]));
+      }
     }
   }
 

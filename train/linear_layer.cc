@@ -1,7 +1,10 @@
 // Fully connected layer for training. The weight is held transposed, [in][out], because all three
 // uses walk it by input: forward adds the rows of the active inputs, the weight gradient adds the
 // output gradient into those rows, and an input's gradient is the dot of its row with it.
+#include <algorithm>
+
 #include "train/layers.h"
+#include "train/vector_math.h"
 
 namespace taxel::train {
 namespace {
@@ -67,18 +70,37 @@ class LinearLayer final : public TrainLayer {
           for (uint32_t o = 0; o < out_; ++o) gw[o] += x[i] * g[o];
         }
       }
-      if (grad_in == nullptr) continue;
-      float* gi = grad_in + r * in_;
-      const float* mask = grad_in_mask ? grad_in_mask + r * in_ : nullptr;
-      for (uint32_t i = 0; i < in_; ++i) {
-        if (!needs_input_gradient_ || (mask && mask[i] == 0.f)) {
+    }
+    if (grad_in != nullptr) InputGradient(in.rows(), grad_out, grad_in, grad_in_mask);
+  }
+
+  // dL/dx[r][i] = dot(g[r], W^T[i]) where the mask needs it, else 0. Inputs go in blocks whose
+  // weight rows stay in L1 while every row of the batch uses them (row by row, fc1's 1.3 MB of
+  // weights would stream from L3 for each row); the needed inputs of a block are listed first, so
+  // that the dots run four at a time without a branch per input.
+  void InputGradient(size_t rows, const float* grad_out, float* grad_in, const float* mask) const {
+    constexpr uint32_t kBlock = 32;
+    uint32_t needed[kBlock];
+    for (uint32_t block = 0; block < in_; block += kBlock) {
+      const uint32_t end = std::min(in_, block + kBlock);
+      for (size_t r = 0; r < rows; ++r) {
+        const float* g = grad_out + r * out_;
+        float* gi = grad_in + r * in_;
+        const float* m = mask ? mask + r * in_ : nullptr;
+        uint32_t count = 0;
+        for (uint32_t i = block; i < end; ++i) {
           gi[i] = 0.f;
-          continue;
+          needed[count] = i;
+          count += needs_input_gradient_ && (m == nullptr || m[i] != 0.f);
         }
-        const float* w = Row(i);
-        float dot = 0.f;
-        for (uint32_t o = 0; o < out_; ++o) dot += g[o] * w[o];
-        gi[i] = dot;
+        uint32_t k = 0;
+        for (; k + 4 <= count; k += 4) {
+          const float* w[4] = {Row(needed[k]), Row(needed[k + 1]), Row(needed[k + 2]), Row(needed[k + 3])};
+          float dots[4];
+          Dot4(g, w, out_, dots);
+          for (uint32_t j = 0; j < 4; ++j) gi[needed[k + j]] = dots[j];
+        }
+        for (; k < count; ++k) gi[needed[k]] = Dot(g, Row(needed[k]), out_);
       }
     }
   }

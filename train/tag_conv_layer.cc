@@ -4,6 +4,7 @@
 #include <cassert>
 
 #include "train/layers.h"
+#include "train/vector_math.h"
 
 namespace taxel::train {
 namespace {
@@ -132,9 +133,7 @@ class TagConvLayer final : public TrainLayer {
             const float v = zn[c];
             const float* w = weight_.value.data() + (size_t{k} * in_ + c) * out_;
             if (!hop_grad.empty()) {
-              float dot = 0.f;
-              for (uint32_t o = 0; o < out_; ++o) dot += gn[o] * w[o];
-              hop_grad[(size_t{k} * nodes_ + n) * in_ + c] = dot;
+              hop_grad[(size_t{k} * nodes_ + n) * in_ + c] = Dot(gn, w, out_);
             }
             if (v == 0.f) continue;
             float* gw = weight_.grad.data() + (size_t{k} * in_ + c) * out_;

@@ -92,7 +92,7 @@ double Trainer::TrainStep(const LabeledSamples& samples, const std::vector<uint3
     std::copy(sample, sample + per_sample, batch.begin() + b * per_sample);
     labels[b] = samples.labels[order[first + b]];
   }
-  network_->ZeroGrad();
+  // Gradients are zero here: Adam::Step clears them after using them (and Create starts at 0).
   const Activation& rates = network_->Forward(batch.data(), static_cast<uint32_t>(count), Mode::kTrain);
   const uint32_t classes = network_->outputs();
   grad_scratch_.resize(rates.values.size());

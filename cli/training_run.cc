@@ -1,0 +1,139 @@
+#include "cli/training_run.h"
+
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/curves_svg.h"
+#include "cli/progress.h"
+#include "ir/model_export.h"
+
+namespace taxel::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string MetricsCsv(const std::vector<train::EpochMetrics>& history) {
+  std::string csv = "epoch,learning_rate,train_loss,train_accuracy,test_loss,test_accuracy,train_seconds\n";
+  char line[256];
+  for (const train::EpochMetrics& m : history) {
+    std::snprintf(line, sizeof line, "%u,%.6g,%.6f,%.6f,%.6f,%.6f,%.3f\n", m.epoch, m.learning_rate, m.train_loss,
+                  m.train_accuracy, m.test_loss, m.test_accuracy, m.train_seconds);
+    csv += line;
+  }
+  return csv;
+}
+
+Status WriteCheckpoint(const train::Trainer& trainer, const std::string& dir, const std::string& stem,
+                       const train::EpochMetrics& metrics) {
+  auto model = trainer.TrainedModel();
+  if (!model.ok()) return model.status();
+  model->producer = "taxel train";
+  char description[160];
+  std::snprintf(description, sizeof description, "%s checkpoint: epoch %u, test accuracy %.2f%%", stem.c_str(),
+                metrics.epoch, 100.0 * metrics.test_accuracy);
+  model->description = description;
+  return ir::ExportModel(*model, (fs::path(dir) / (stem + ".pbtxt")).string(), stem + ".safetensors");
+}
+
+RunSummary Summarize(const std::vector<train::EpochMetrics>& history) {
+  RunSummary summary;
+  summary.epochs = static_cast<uint32_t>(history.size());
+  double seconds = 0;
+  for (const train::EpochMetrics& m : history) {
+    if (summary.best_epoch == 0 || m.test_accuracy > summary.best_accuracy) {
+      summary.best_epoch = m.epoch;
+      summary.best_accuracy = m.test_accuracy;
+    }
+    seconds += m.train_seconds;
+  }
+  if (!history.empty()) {
+    summary.final_accuracy = history.back().test_accuracy;
+    summary.mean_train_seconds = seconds / static_cast<double>(history.size());
+  }
+  return summary;
+}
+
+}  // namespace
+
+Expected<TrainingData> LoadTrainingData(const std::string& dir) {
+  TrainingData data;
+  data.dir = dir;
+  for (const char* split : {"train", "test"}) {
+    const std::string path = (fs::path(dir) / split).string();
+    std::error_code ec;
+    if (!fs::is_directory(path, ec)) {
+      return Status::Error(dir + ": expected a folder with train/ and test/ sample folders (as the EvTouch zips "
+                           "unpack), found no " + split + "/");
+    }
+    auto set = LoadSamples(path);
+    if (!set.ok()) return set.status();
+    (std::string(split) == "train" ? data.train : data.test) = std::move(set).value();
+  }
+  if (data.train.sample_shape != data.test.sample_shape) {
+    return Status::Error(dir + ": train samples have shape " + ShapeToString(data.train.sample_shape) +
+                         ", test samples " + ShapeToString(data.test.sample_shape));
+  }
+  return data;
+}
+
+Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& data) {
+  auto created = train::Trainer::Create(run.model, run.options);
+  if (!created.ok()) return created.status();
+  train::Trainer& trainer = **created;
+  const train::LabeledSamples train_set = data.train_view(), test_set = data.test_view();
+  TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(train_set, trainer.network(), "training data '" + data.dir + "/train'"));
+  TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(test_set, trainer.network(), "test data '" + data.dir + "/test'"));
+
+  std::error_code ec;
+  fs::create_directories(run.out_dir, ec);
+  if (ec) return Status::Error(run.out_dir + ": cannot create the output folder: " + ec.message());
+  const std::string state_path = (fs::path(run.out_dir) / "state.safetensors").string();
+  const std::string config_path = (fs::path(run.out_dir) / "run.json").string();
+  uint32_t resumed_after = 0;
+  if (!run.restart && fs::exists(state_path)) {
+    auto saved = ReadFileToString(config_path);
+    if (!saved.ok()) return saved.status().WithContext("resuming " + run.out_dir);
+    if (*saved != run.config) {
+      return Status::Error(run.out_dir + ": holds the state of a different run (" + config_path +
+                           " differs from this command's settings); use --restart or another --out folder");
+    }
+    TAXEL_RETURN_IF_ERROR(trainer.LoadState(state_path).WithContext("resuming " + run.out_dir));
+    resumed_after = trainer.epochs_done();
+  } else {
+    TAXEL_RETURN_IF_ERROR(WriteFileAtomically(config_path, run.config));
+  }
+  if (run.verbose && resumed_after > 0) {
+    std::printf("%s: resuming after epoch %u of %u\n", run.label.c_str(), resumed_after, run.options.epochs);
+  }
+
+  while (trainer.epochs_done() < run.options.epochs) {
+    const uint32_t epoch = trainer.epochs_done() + 1;
+    ProgressBar bar(run.label + " epoch " + std::to_string(epoch) + "/" + std::to_string(run.options.epochs),
+                    train_set.count);
+    train::ProgressCallback progress;
+    if (run.verbose) progress = [&bar](size_t done, size_t) { bar.Update(done); };
+    const train::EpochMetrics metrics = trainer.RunEpoch(train_set, test_set, progress);
+    if (run.verbose) bar.Finish();
+    const RunSummary so_far = Summarize(trainer.history());
+    // Checkpoints first and the state last: a run stopped in between redoes this epoch, which
+    // is deterministic, and rewrites the same files.
+    const fs::path dir(run.out_dir);
+    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "metrics.csv").string(), MetricsCsv(trainer.history())));
+    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "curves.svg").string(), CurvesSvg(trainer.history(), run.label)));
+    TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer, run.out_dir, "final", metrics));
+    if (so_far.best_epoch == epoch) TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer, run.out_dir, "best", metrics));
+    TAXEL_RETURN_IF_ERROR(trainer.SaveState(state_path));
+    if (run.verbose) {
+      std::printf("%s epoch %3u  lr %.0e  train loss %.4f acc %6.2f%%  test loss %.4f acc %6.2f%%  (best %.2f%% @%u)  %.2fs\n",
+                  run.label.c_str(), epoch, metrics.learning_rate, metrics.train_loss, 100 * metrics.train_accuracy,
+                  metrics.test_loss, 100 * metrics.test_accuracy, 100 * so_far.best_accuracy, so_far.best_epoch,
+                  metrics.train_seconds);
+      std::fflush(stdout);
+    }
+  }
+  RunSummary summary = Summarize(trainer.history());
+  summary.resumed_after = resumed_after;
+  return summary;
+}
+
+}  // namespace taxel::cli

@@ -1,0 +1,49 @@
+// One training run in an output folder, shared by `taxel train` and `taxel sweep`: trains epoch
+// by epoch, and after each epoch rewrites metrics.csv, curves.svg, the final checkpoint
+// (final.pbtxt + final.safetensors), the best one when test accuracy improved, and then the
+// resumable state (state.safetensors). A folder holding the state of the same run resumes it.
+#pragma once
+
+#include <string>
+
+#include "cli/dataset.h"
+#include "ir/model.h"
+#include "support/status.h"
+#include "train/trainer.h"
+
+namespace taxel::cli {
+
+// <dir>/train and <dir>/test, as the EvTouch zips unpack.
+struct TrainingData {
+  std::string dir;
+  SampleSet train, test;
+  train::LabeledSamples train_view() const { return View(train); }
+  train::LabeledSamples test_view() const { return View(test); }
+  static train::LabeledSamples View(const SampleSet& set) {
+    return train::LabeledSamples{set.data.data(), set.labels.data(), set.size(), set.sample_shape};
+  }
+};
+Expected<TrainingData> LoadTrainingData(const std::string& dir);
+
+struct TrainingRun {
+  ir::Model model;  // every tensor present (initialized or loaded)
+  train::TrainOptions options;
+  std::string out_dir;
+  std::string config;     // what identifies the run, compared on resume (JSON text)
+  bool restart = false;   // ignore a state in out_dir
+  bool verbose = false;   // progress bar and one line per epoch
+  std::string label;      // names the run in progress lines
+};
+
+struct RunSummary {
+  uint32_t epochs = 0;
+  uint32_t best_epoch = 0;  // first epoch with the best test accuracy
+  double best_accuracy = 0;
+  double final_accuracy = 0;
+  double mean_train_seconds = 0;
+  uint32_t resumed_after = 0;  // epochs found done in out_dir
+};
+
+Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& data);
+
+}  // namespace taxel::cli
