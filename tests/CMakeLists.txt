@@ -32,4 +32,6 @@ taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel
 taxel_test(train_tests
   SOURCES
     train/golden_training_test.cc
+    train/gradients_test.cc
+    train/trainer_test.cc
   LIBS taxel_train taxel_compiler taxel_executor)

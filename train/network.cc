@@ -29,6 +29,11 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   net->binary_input_ = model.input.binary;
   net->sample_shape_ = {model.input.taxels, model.input.channels, model.input.time_bins};
   const std::string where = model.source_path.empty() ? "model" : model.source_path;
+  for (const ir::Layer& layer : graph.layers) {
+    if (std::holds_alternative<ir::Voting>(layer.kind)) {
+      return Refuse(layer, "it has no backward pass; end the model at the spike_rate readout").WithContext(where);
+    }
+  }
   bool has_parameters_below = false;
   for (size_t position = 0; position < analysis->order.size(); ++position) {
     const size_t index = analysis->order[position];
