@@ -11,3 +11,10 @@ add_library(taxel_train
   trainer.cc
   training_state.cc)
 target_link_libraries(taxel_train PUBLIC taxel_ir PRIVATE taxel_compiler)
+# Training has no float32 reference to match bit for bit (the golden forward is checked at the
+# spike-count level, with margins of 1e-6), so its kernels may fuse multiply-adds. A plan and
+# input still give the same numbers every run: the same instructions run in the same order.
+target_compile_options(taxel_train PRIVATE -ffp-contract=fast)
+# Except the LIF update, which keeps the reference's float order ((v * decay) * (1 - s)) + I so
+# that the training forward spikes where PyTorch does.
+set_source_files_properties(lif_layer.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -80,7 +80,7 @@ class BatchNormLayer final : public TrainLayer {
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
-                const float*) override {
+                const RowBits*) override {
     const uint32_t c_count = channels_;
     const size_t blocks = in.values.size() / c_count;
     const double count = static_cast<double>(blocks);

@@ -18,20 +18,30 @@ struct Activation {
   uint32_t steps = 0;  // 1 once time is reduced
   uint32_t width = 0;
   std::vector<float> values;  // [batch * steps][width]
-  // For binary values: the indices of the 1s of each row (event-driven linear and conv).
+  // For binary values: the indices of the 1s of row r are active[active_begin[r] ..
+  // active_begin[r + 1]) (event-driven linear and conv); active may be longer.
   bool binary = false;
   std::vector<uint32_t> active;
   std::vector<uint32_t> active_begin;  // rows + 1
 
   size_t rows() const { return size_t{batch} * steps; }
+  // Values are left as they were: every layer writes all of its output.
   void Resize(uint32_t b, uint32_t s, uint32_t w) {
     batch = b, steps = s, width = w;
-    values.assign(rows() * width, 0.f);
+    values.resize(rows() * width);
     binary = false;
   }
   const float* row(size_t r) const { return values.data() + r * width; }
   float* row(size_t r) { return values.data() + r * width; }
   void ListActive();  // fills active/active_begin from values (which must be 0/1)
+};
+
+// Per row, the entries whose gradient a layer uses, as bits: entry i of row r is bit i % 32 of
+// words[r * words_per_row + i / 32].
+struct RowBits {
+  uint32_t words_per_row = 0;
+  std::vector<uint32_t> words;
+  bool test(size_t r, uint32_t i) const { return (words[r * words_per_row + i / 32] >> (i % 32)) & 1u; }
 };
 
 // A trained tensor in the layout its kernels want; `ToIr`/`FromIr` convert from the model's.
@@ -61,17 +71,18 @@ class TrainLayer {
   virtual void Forward(const Activation& in, Activation& out, Mode mode) = 0;
 
   // From dL/d(out) adds into every parameter's grad; writes dL/d(in) into grad_in unless it is
-  // null. Where grad_in_mask (same shape as in) is 0 the value of grad_in is not needed.
+  // null. When grad_in_needed is given, only its entries of grad_in are used (the layer may write
+  // 0 elsewhere).
   virtual void Backward(const Activation& in, const Activation& out, const float* grad_out,
-                        float* grad_in, const float* grad_in_mask) = 0;
+                        float* grad_in, const RowBits* grad_in_needed) = 0;
 
   virtual std::vector<Parameter*> parameters() { return {}; }
   // State that is not trained but changes in training (running statistics; grad stays empty).
   virtual std::vector<Parameter*> buffers() { return {}; }
 
   // Entries of this layer's output whose gradient it uses (LIF: where the surrogate is nonzero),
-  // passed as grad_in_mask to the layer below it; null when it uses all of them.
-  virtual const float* output_gradient_mask() const { return nullptr; }
+  // passed as grad_in_needed to the layer below it; null when it uses all of them.
+  virtual const RowBits* output_gradient_needed() const { return nullptr; }
 
   // Writes trained values (and running statistics) back into the IR layer they came from.
   virtual void WriteBack(ir::LayerKind& kind) const = 0;

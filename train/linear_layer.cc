@@ -51,7 +51,7 @@ class LinearLayer final : public TrainLayer {
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
-                const float* grad_in_mask) override {
+                const RowBits* grad_in_needed) override {
     for (size_t r = 0; r < in.rows(); ++r) {
       const float* g = grad_out + r * out_;
       if (has_bias_) {
@@ -71,36 +71,34 @@ class LinearLayer final : public TrainLayer {
         }
       }
     }
-    if (grad_in != nullptr) InputGradient(in.rows(), grad_out, grad_in, grad_in_mask);
+    if (grad_in == nullptr) return;
+    std::fill(grad_in, grad_in + in.rows() * in_, 0.f);
+    if (needs_input_gradient_) InputGradient(in.rows(), grad_out, grad_in, grad_in_needed);
   }
 
-  // dL/dx[r][i] = dot(g[r], W^T[i]) where the mask needs it, else 0. Inputs go in blocks whose
-  // weight rows stay in L1 while every row of the batch uses them (row by row, fc1's 1.3 MB of
-  // weights would stream from L3 for each row); the needed inputs of a block are listed first, so
-  // that the dots run four at a time without a branch per input.
-  void InputGradient(size_t rows, const float* grad_out, float* grad_in, const float* mask) const {
-    constexpr uint32_t kBlock = 32;
-    uint32_t needed[kBlock];
-    for (uint32_t block = 0; block < in_; block += kBlock) {
-      const uint32_t end = std::min(in_, block + kBlock);
+  // dL/dx[r][i] = dot(g[r], W^T[i]) for the needed entries (all when `needed` is null). Inputs go
+  // in blocks of 32 whose weight rows stay in L1 while every row of the batch uses them (row by
+  // row, fc1's 1.3 MB of weights would stream from L3 for each row); a row's needed inputs in a
+  // block are one word of bits, and their dots run four at a time.
+  void InputGradient(size_t rows, const float* grad_out, float* grad_in, const RowBits* needed) const {
+    uint32_t listed[32];
+    for (uint32_t block = 0; block < in_; block += 32) {
+      const uint32_t size = std::min(32u, in_ - block);
       for (size_t r = 0; r < rows; ++r) {
+        uint32_t word = size == 32 ? ~0u : (1u << size) - 1;
+        if (needed) word &= needed->words[r * needed->words_per_row + block / 32];
+        uint32_t count = 0;
+        for (; word != 0; word &= word - 1) listed[count++] = block + static_cast<uint32_t>(__builtin_ctz(word));
         const float* g = grad_out + r * out_;
         float* gi = grad_in + r * in_;
-        const float* m = mask ? mask + r * in_ : nullptr;
-        uint32_t count = 0;
-        for (uint32_t i = block; i < end; ++i) {
-          gi[i] = 0.f;
-          needed[count] = i;
-          count += needs_input_gradient_ && (m == nullptr || m[i] != 0.f);
-        }
         uint32_t k = 0;
         for (; k + 4 <= count; k += 4) {
-          const float* w[4] = {Row(needed[k]), Row(needed[k + 1]), Row(needed[k + 2]), Row(needed[k + 3])};
+          const float* w[4] = {Row(listed[k]), Row(listed[k + 1]), Row(listed[k + 2]), Row(listed[k + 3])};
           float dots[4];
           Dot4(g, w, out_, dots);
-          for (uint32_t j = 0; j < 4; ++j) gi[needed[k + j]] = dots[j];
+          for (uint32_t j = 0; j < 4; ++j) gi[listed[k + j]] = dots[j];
         }
-        for (; k < count; ++k) gi[needed[k]] = Dot(g, Row(needed[k]), out_);
+        for (; k < count; ++k) gi[listed[k]] = Dot(g, Row(listed[k]), out_);
       }
     }
   }

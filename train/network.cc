@@ -107,9 +107,9 @@ void Network::Backward(const float* grad_output) {
       grads_[i].resize(values_[i].values.size());
       grad_in = grads_[i].data();
     }
-    const float* mask = nullptr;
-    if (options_.skip_unused_input_gradients && i > 0) mask = layers_[i - 1]->output_gradient_mask();
-    layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), grad_in, mask);
+    const RowBits* needed = nullptr;
+    if (options_.skip_unused_input_gradients && i > 0) needed = layers_[i - 1]->output_gradient_needed();
+    layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), grad_in, needed);
     if (!needs_gradient_[i]) break;  // nothing below has parameters
   }
 }

@@ -111,7 +111,7 @@ class TagConvLayer final : public TrainLayer {
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
-                const float*) override {
+                const RowBits*) override {
     const size_t step_features = size_t{hops_} * nodes_ * in_;
     std::vector<float> hop_grad, carried, propagated;
     if (grad_in != nullptr && needs_input_gradient_) {

@@ -1,5 +1,7 @@
 // The layers that change the time axis: temporal max-pool (compression) and the spike-rate
 // readout. Neither has parameters.
+#include <algorithm>
+
 #include "train/layers.h"
 
 namespace taxel::train {
@@ -29,7 +31,7 @@ class TemporalMaxPoolLayer final : public TrainLayer {
 
   // The gradient goes to the first maximum of each window, as PyTorch's max_pool1d sends it.
   void Backward(const Activation& in, const Activation& out, const float* grad_out, float* grad_in,
-                const float*) override {
+                const RowBits*) override {
     if (grad_in == nullptr) return;
     std::fill(grad_in, grad_in + in.values.size(), 0.f);
     for (uint32_t b = 0; b < in.batch; ++b) {
@@ -59,6 +61,7 @@ class SpikeRateLayer final : public TrainLayer {
 
   void Forward(const Activation& in, Activation& out, Mode) override {
     out.Resize(in.batch, 1, in.width);
+    std::fill(out.values.begin(), out.values.end(), 0.f);
     for (uint32_t b = 0; b < in.batch; ++b) {
       float* y = out.row(b);
       for (uint32_t t = 0; t < in.steps; ++t) {
@@ -70,7 +73,7 @@ class SpikeRateLayer final : public TrainLayer {
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
-                const float*) override {
+                const RowBits*) override {
     if (grad_in == nullptr) return;
     const float inv_steps = 1.f / static_cast<float>(in.steps);
     for (uint32_t b = 0; b < in.batch; ++b) {

@@ -47,7 +47,19 @@ inline void Dot4(const float* a, const float* const b[4], uint32_t n, float out[
     acc2 += x * Load16(b[2] + i);
     acc3 += x * Load16(b[3] + i);
   }
-  out[0] = SumLanes(acc0), out[1] = SumLanes(acc1), out[2] = SumLanes(acc2), out[3] = SumLanes(acc3);
+  // SumLanes' tree for all four at once: the first two levels pair the accumulators up, the last
+  // two work inside groups of four lanes, so every sum is the one SumLanes forms.
+  typedef int Index16 __attribute__((vector_size(64)));
+  const Index16 low8 = {0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23};
+  const Index16 high8 = {8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31};
+  const Float16 p01 = __builtin_shuffle(acc0, acc1, low8) + __builtin_shuffle(acc0, acc1, high8);
+  const Float16 p23 = __builtin_shuffle(acc2, acc3, low8) + __builtin_shuffle(acc2, acc3, high8);
+  const Index16 low4 = {0, 1, 2, 3, 8, 9, 10, 11, 16, 17, 18, 19, 24, 25, 26, 27};
+  const Index16 high4 = {4, 5, 6, 7, 12, 13, 14, 15, 20, 21, 22, 23, 28, 29, 30, 31};
+  Float16 q = __builtin_shuffle(p01, p23, low4) + __builtin_shuffle(p01, p23, high4);
+  q += __builtin_shuffle(q, Index16{2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13});
+  q += __builtin_shuffle(q, Index16{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14});
+  out[0] = q[0], out[1] = q[4], out[2] = q[8], out[3] = q[12];
   for (uint32_t k = 0; k < 4; ++k) {
     for (uint32_t j = i; j < n; ++j) out[k] += a[j] * b[k][j];
   }
