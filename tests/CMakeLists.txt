@@ -24,7 +24,7 @@ taxel_test(compiler_tests
   LIBS taxel_compiler taxel_executor)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
-taxel_test(cli_tests SOURCES cli/cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
+taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
 # Its own binary: it replaces the global operator new.
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)

@@ -59,7 +59,7 @@ class CliTest : public ::testing::Test {
 TEST_F(CliTest, EveryVerbHasHelp) {
   const Outcome top = Taxel("--help");
   EXPECT_EQ(top.exit_code, 0);
-  for (const char* verb : {"compile", "run", "inspect", "bench"}) {
+  for (const char* verb : {"compile", "run", "inspect", "bench", "train", "sweep"}) {
     EXPECT_NE(top.output.find(verb), std::string::npos) << verb;
     const Outcome o = Taxel(std::string(verb) + " --help");
     EXPECT_EQ(o.exit_code, 0) << verb;

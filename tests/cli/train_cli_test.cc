@@ -1,0 +1,222 @@
+// `taxel train` and `taxel sweep` end to end on a tiny synthetic data set in the EvTouch layout:
+// checkpoints that `taxel run` takes as they are, metrics and curves, a resumed run identical to
+// an uninterrupted one, and clear errors (exit 1, no checkpoint written) on bad input.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <sys/wait.h>
+
+#include "support/tensor_io.h"
+#include "tests/temp_dir.h"
+
+namespace taxel {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string output;
+};
+
+Outcome Taxel(const std::string& args) {
+  const std::string cmd = std::string(TAXEL_BINARY_DIR) + "/cli/taxel " + args + " 2>&1";
+  Outcome out;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.output.append(buf.data(), n);
+  const int status = pclose(pipe);
+  out.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return out;
+}
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+size_t Lines(const std::string& text) { return static_cast<size_t>(std::count(text.begin(), text.end(), '\n')); }
+
+// 9 taxels in a ring, 2 polarities, 16 bins; `pool` adds a temporal max-pool for sweeps.
+std::string TinyModel(bool pool, bool voting = false) {
+  std::string text = R"(ir_version: 1
+name: "tiny"
+num_classes: 3
+weights_file: "tiny.safetensors"
+sensor {
+  num_taxels: 9
+  edges { source: [0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 0]
+          target: [1, 0, 2, 1, 3, 2, 4, 3, 5, 4, 6, 5, 7, 6, 8, 7, 0, 8] }
+}
+input { name: "events" taxels: 9 channels: 2 time_bins: 16 kind: BINARY_SPIKES }
+)";
+  std::string conv_input = "events";
+  if (pool) {
+    text += "layers { name: \"compress\" input: \"events\" temporal_max_pool { window: 2 stride: 2 } }\n";
+    conv_input = "compress";
+  }
+  text += "layers { name: \"conv1\" input: \"" + conv_input + R"(" tag_conv {
+  k: 2 in_channels: 2 out_channels: 4 normalization: SYMMETRIC
+  hop_weights { external { key: "conv1.lins.0.weight" } }
+  hop_weights { external { key: "conv1.lins.1.weight" } }
+  hop_weights { external { key: "conv1.lins.2.weight" } }
+  bias { external { key: "conv1.bias" } } } }
+layers { name: "spike1" input: "conv1" lif { decay: 0.2 threshold: 0.5 reset: TO_ZERO } }
+layers { name: "flatten" input: "spike1" flatten {} }
+layers { name: "fc1" input: "flatten" linear { in_features: 36 out_features: )" +
+          std::string(voting ? "6" : "3") + R"(
+  weight { external { key: "fc1.weight" } } bias { external { key: "fc1.bias" } } } }
+layers { name: "spike2" input: "fc1" lif { decay: 0.2 threshold: 0.5 reset: TO_ZERO } }
+layers { name: "rate" input: "spike2" spike_rate {} }
+)";
+  if (voting) {
+    text += "layers { name: \"vote\" input: \"rate\" voting { num_classes: 3 group_size: 2 } }\noutput: \"vote\"\n";
+  } else {
+    text += "output: \"rate\"\n";
+  }
+  return text;
+}
+
+class TrainCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    WriteModel("tiny.pbtxt", TinyModel(false));
+    WriteModel("tiny_pooled.pbtxt", TinyModel(true));
+    WriteSplit("data/train", 24, 1);
+    WriteSplit("data/test", 9, 2);
+  }
+  void WriteModel(const std::string& name, const std::string& text) {
+    ASSERT_TRUE(WriteFileAtomically(dir_.file(name), text).ok());
+  }
+  // Class c: taxels 3c..3c+2 fire often, the others rarely.
+  void WriteSplit(const std::string& sub, int count, uint32_t seed, int label_offset = 0) {
+    fs::create_directories(dir_.path() / sub);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (int i = 0; i < count; ++i) {
+      const int label = i % 3;
+      FloatTensor sample{{9, 2, 16}, {}};
+      for (int n = 0; n < 9; ++n) {
+        for (int k = 0; k < 32; ++k) sample.data.push_back(u(rng) < (n / 3 == label ? 0.5f : 0.02f) ? 1.f : 0.f);
+      }
+      const std::string name = "sample_" + std::to_string(i) + "_label_" + std::to_string(label + label_offset) + ".npy";
+      ASSERT_TRUE(WriteNpy((dir_.path() / sub / name).string(), sample).ok());
+    }
+  }
+  std::string P(const std::string& name) const { return dir_.file(name); }
+  bool HasCheckpoint(const std::string& out) const {
+    return fs::exists(P(out) + "/best.pbtxt") || fs::exists(P(out) + "/final.pbtxt") ||
+           fs::exists(P(out) + "/final.safetensors");
+  }
+  testing::TempDir dir_;
+};
+
+TEST_F(TrainCliTest, TrainsWritesCheckpointsThatRunAndResumesBitIdentically) {
+  const std::string common = P("tiny.pbtxt") + " --data " + P("data") + " --lr 0.01 --seed 3";
+  Outcome o = Taxel("train " + common + " --epochs 2 -o " + P("run"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("best test accuracy"), std::string::npos) << o.output;
+  EXPECT_EQ(Lines(Read(P("run/metrics.csv"))), 3u) << "header and two epochs";
+  EXPECT_NE(Read(P("run/metrics.csv")).find("epoch,learning_rate,train_loss,train_accuracy,test_loss,test_accuracy"),
+            std::string::npos);
+  EXPECT_NE(Read(P("run/curves.svg")).find("<svg"), std::string::npos);
+  EXPECT_NE(Read(P("run/curves.svg")).find("polyline"), std::string::npos);
+  for (const char* f : {"best.pbtxt", "best.safetensors", "final.pbtxt", "final.safetensors", "state.safetensors"}) {
+    EXPECT_TRUE(fs::exists(P("run/") + f)) << f;
+  }
+  // The checkpoint is an ordinary model file.
+  o = Taxel("run " + P("run/final.pbtxt") + " " + P("data/test"));
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("accuracy"), std::string::npos) << o.output;
+  o = Taxel("compile " + P("run/best.pbtxt") + " -o " + P("best.plan"));
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+
+  // Extending to 3 epochs resumes; a straight 3-epoch run ends with the same bytes.
+  o = Taxel("train " + common + " --epochs 3 -o " + P("run"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("resuming after epoch 2 of 3"), std::string::npos) << o.output;
+  o = Taxel("train " + common + " --epochs 3 -o " + P("straight"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_EQ(Read(P("run/final.safetensors")), Read(P("straight/final.safetensors")));
+  EXPECT_EQ(Lines(Read(P("run/metrics.csv"))), 4u);
+
+  // Other settings into the same folder are refused, and --restart starts over.
+  o = Taxel("train " + P("tiny.pbtxt") + " --data " + P("data") + " --lr 0.02 --seed 3 --epochs 3 -o " + P("run"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("holds the state of a different run"), std::string::npos) << o.output;
+  o = Taxel("train " + P("tiny.pbtxt") + " --data " + P("data") + " --lr 0.02 --seed 3 --epochs 1 --restart -o " + P("run"));
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+}
+
+TEST_F(TrainCliTest, BadInputIsRefusedWithoutWritingACheckpoint) {
+  struct Case {
+    std::string args, message;
+  };
+  fs::create_directories(P("no_split"));
+  fs::create_directories(P("empty/train"));
+  fs::create_directories(P("empty/test"));
+  WriteSplit("high_labels/train", 6, 1, 5);
+  WriteSplit("high_labels/test", 3, 1);
+  WriteSplit("mixed/train", 3, 1);
+  WriteSplit("mixed/test", 3, 1);
+  FloatTensor odd{{9, 2, 8}, std::vector<float>(144, 0.f)};
+  ASSERT_TRUE(WriteNpy(P("mixed/train/sample_9_label_0.npy"), odd).ok());
+  WriteModel("voting.pbtxt", TinyModel(false, true));
+  const std::vector<Case> cases = {
+      {P("tiny.pbtxt") + " --data " + P("no_split"), "found no train/"},
+      {P("tiny.pbtxt") + " --data " + P("empty"), "found none"},
+      {P("tiny.pbtxt") + " --data " + P("high_labels"), "has label 5, expected 0..2"},
+      {P("tiny.pbtxt") + " --data " + P("mixed"), "expected shape [9, 2, 16]"},
+      {P("voting.pbtxt") + " --data " + P("data"), "layer 'vote' (voting): cannot be trained"},
+      {P("missing.pbtxt") + " --data " + P("data"), "missing.pbtxt"},
+      {P("tiny.pbtxt") + " --data " + P("data") + " --batch-size 0", "batch-size"},
+  };
+  for (const Case& c : cases) {
+    const Outcome o = Taxel("train " + c.args + " --epochs 1 -o " + P("out"));
+    EXPECT_EQ(o.exit_code, c.message == "batch-size" ? 105 : 1) << c.args << "\n" << o.output;
+    EXPECT_NE(o.output.find(c.message), std::string::npos) << c.args << "\n" << o.output;
+    EXPECT_FALSE(HasCheckpoint("out")) << c.args;
+  }
+}
+
+TEST_F(TrainCliTest, SweepTrainsEveryConfigurationAndSummarizesOverSeeds) {
+  Outcome o = Taxel("sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") +
+                    " --configs 2-2,3-1 --tdbn on,off --seeds 2 --epochs 1 -j 2 -o " + P("sweep"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  const std::string summary = Read(P("sweep/summary.md"));
+  for (const char* row : {"| 2-2 | yes |", "| 2-2 | no |", "| 3-1 | yes |", "| 3-1 | no |"}) {
+    EXPECT_NE(summary.find(row), std::string::npos) << row << "\n" << summary;
+  }
+  EXPECT_NE(summary.find("+-"), std::string::npos);
+  for (const char* run : {"w2s2-tdbn-seed0", "w2s2-nobn-seed1", "w3s1-tdbn-seed1", "w3s1-nobn-seed0"}) {
+    EXPECT_TRUE(fs::exists(P("sweep/") + run + "/best.pbtxt")) << run;
+  }
+  // A variant is a model file like any other: the tdBN one compiles with its statistics folded.
+  o = Taxel("compile " + P("sweep/w3s1-tdbn-seed0/best.pbtxt") + " -o " + P("v.plan") + " -v");
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("fold_batch_norm"), std::string::npos) << o.output;
+
+  o = Taxel("sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") + " --configs 5x2 -o " + P("bad"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("expected window-stride pairs such as 5-2, found '5x2'"), std::string::npos) << o.output;
+  o = Taxel("sweep " + P("tiny.pbtxt") + " --data " + P("data") + " -o " + P("bad"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("this model has none"), std::string::npos) << o.output;
+  // A window longer than the input leaves no time steps: refused before any training.
+  o = Taxel("sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") + " --configs 20-2 -o " + P("bad"));
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("sweep configuration 20-2"), std::string::npos) << o.output;
+}
+
+}  // namespace
+}  // namespace taxel
