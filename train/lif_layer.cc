@@ -14,7 +14,7 @@ class LifLayer final : public TrainLayer {
   LifLayer(const std::string& name, const ir::Lif& lif, const SpikeFunction& spike)
       : TrainLayer(name), lif_(lif), spike_(spike) {}
 
-  void Forward(const Activation& in, Activation& out, Mode) override {
+  void Forward(const Activation& in, Activation& out, Mode mode) override {
     out.Resize(in.batch, in.steps, in.width);
     membrane_.resize(in.values.size());
     // The rectangular surrogate is recomputed from the membrane in Backward; only the smooth
@@ -68,8 +68,9 @@ class LifLayer final : public TrainLayer {
             listed += s[i] != 0.f;
           }
           out.active_begin[r + 1] = static_cast<uint32_t>(listed);
+          // Which gradients backward will use: not needed to evaluate.
           uint32_t* bits = surrogate_nonzero_.words.data() + r * surrogate_nonzero_.words_per_row;
-          for (uint32_t word = 0; word < surrogate_nonzero_.words_per_row; ++word) {
+          for (uint32_t word = 0; mode == Mode::kTrain && word < surrogate_nonzero_.words_per_row; ++word) {
             const uint32_t first = word * 32, count = std::min(32u, w - first);
             uint32_t packed = 0;
             for (uint32_t j = 0; j < count; ++j) {
