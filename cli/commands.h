@@ -43,6 +43,7 @@ struct TrainCommonArgs {
   double lr_step_factor = 0.1;
   bool shuffle = false;
   bool init_from_model = false;
+  unsigned threads = 1;
 };
 void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args);
 train::TrainOptions TrainOptionsFrom(const TrainCommonArgs& args);

@@ -61,6 +61,7 @@ train::TrainOptions TrainOptionsFrom(const TrainCommonArgs& args) {
   options.lr_step_factor = args.lr_step_factor;
   options.seed = args.seed;
   options.shuffle = args.shuffle;
+  options.network.threads = args.threads;
   return options;
 }
 
@@ -88,6 +89,8 @@ void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args) {
   cmd.add_option("--lr-step", args.lr_step_epochs, "Scale the learning rate every this many epochs (0: never)");
   cmd.add_option("--lr-factor", args.lr_step_factor, "Factor of each learning-rate step")->check(CLI::Range(0.0, 1.0));
   cmd.add_flag("--shuffle", args.shuffle, "Shuffle the training samples every epoch (the reference keeps file order)");
+  cmd.add_option("--threads", args.threads, "Threads for each training step (results do not depend on it)")
+      ->check(CLI::Range(1u, 256u));
   cmd.add_flag("--init-from-model", args.init_from_model,
                "Start from the model's own weights instead of fresh ones drawn from --seed");
 }

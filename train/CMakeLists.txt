@@ -9,8 +9,9 @@ add_library(taxel_train
   init.cc
   adam.cc
   trainer.cc
-  training_state.cc)
-target_link_libraries(taxel_train PUBLIC taxel_ir PRIVATE taxel_compiler)
+  training_state.cc
+  worker_pool.cc)
+target_link_libraries(taxel_train PUBLIC taxel_ir Threads::Threads PRIVATE taxel_compiler)
 # Training has no float32 reference to match bit for bit (the golden forward is checked at the
 # spike-count level, with margins of 1e-6), so its kernels may fuse multiply-adds. A plan and
 # input still give the same numbers every run: the same instructions run in the same order.

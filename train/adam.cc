@@ -4,8 +4,8 @@
 
 namespace taxel::train {
 
-Adam::Adam(std::vector<Parameter*> parameters, const AdamOptions& options)
-    : parameters_(std::move(parameters)), options_(options) {
+Adam::Adam(std::vector<Parameter*> parameters, const AdamOptions& options, WorkerPool* pool)
+    : parameters_(std::move(parameters)), options_(options), pool_(pool) {
   for (Parameter* p : parameters_) {
     const size_t n = p->value.size();
     moments_.push_back(Moments{std::vector<float>(n, 0.f), std::vector<float>(n, 0.f),
@@ -29,7 +29,8 @@ void Adam::Step(double learning_rate) {
     float* m = s.m.data();
     float* v = s.v.data();
     float* v_max = options_.amsgrad ? s.v_max.data() : s.v.data();
-    for (size_t i = 0; i < p.value.size(); ++i) {
+    auto update = [&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) {
       const float g = grad[i];
       m[i] = b1 * m[i] + (1.f - b1) * g;
       v[i] = b2 * v[i] + (1.f - b2) * (g * g);
@@ -37,6 +38,12 @@ void Adam::Step(double learning_rate) {
       const float denom = std::sqrt(v_max[i]) * inv_sqrt_correction2 + eps;
       value[i] -= step_size * (m[i] / denom);
       grad[i] = 0.f;  // ready for the next step's accumulation
+    }
+    };
+    if (pool_) {
+      pool_->For(p.value.size(), update, 4096);
+    } else {
+      update(0, p.value.size());
     }
   }
 }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "train/layers.h"
+#include "train/worker_pool.h"
 
 namespace taxel::train {
 
@@ -19,7 +20,7 @@ struct AdamOptions {
 
 class Adam {
  public:
-  Adam(std::vector<Parameter*> parameters, const AdamOptions& options = {});
+  Adam(std::vector<Parameter*> parameters, const AdamOptions& options = {}, WorkerPool* pool = nullptr);
   // Updates every parameter from its grad, then zeroes the grad (one pass over the memory).
   void Step(double learning_rate);
 
@@ -34,6 +35,7 @@ class Adam {
  private:
   std::vector<Parameter*> parameters_;
   AdamOptions options_;
+  WorkerPool* pool_;
   std::vector<Moments> moments_;
   uint64_t steps_ = 0;
 };

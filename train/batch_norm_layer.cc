@@ -40,26 +40,31 @@ class BatchNormLayer final : public TrainLayer {
       for (uint32_t c = 0; c < c_count; ++c) {
         scale_[c] = gain * gamma_.value[c] / std::sqrt(double{running_var_.value[c]} + bn_.eps);
       }
-      for (size_t b = 0; b < blocks; ++b) {
-        for (uint32_t c = 0; c < c_count; ++c) {
-          const size_t i = b * c_count + c;
-          y[i] = static_cast<float>(scale_[c] * (double{x[i]} - running_mean_.value[c]) + beta_.value[c]);
+      For(blocks, [&](size_t first, size_t last) {
+        for (size_t b = first; b < last; ++b) {
+          for (uint32_t c = 0; c < c_count; ++c) {
+            const size_t i = b * c_count + c;
+            y[i] = static_cast<float>(scale_[c] * (double{x[i]} - running_mean_.value[c]) + beta_.value[c]);
+          }
         }
-      }
+      }, 256);
       return;
     }
     const double count = static_cast<double>(blocks);
     std::vector<double> sum(c_count, 0.0), squares(c_count, 0.0);
-    for (size_t b = 0; b < blocks; ++b) {
-      for (uint32_t c = 0; c < c_count; ++c) sum[c] += x[b * c_count + c];
-    }
-    for (uint32_t c = 0; c < c_count; ++c) mean_[c] = sum[c] / count;
-    for (size_t b = 0; b < blocks; ++b) {
-      for (uint32_t c = 0; c < c_count; ++c) {
-        const double d = x[b * c_count + c] - mean_[c];
-        squares[c] += d * d;
+    // Each piece owns a range of channels and sums them over every block, in block order.
+    For(c_count, [&](size_t c_first, size_t c_last) {
+      for (size_t b = 0; b < blocks; ++b) {
+        for (size_t c = c_first; c < c_last; ++c) sum[c] += x[b * c_count + c];
       }
-    }
+      for (size_t c = c_first; c < c_last; ++c) mean_[c] = sum[c] / count;
+      for (size_t b = 0; b < blocks; ++b) {
+        for (size_t c = c_first; c < c_last; ++c) {
+          const double d = x[b * c_count + c] - mean_[c];
+          squares[c] += d * d;
+        }
+      }
+    }, 8);
     for (uint32_t c = 0; c < c_count; ++c) {
       const double var = squares[c] / count;
       inv_std_[c] = 1.0 / std::sqrt(var + bn_.eps);
@@ -69,14 +74,16 @@ class BatchNormLayer final : public TrainLayer {
       scale_[c] = gain * gamma_.value[c];
     }
     normalized_.resize(in.values.size());
-    for (size_t b = 0; b < blocks; ++b) {
-      for (uint32_t c = 0; c < c_count; ++c) {
-        const size_t i = b * c_count + c;
-        const double xhat = (x[i] - mean_[c]) * inv_std_[c];
-        normalized_[i] = static_cast<float>(xhat);
-        y[i] = static_cast<float>(scale_[c] * xhat + beta_.value[c]);
+    For(blocks, [&](size_t first, size_t last) {
+      for (size_t b = first; b < last; ++b) {
+        for (uint32_t c = 0; c < c_count; ++c) {
+          const size_t i = b * c_count + c;
+          const double xhat = (x[i] - mean_[c]) * inv_std_[c];
+          normalized_[i] = static_cast<float>(xhat);
+          y[i] = static_cast<float>(scale_[c] * xhat + beta_.value[c]);
+        }
       }
-    }
+    }, 256);
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
@@ -86,13 +93,15 @@ class BatchNormLayer final : public TrainLayer {
     const double count = static_cast<double>(blocks);
     const double gain = double{bn_.alpha} * bn_.v_th;
     std::vector<double> sum_g(c_count, 0.0), sum_g_xhat(c_count, 0.0);
-    for (size_t b = 0; b < blocks; ++b) {
-      for (uint32_t c = 0; c < c_count; ++c) {
-        const size_t i = b * c_count + c;
-        sum_g[c] += grad_out[i];
-        sum_g_xhat[c] += double{grad_out[i]} * normalized_[i];
+    For(c_count, [&](size_t c_first, size_t c_last) {
+      for (size_t b = 0; b < blocks; ++b) {
+        for (size_t c = c_first; c < c_last; ++c) {
+          const size_t i = b * c_count + c;
+          sum_g[c] += grad_out[i];
+          sum_g_xhat[c] += double{grad_out[i]} * normalized_[i];
+        }
       }
-    }
+    }, 8);
     for (uint32_t c = 0; c < c_count; ++c) {
       beta_.grad[c] += static_cast<float>(sum_g[c]);
       gamma_.grad[c] += static_cast<float>(gain * sum_g_xhat[c]);
@@ -105,12 +114,14 @@ class BatchNormLayer final : public TrainLayer {
       mean_g[c] = sum_g[c] / count;
       mean_g_xhat[c] = sum_g_xhat[c] / count;
     }
-    for (size_t b = 0; b < blocks; ++b) {
-      for (uint32_t c = 0; c < c_count; ++c) {
-        const size_t i = b * c_count + c;
-        grad_in[i] = static_cast<float>(a[c] * (grad_out[i] - mean_g[c] - normalized_[i] * mean_g_xhat[c]));
+    For(blocks, [&](size_t first, size_t last) {
+      for (size_t b = first; b < last; ++b) {
+        for (uint32_t c = 0; c < c_count; ++c) {
+          const size_t i = b * c_count + c;
+          grad_in[i] = static_cast<float>(a[c] * (grad_out[i] - mean_g[c] - normalized_[i] * mean_g_xhat[c]));
+        }
       }
-    }
+    }, 256);
   }
 
   std::vector<Parameter*> parameters() override { return {&gamma_, &beta_}; }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ir/model.h"
+#include "train/worker_pool.h"
 
 namespace taxel::train {
 
@@ -87,8 +88,21 @@ class TrainLayer {
   // Writes trained values (and running statistics) back into the IR layer they came from.
   virtual void WriteBack(ir::LayerKind& kind) const = 0;
 
+  // Threads for the layer's loops (null: the caller's thread only).
+  void set_pool(WorkerPool* pool) { pool_ = pool; }
+
  protected:
   explicit TrainLayer(std::string name) : name_(std::move(name)) {}
+  // fn(begin, end) over pieces of [0, n), in parallel when there is a pool.
+  template <class Fn>
+  void For(size_t n, Fn&& fn, size_t grain = 1) const {
+    if (pool_ == nullptr) {
+      if (n > 0) fn(size_t{0}, n);
+      return;
+    }
+    pool_->For(n, std::function<void(size_t, size_t)>(fn), grain);
+  }
+  WorkerPool* pool_ = nullptr;
 
  private:
   std::string name_;

@@ -30,67 +30,94 @@ class LinearLayer final : public TrainLayer {
 
   void Forward(const Activation& in, Activation& out, Mode) override {
     out.Resize(in.batch, in.steps, out_);
-    for (size_t r = 0; r < in.rows(); ++r) {
-      float* y = out.row(r);
-      for (uint32_t o = 0; o < out_; ++o) y[o] = 0.f;
-      if (in.binary) {
-        for (uint32_t a = in.active_begin[r]; a < in.active_begin[r + 1]; ++a) {
-          const float* w = Row(in.active[a]);
-          for (uint32_t o = 0; o < out_; ++o) y[o] += w[o];
-        }
-      } else {
-        const float* x = in.row(r);
-        for (uint32_t i = 0; i < in_; ++i) {
-          if (x[i] == 0.f) continue;
-          const float* w = Row(i);
-          for (uint32_t o = 0; o < out_; ++o) y[o] += x[i] * w[o];
-        }
-      }
-      for (uint32_t o = 0; o < out_; ++o) y[o] += bias_.value[o];
-    }
+    For(in.rows(), [&](size_t first, size_t last) {
+      for (size_t r = first; r < last; ++r) ForwardRow(in, r, out.row(r));
+    }, 8);
   }
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
                 const RowBits* grad_in_needed) override {
-    for (size_t r = 0; r < in.rows(); ++r) {
-      const float* g = grad_out + r * out_;
-      if (has_bias_) {
+    if (has_bias_) {
+      for (size_t r = 0; r < in.rows(); ++r) {
+        const float* g = grad_out + r * out_;
         for (uint32_t o = 0; o < out_; ++o) bias_.grad[o] += g[o];
       }
+    }
+    // Each piece owns a range of inputs: the weight rows it adds into are its own.
+    For(in_, [&](size_t first, size_t last) { WeightGradient(in, grad_out, static_cast<uint32_t>(first),
+                                                             static_cast<uint32_t>(last)); }, 64);
+    if (grad_in == nullptr) return;
+    if (!needs_input_gradient_) {
+      std::fill(grad_in, grad_in + in.rows() * in_, 0.f);
+      return;
+    }
+    const uint32_t blocks = (in_ + 31) / 32;
+    For(blocks, [&](size_t first, size_t last) {
+      InputGradient(in.rows(), grad_out, grad_in, grad_in_needed, static_cast<uint32_t>(first),
+                    static_cast<uint32_t>(last));
+    });
+  }
+
+ private:
+  void ForwardRow(const Activation& in, size_t r, float* y) const {
+    for (uint32_t o = 0; o < out_; ++o) y[o] = 0.f;
+    if (in.binary) {
+      for (uint32_t a = in.active_begin[r]; a < in.active_begin[r + 1]; ++a) {
+        const float* w = Row(in.active[a]);
+        for (uint32_t o = 0; o < out_; ++o) y[o] += w[o];
+      }
+    } else {
+      const float* x = in.row(r);
+      for (uint32_t i = 0; i < in_; ++i) {
+        if (x[i] == 0.f) continue;
+        const float* w = Row(i);
+        for (uint32_t o = 0; o < out_; ++o) y[o] += x[i] * w[o];
+      }
+    }
+    for (uint32_t o = 0; o < out_; ++o) y[o] += bias_.value[o];
+  }
+
+  // dL/dW^T[i] += x[r][i] g[r] over the rows, for inputs in [first, last).
+  void WeightGradient(const Activation& in, const float* grad_out, uint32_t first, uint32_t last) {
+    for (size_t r = 0; r < in.rows(); ++r) {
+      const float* g = grad_out + r * out_;
       if (in.binary) {
         for (uint32_t a = in.active_begin[r]; a < in.active_begin[r + 1]; ++a) {
-          float* gw = weight_.grad.data() + size_t{in.active[a]} * out_;
+          const uint32_t i = in.active[a];
+          if (i < first || i >= last) continue;
+          float* gw = weight_.grad.data() + size_t{i} * out_;
           for (uint32_t o = 0; o < out_; ++o) gw[o] += g[o];
         }
       } else {
         const float* x = in.row(r);
-        for (uint32_t i = 0; i < in_; ++i) {
+        for (uint32_t i = first; i < last; ++i) {
           if (x[i] == 0.f) continue;
           float* gw = weight_.grad.data() + size_t{i} * out_;
           for (uint32_t o = 0; o < out_; ++o) gw[o] += x[i] * g[o];
         }
       }
     }
-    if (grad_in == nullptr) return;
-    std::fill(grad_in, grad_in + in.rows() * in_, 0.f);
-    if (needs_input_gradient_) InputGradient(in.rows(), grad_out, grad_in, grad_in_needed);
   }
 
-  // dL/dx[r][i] = dot(g[r], W^T[i]) for the needed entries (all when `needed` is null). Inputs go
-  // in blocks of 32 whose weight rows stay in L1 while every row of the batch uses them (row by
-  // row, fc1's 1.3 MB of weights would stream from L3 for each row); a row's needed inputs in a
-  // block are one word of bits, and their dots run four at a time.
-  void InputGradient(size_t rows, const float* grad_out, float* grad_in, const RowBits* needed) const {
+  // dL/dx[r][i] = dot(g[r], W^T[i]) for the needed entries (all when `needed` is null), over
+  // input blocks [first_block, last_block) of 32; the others are set to 0. A block's weight rows
+  // stay in L1 while every row of the batch uses them (row by row, fc1's 1.3 MB of weights would
+  // stream from L3 for each row); a row's needed inputs in a block are one word of bits, and
+  // their dots run four at a time.
+  void InputGradient(size_t rows, const float* grad_out, float* grad_in, const RowBits* needed,
+                     uint32_t first_block, uint32_t last_block) const {
     uint32_t listed[32];
-    for (uint32_t block = 0; block < in_; block += 32) {
+    for (uint32_t b = first_block; b < last_block; ++b) {
+      const uint32_t block = b * 32;
       const uint32_t size = std::min(32u, in_ - block);
       for (size_t r = 0; r < rows; ++r) {
+        float* gi = grad_in + r * in_;
+        for (uint32_t i = 0; i < size; ++i) gi[block + i] = 0.f;
         uint32_t word = size == 32 ? ~0u : (1u << size) - 1;
-        if (needed) word &= needed->words[r * needed->words_per_row + block / 32];
+        if (needed) word &= needed->words[r * needed->words_per_row + b];
         uint32_t count = 0;
         for (; word != 0; word &= word - 1) listed[count++] = block + static_cast<uint32_t>(__builtin_ctz(word));
         const float* g = grad_out + r * out_;
-        float* gi = grad_in + r * in_;
         uint32_t k = 0;
         for (; k + 4 <= count; k += 4) {
           const float* w[4] = {Row(listed[k]), Row(listed[k + 1]), Row(listed[k + 2]), Row(listed[k + 3])};
@@ -103,6 +130,7 @@ class LinearLayer final : public TrainLayer {
     }
   }
 
+ public:
   std::vector<Parameter*> parameters() override {
     if (has_bias_) return {&weight_, &bias_};
     return {&weight_};

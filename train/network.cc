@@ -26,6 +26,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;
+  if (options.threads > 1) net->pool_ = std::make_unique<WorkerPool>(options.threads);
   net->binary_input_ = model.input.binary;
   net->sample_shape_ = {model.input.taxels, model.input.channels, model.input.time_bins};
   const std::string where = model.source_path.empty() ? "model" : model.source_path;
@@ -68,6 +69,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
     }
     net->needs_gradient_.push_back(has_parameters_below);
     has_parameters_below = has_parameters_below || has_parameters;
+    made->set_pool(net->pool_.get());
     net->layers_.push_back(std::move(made));
     net->ir_index_.push_back(index);
   }

@@ -19,6 +19,8 @@ struct NetworkOptions {
   // Compute input gradients of linear layers only where the LIF below uses them (its surrogate
   // is nonzero). Off gives the plain dense computation, for tests of the skip.
   bool skip_unused_input_gradients = true;
+  // Threads for one step. Every layer cuts its work by outputs, so any count gives the same bits.
+  unsigned threads = 1;
 };
 
 class Network {
@@ -34,6 +36,7 @@ class Network {
   void ZeroGrad();
 
   std::vector<Parameter*> parameters();
+  WorkerPool* pool() { return pool_.get(); }
   std::vector<Parameter*> buffers();
   uint32_t outputs() const { return outputs_; }
   const std::vector<int64_t>& sample_shape() const { return sample_shape_; }
@@ -56,6 +59,7 @@ class Network {
   std::vector<std::vector<float>> grads_;  // same shapes as values_
   std::vector<bool> needs_gradient_;       // by value: whether any layer below it has parameters
   NetworkOptions options_;
+  std::unique_ptr<WorkerPool> pool_;
   std::vector<int64_t> sample_shape_;
   bool binary_input_ = false;
   uint32_t outputs_ = 0;

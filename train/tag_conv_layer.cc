@@ -85,28 +85,29 @@ class TagConvLayer final : public TrainLayer {
     out.Resize(in.batch, in.steps, nodes_ * out_);
     const size_t step_features = size_t{hops_} * nodes_ * in_;
     features_.resize(in.rows() * step_features);
-    for (size_t r = 0; r < in.rows(); ++r) {
-      float* z = features_.data() + r * step_features;
-      const float* x = in.row(r);
-      std::copy(x, x + size_t{nodes_} * in_, z);
-      for (uint32_t k = 1; k < hops_; ++k) {
-        Propagate(p_, nodes_, in_, z + size_t{k - 1} * nodes_ * in_, z + size_t{k} * nodes_ * in_);
-      }
-      float* y = out.row(r);
-      for (uint32_t n = 0; n < nodes_; ++n) {
-        float* yn = y + size_t{n} * out_;
-        for (uint32_t o = 0; o < out_; ++o) yn[o] = 0.f;
-        for (uint32_t k = 0; k < hops_; ++k) {
-          const float* zn = z + (size_t{k} * nodes_ + n) * in_;
-          for (uint32_t c = 0; c < in_; ++c) {
-            const float v = zn[c];
-            if (v == 0.f) continue;
-            const float* w = weight_.value.data() + (size_t{k} * in_ + c) * out_;
-            for (uint32_t o = 0; o < out_; ++o) yn[o] += v * w[o];
-          }
+    For(in.rows(), [&](size_t first, size_t last) {
+      for (size_t r = first; r < last; ++r) ForwardRow(in.row(r), features_.data() + r * step_features, out.row(r));
+    }, 8);
+  }
+
+  void ForwardRow(const float* x, float* z, float* y) const {
+    std::copy(x, x + size_t{nodes_} * in_, z);
+    for (uint32_t k = 1; k < hops_; ++k) {
+      Propagate(p_, nodes_, in_, z + size_t{k - 1} * nodes_ * in_, z + size_t{k} * nodes_ * in_);
+    }
+    for (uint32_t n = 0; n < nodes_; ++n) {
+      float* yn = y + size_t{n} * out_;
+      for (uint32_t o = 0; o < out_; ++o) yn[o] = 0.f;
+      for (uint32_t k = 0; k < hops_; ++k) {
+        const float* zn = z + (size_t{k} * nodes_ + n) * in_;
+        for (uint32_t c = 0; c < in_; ++c) {
+          const float v = zn[c];
+          if (v == 0.f) continue;
+          const float* w = weight_.value.data() + (size_t{k} * in_ + c) * out_;
+          for (uint32_t o = 0; o < out_; ++o) yn[o] += v * w[o];
         }
-        for (uint32_t o = 0; o < out_; ++o) yn[o] += bias_.value[o];
       }
+      for (uint32_t o = 0; o < out_; ++o) yn[o] += bias_.value[o];
     }
   }
 
@@ -119,38 +120,49 @@ class TagConvLayer final : public TrainLayer {
       carried.resize(size_t{nodes_} * in_);
       propagated.resize(size_t{nodes_} * in_);
     }
-    for (size_t r = 0; r < in.rows(); ++r) {
-      const float* z = features_.data() + r * step_features;
-      const float* g = grad_out + r * size_t{nodes_} * out_;
-      for (uint32_t n = 0; n < nodes_; ++n) {
-        const float* gn = g + size_t{n} * out_;
-        if (has_bias_) {
-          for (uint32_t o = 0; o < out_; ++o) bias_.grad[o] += gn[o];
-        }
-        for (uint32_t k = 0; k < hops_; ++k) {
-          const float* zn = z + (size_t{k} * nodes_ + n) * in_;
-          for (uint32_t c = 0; c < in_; ++c) {
-            const float v = zn[c];
-            const float* w = weight_.value.data() + (size_t{k} * in_ + c) * out_;
-            if (!hop_grad.empty()) {
-              hop_grad[(size_t{k} * nodes_ + n) * in_ + c] = Dot(gn, w, out_);
+    // Each piece owns a range of output channels, so its sums over rows and taxels are its own.
+    For(out_, [&](size_t o_first, size_t o_last) {
+      for (size_t r = 0; r < in.rows(); ++r) {
+        const float* z = features_.data() + r * step_features;
+        const float* g = grad_out + r * size_t{nodes_} * out_;
+        for (uint32_t n = 0; n < nodes_; ++n) {
+          const float* gn = g + size_t{n} * out_;
+          if (has_bias_) {
+            for (size_t o = o_first; o < o_last; ++o) bias_.grad[o] += gn[o];
+          }
+          for (uint32_t k = 0; k < hops_; ++k) {
+            const float* zn = z + (size_t{k} * nodes_ + n) * in_;
+            for (uint32_t c = 0; c < in_; ++c) {
+              const float v = zn[c];
+              if (v == 0.f) continue;
+              float* gw = weight_.grad.data() + (size_t{k} * in_ + c) * out_;
+              for (size_t o = o_first; o < o_last; ++o) gw[o] += v * gn[o];
             }
-            if (v == 0.f) continue;
-            float* gw = weight_.grad.data() + (size_t{k} * in_ + c) * out_;
-            for (uint32_t o = 0; o < out_; ++o) gw[o] += v * gn[o];
           }
         }
       }
-      if (hop_grad.empty()) continue;
-      // dL/dZ_{k-1} gains P^T dL/dZ_k: walk the hops from the farthest back to the input.
+    }, 16);
+    if (!hop_grad.empty()) {
       const size_t plane = size_t{nodes_} * in_;
-      std::copy(hop_grad.end() - plane, hop_grad.end(), carried.begin());
-      for (uint32_t k = hops_ - 1; k >= 1; --k) {
-        Propagate(p_transposed_, nodes_, in_, carried.data(), propagated.data());
-        const float* own = hop_grad.data() + size_t{k - 1} * plane;
-        for (size_t i = 0; i < plane; ++i) carried[i] = own[i] + propagated[i];
+      for (size_t r = 0; r < in.rows(); ++r) {
+        const float* g = grad_out + r * size_t{nodes_} * out_;
+        for (uint32_t k = 0; k < hops_; ++k) {
+          for (uint32_t n = 0; n < nodes_; ++n) {
+            for (uint32_t c = 0; c < in_; ++c) {
+              const float* w = weight_.value.data() + (size_t{k} * in_ + c) * out_;
+              hop_grad[(size_t{k} * nodes_ + n) * in_ + c] = Dot(g + size_t{n} * out_, w, out_);
+            }
+          }
+        }
+        // dL/dZ_{k-1} gains P^T dL/dZ_k: walk the hops from the farthest back to the input.
+        std::copy(hop_grad.end() - plane, hop_grad.end(), carried.begin());
+        for (uint32_t k = hops_ - 1; k >= 1; --k) {
+          Propagate(p_transposed_, nodes_, in_, carried.data(), propagated.data());
+          const float* own = hop_grad.data() + size_t{k - 1} * plane;
+          for (size_t i = 0; i < plane; ++i) carried[i] = own[i] + propagated[i];
+        }
+        std::copy(carried.begin(), carried.end(), grad_in + r * plane);
       }
-      std::copy(carried.begin(), carried.end(), grad_in + r * plane);
     }
     if (grad_in != nullptr && !needs_input_gradient_) {
       std::fill(grad_in, grad_in + in.rows() * size_t{nodes_} * in_, 0.f);

@@ -72,7 +72,8 @@ Expected<std::unique_ptr<Trainer>> Trainer::Create(const ir::Model& model, const
   trainer->model_ = model;
   trainer->options_ = options;
   trainer->network_ = std::move(network).value();
-  trainer->optimizer_ = std::make_unique<Adam>(trainer->network_->parameters());
+  trainer->optimizer_ = std::make_unique<Adam>(trainer->network_->parameters(), AdamOptions{},
+                                               trainer->network_->pool());
   return trainer;
 }
 

@@ -92,6 +92,28 @@ TEST(Trainer, LearnsASeparableTaskAndIsDeterministic) {
   EXPECT_EQ(a->history().back().epoch, 12u);
 }
 
+TEST(Trainer, ThreadCountDoesNotChangeTheResult) {
+  testing::SmallNetwork task = TaskNetwork();
+  task.batch_norm = true;
+  task.pool = true;
+  task.pool_window = 3;
+  task.conv_out = 40;  // wide enough for every layer to split its work
+  const Synthetic train_set = MakeSynthetic(task, 8, 1), test_set = MakeSynthetic(task, 4, 2);
+  std::vector<float> reference;
+  for (unsigned threads : {1u, 2u, 3u}) {
+    train::TrainOptions options = FastOptions();
+    options.batch_size = 2;
+    options.network.threads = threads;
+    auto trainer = Must(train::Trainer::Create(FreshModel(task, 4), options));
+    for (int e = 0; e < 2; ++e) trainer->RunEpoch(train_set.view(), test_set.view());
+    if (threads == 1) {
+      reference = AllValues(trainer->network());
+    } else {
+      EXPECT_EQ(AllValues(trainer->network()), reference) << threads << " threads";
+    }
+  }
+}
+
 TEST(Trainer, LearningRateStepsEveryNEpochs) {
   train::TrainOptions options = FastOptions();
   options.learning_rate = 1e-3;

@@ -1,0 +1,48 @@
+// Fork-join parallelism for one training step at batch 1. A range [0, n) is always cut into the
+// same contiguous pieces for a given thread count, and layers give every piece its own outputs
+// (never a shared sum), so a step computes the same bits on 1 thread as on 8.
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace taxel::train {
+
+class WorkerPool {
+ public:
+  explicit WorkerPool(unsigned threads);
+  ~WorkerPool();
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  unsigned size() const { return static_cast<unsigned>(workers_.size()) + 1; }
+
+  // Runs fn(begin, end) over disjoint pieces covering [0, n), the caller taking the first; returns
+  // when all are done. Pieces smaller than `grain` are not made (small n runs on the caller).
+  void For(size_t n, const std::function<void(size_t begin, size_t end)>& fn, size_t grain = 1);
+
+ private:
+  void Work(unsigned index);
+
+  std::vector<std::thread> workers_;
+  std::mutex mutex_;
+  std::condition_variable start_, done_;
+  const std::function<void(size_t, size_t)>* task_ = nullptr;
+  size_t n_ = 0;
+  unsigned pieces_ = 0;
+  unsigned pending_ = 0;
+  uint64_t generation_ = 0;
+  bool stop_ = false;
+};
+
+// Piece `index` of `pieces` over [0, n): the same cut for every caller.
+inline std::pair<size_t, size_t> Piece(size_t n, unsigned pieces, unsigned index) {
+  return {n * index / pieces, n * (index + 1) / pieces};
+}
+
+}  // namespace taxel::train
