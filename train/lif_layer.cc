@@ -90,9 +90,12 @@ class LifLayer final : public TrainLayer {
     }, 16);
     for (size_t r = 0; r < rows; ++r) out.active_begin[r + 1] += out.active_begin[r];
     For(rows, [&](size_t first, size_t last) {
+      // The branch-free fill writes one slot past a row's list, which is the next row's first: a
+      // piece fills its own scratch and copies the list out.
+      std::vector<uint32_t> scratch(w + 1);
       for (size_t r = first; r < last; ++r) {
         const float* s = out.row(r);
-        uint32_t* list = out.active.data() + out.active_begin[r];
+        uint32_t* list = scratch.data();
         uint32_t listed = 0;
         // Spikes are sparse: 16 entries without one are skipped at once.
         uint32_t i = 0;
@@ -109,6 +112,7 @@ class LifLayer final : public TrainLayer {
           list[listed] = i;
           listed += s[i] != 0.f;
         }
+        std::copy(list, list + listed, out.active.data() + out.active_begin[r]);
       }
     }, 16);
   }

@@ -97,7 +97,8 @@ TEST(Trainer, ThreadCountDoesNotChangeTheResult) {
   task.batch_norm = true;
   task.pool = true;
   task.pool_window = 3;
-  task.conv_out = 40;  // wide enough for every layer to split its work
+  task.conv_out = 40;    // wide enough for every layer to split its work
+  task.time_bins = 160;  // and long enough for pieces of rows to run at the same time
   const Synthetic train_set = MakeSynthetic(task, 8, 1), test_set = MakeSynthetic(task, 4, 2);
   std::vector<float> reference;
   for (unsigned threads : {1u, 2u, 3u}) {
