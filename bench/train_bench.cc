@@ -28,17 +28,22 @@ std::unique_ptr<train::Trainer> FreshTrainer(const std::string& model_file) {
   return trainer.ok() ? std::move(trainer).value() : nullptr;
 }
 
-void BM_TrainStep(benchmark::State& state, const std::string& model_file) {
+// The training split and a fresh trainer, or a skip saying what is missing.
+std::unique_ptr<train::Trainer> Prepare(benchmark::State& state, const std::string& model_file) {
   const testing::EvTouchSplit& split = ObjectsTrainSplit();
   if (split.shape.empty()) {
     state.SkipWithError(split.error.c_str());
-    return;
+    return nullptr;
   }
   auto trainer = FreshTrainer(model_file);
-  if (!trainer) {
-    state.SkipWithError("model did not load");
-    return;
-  }
+  if (!trainer) state.SkipWithError("model did not load");
+  return trainer;
+}
+
+void BM_TrainStep(benchmark::State& state, const std::string& model_file) {
+  auto trainer = Prepare(state, model_file);
+  if (!trainer) return;
+  const testing::EvTouchSplit& split = ObjectsTrainSplit();
   const train::LabeledSamples samples{split.data.data(), split.labels.data(), split.labels.size(),
                                       {split.shape[1], split.shape[2], split.shape[3]}};
   const std::vector<uint32_t> order = train::EpochOrder(samples.count, 0, 1, false);
@@ -57,16 +62,9 @@ BENCHMARK_CAPTURE(BM_TrainStep, tactile_sgnet, std::string("tactile_sgnet_object
 BENCHMARK_CAPTURE(BM_TrainStep, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))->Unit(benchmark::kMillisecond);
 
 void BM_TrainingForward(benchmark::State& state, const std::string& model_file) {
+  auto trainer = Prepare(state, model_file);
+  if (!trainer) return;
   const testing::EvTouchSplit& split = ObjectsTrainSplit();
-  if (split.shape.empty()) {
-    state.SkipWithError(split.error.c_str());
-    return;
-  }
-  auto trainer = FreshTrainer(model_file);
-  if (!trainer) {
-    state.SkipWithError("model did not load");
-    return;
-  }
   const size_t per_sample = static_cast<size_t>(split.shape[1] * split.shape[2] * split.shape[3]);
   size_t next = 0;
   for (auto _ : state) {

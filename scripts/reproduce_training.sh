@@ -7,18 +7,12 @@
 #   ./scripts/reproduce_training.sh [seeds=5] [epochs=100]
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-shared="${TAXEL_SHARED_DIR:-$root/../shared}"
 seeds="${1:-5}" epochs="${2:-100}"
 "$root/scripts/install_deps.sh"
 "$root/scripts/build.sh" > /dev/null
 taxel="$root/build/cli/taxel"
 data="$root/build/data"
-for set in Ev-Objects Ev-Containers; do
-  if [ ! -d "$data/$set/test" ]; then
-    mkdir -p "$data"
-    (cd "$data" && cmake -E tar xf "$shared/data/$set.zip")
-  fi
-done
+"$root/scripts/unpack_data.sh"
 runs="$root/runs"
 mkdir -p "$runs"
 cd "$runs"

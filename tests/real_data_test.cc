@@ -83,5 +83,48 @@ INSTANTIATE_TEST_SUITE_P(
       return std::regex_replace(name.substr(0, name.find('.')), std::regex("[^A-Za-z0-9]"), "_");
     });
 
+// The shipped models with the weights `taxel train` wrote: compiled as they are, over the test
+// split, the executor reaches the test accuracy the trainer recorded in the model's description
+// (within one sample: the compiler folds tdBN, which may move a membrane across the threshold).
+struct ShippedModel {
+  const char* file;
+  const char* dataset;
+};
+void PrintTo(const ShippedModel& m, std::ostream* os) { *os << m.file; }
+
+class ShippedTrainedModels : public ::testing::TestWithParam<ShippedModel> {};
+
+TEST_P(ShippedTrainedModels, ReachTheAccuracyTheirTrainingRecorded) {
+  const ShippedModel& m = GetParam();
+  const testing::EvTouchSplit samples = testing::LoadEvTouchSplit(m.dataset, "test");
+  if (samples.shape.empty()) GTEST_SKIP() << samples.error;
+  auto compiled = compiler::CompileModelFile(testing::ModelPath(m.file), {});
+  ASSERT_TRUE(compiled.ok()) << compiled.status().message();
+  std::smatch recorded;
+  ASSERT_TRUE(std::regex_search(compiled->optimized.description, recorded, std::regex("test accuracy ([0-9.]+)%")))
+      << "description: " << compiled->optimized.description;
+  const double want = std::stod(recorded[1].str()) / 100;
+  auto exec = executor::Executor::Create(std::move(compiled->plan));
+  ASSERT_TRUE(exec.ok()) << exec.status().message();
+  executor::BatchOptions options;
+  options.threads = 2;
+  auto result = exec->RunBatch(samples.data.data(), samples.shape, options);
+  ASSERT_TRUE(result.ok()) << result.status().message();
+  size_t correct = 0;
+  for (size_t i = 0; i < samples.labels.size(); ++i) correct += static_cast<int32_t>(result->predictions[i]) == samples.labels[i];
+  const double accuracy = static_cast<double>(correct) / static_cast<double>(samples.labels.size());
+  EXPECT_NEAR(accuracy, want, 1.0 / static_cast<double>(samples.labels.size()) + 1e-9) << m.file;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Models, ShippedTrainedModels,
+    ::testing::Values(ShippedModel{"tactile_sgnet_objects.pbtxt", "Ev-Objects"},
+                      ShippedModel{"tactile_sgnet_containers.pbtxt", "Ev-Containers"},
+                      ShippedModel{"sgcn_objects.pbtxt", "Ev-Objects"},
+                      ShippedModel{"sgcn_containers.pbtxt", "Ev-Containers"},
+                      ShippedModel{"sgcn_nobn_objects.pbtxt", "Ev-Objects"},
+                      ShippedModel{"sgcn_nobn_containers.pbtxt", "Ev-Containers"}),
+    [](const auto& info) { return std::regex_replace(std::string(info.param.file), std::regex("\\.pbtxt$"), ""); });
+
 }  // namespace
 }  // namespace taxel

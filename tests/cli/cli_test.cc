@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 
 #include "support/tensor_io.h"
+#include "tests/cli/run_taxel.h"
 #include "tests/test_paths.h"
 
 namespace taxel {
@@ -17,23 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr
-};
-
-Outcome Taxel(const std::string& args) {
-  const std::string cmd = std::string(TAXEL_BINARY_DIR) + "/cli/taxel " + args + " 2>&1";
-  Outcome out;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.output.append(buf.data(), n);
-  const int status = pclose(pipe);
-  out.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return out;
-}
+using testing::Outcome;
+using testing::Taxel;
 
 class CliTest : public ::testing::Test {
  protected:
