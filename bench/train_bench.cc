@@ -1,6 +1,6 @@
 // One training step (forward in training mode, BPTT, AMSGrad update) at batch 1 on real
 // Ev-Objects training samples, from fresh weights (seed 0), for each shipped architecture; and
-// the training-mode forward alone, to see the backward's share. Compare with PyTorch:
+// the training-mode forward alone, to see the backward's share. Arg: threads per step. Compare with PyTorch:
 // python3 bench/pytorch_training_reference.py --samples 40 (same machine, same run).
 #include <benchmark/benchmark.h>
 
@@ -18,13 +18,15 @@ const testing::EvTouchSplit& ObjectsTrainSplit() {
   return split;
 }
 
-std::unique_ptr<train::Trainer> FreshTrainer(const std::string& model_file) {
+std::unique_ptr<train::Trainer> FreshTrainer(const std::string& model_file, unsigned threads) {
   ir::ImportOptions options;
   options.architecture_only = true;
   auto model = ir::ImportModelFile(testing::ModelPath(model_file), options);
   if (!model.ok()) return nullptr;
   train::InitializeParameters(*model, 0);
-  auto trainer = train::Trainer::Create(*model, train::TrainOptions{});
+  train::TrainOptions train_options;
+  train_options.network.threads = threads;
+  auto trainer = train::Trainer::Create(*model, train_options);
   return trainer.ok() ? std::move(trainer).value() : nullptr;
 }
 
@@ -35,7 +37,7 @@ std::unique_ptr<train::Trainer> Prepare(benchmark::State& state, const std::stri
     state.SkipWithError(split.error.c_str());
     return nullptr;
   }
-  auto trainer = FreshTrainer(model_file);
+  auto trainer = FreshTrainer(model_file, static_cast<unsigned>(state.range(0)));
   if (!trainer) state.SkipWithError("model did not load");
   return trainer;
 }
@@ -58,8 +60,11 @@ void BM_TrainStep(benchmark::State& state, const std::string& model_file) {
   state.counters["epoch_seconds"] = benchmark::Counter(static_cast<double>(state.iterations()) / 576.0,
                                                        benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK_CAPTURE(BM_TrainStep, tactile_sgnet, std::string("tactile_sgnet_objects.pbtxt"))->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TrainStep, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))->Unit(benchmark::kMillisecond);
+// Arg: threads per step.
+BENCHMARK_CAPTURE(BM_TrainStep, tactile_sgnet, std::string("tactile_sgnet_objects.pbtxt"))
+    ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_TrainStep, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))
+    ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_TrainingForward(benchmark::State& state, const std::string& model_file) {
   auto trainer = Prepare(state, model_file);
@@ -73,8 +78,8 @@ void BM_TrainingForward(benchmark::State& state, const std::string& model_file) 
     next = (next + 1) % static_cast<size_t>(split.shape[0]);
   }
 }
-BENCHMARK_CAPTURE(BM_TrainingForward, tactile_sgnet, std::string("tactile_sgnet_objects.pbtxt"))->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TrainingForward, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TrainingForward, tactile_sgnet, std::string("tactile_sgnet_objects.pbtxt"))->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TrainingForward, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace taxel::bench

@@ -24,6 +24,8 @@ for pair in objects:Ev-Objects containers:Ev-Containers; do
     for bn in off on; do
       jobs+=("$taxel sweep $root/models/sgcn_$name.pbtxt --data $data/$set --configs 5-2 --tdbn $bn --seed $s --seeds 1 --epochs $epochs -j 1 -o sweep_$name")
     done
+    # tdBN with the statistics of 16 samples instead of one.
+    jobs+=("$taxel sweep $root/models/sgcn_$name.pbtxt --data $data/$set --configs 5-2 --tdbn on --seed $s --seeds 1 --batch-size 16 --epochs $epochs -j 1 -o sweep_${name}_batch16")
   done
   for config in 2-2 3-3 4-2 4-3 4-4 5-3 5-5; do
     jobs+=("$taxel sweep $root/models/sgcn_$name.pbtxt --data $data/$set --configs $config --tdbn on,off --seeds 1 --epochs $epochs -j 1 -o sweep_$name")
@@ -51,7 +53,10 @@ for name in objects containers; do
   "$taxel" sweep "$root/models/sgcn_$name.pbtxt" --data "$data/Ev-${name^}" --configs 5-2 --seeds "$seeds" \
     --epochs "$epochs" -j 2 -o "sweep_$name" > /dev/null  # and this the 5-seed one
   cp "sweep_$name/summary.md" "sweep_$name/summary_5-2.md"
+  "$taxel" sweep "$root/models/sgcn_$name.pbtxt" --data "$data/Ev-${name^}" --configs 5-2 --tdbn on --seeds "$seeds" \
+    --batch-size 16 --epochs "$epochs" -j 2 -o "sweep_${name}_batch16" > /dev/null
   { echo; echo "SGCN on Ev-${name^}, window 5 stride 2, $seeds seeds:"; echo; grep "^|" "sweep_$name/summary_5-2.md"
+    echo; echo "SGCN with tdBN at batch 16 on Ev-${name^}, $seeds seeds:"; echo; grep "^|" "sweep_${name}_batch16/summary.md"
     echo; echo "SGCN on Ev-${name^}, Table 1 configurations, seed 0:"; echo; grep "^|" "sweep_$name/summary_table1.md"; } >> results.md
 done
 cat results.md
