@@ -99,6 +99,8 @@ TEST(GoldenTraining, SgcnTrainingModeNormalizesWithBatchStatistics) {
   const train::Activation& x = *net->input_of("bn1");
   const train::Activation& y = *net->output_of("bn1");
   const uint32_t c_count = bn.channels;
+  const std::vector<train::Parameter*> stats = net->buffers();  // running mean, running variance
+  ASSERT_EQ(stats.size(), 2u);
   for (uint32_t c = 0; c < c_count; c += 7) {
     double sum = 0, sq = 0;
     size_t n = 0;
@@ -106,6 +108,9 @@ TEST(GoldenTraining, SgcnTrainingModeNormalizesWithBatchStatistics) {
     const double mean = sum / n;
     for (size_t i = c; i < x.values.size(); i += c_count) sq += (x.values[i] - mean) * (x.values[i] - mean);
     const double var = sq / n;
+    // Running statistics as torch.nn.BatchNorm keeps them: momentum 0.1, unbiased variance.
+    EXPECT_NEAR(stats[0]->value[c], 0.9 * bn.running_mean.values[c] + 0.1 * mean, 1e-6) << "channel " << c;
+    EXPECT_NEAR(stats[1]->value[c], 0.9 * bn.running_var.values[c] + 0.1 * var * n / (n - 1), 1e-5) << "channel " << c;
     for (size_t i = c; i < x.values.size(); i += c_count * 97) {
       const double want = bn.alpha * bn.v_th * bn.gamma.values[c] * (x.values[i] - mean) / std::sqrt(var + bn.eps) +
                           bn.beta.values[c];
