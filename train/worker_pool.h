@@ -3,6 +3,7 @@
 // (never a shared sum), so a step computes the same bits on 1 thread as on 8.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
@@ -30,14 +31,15 @@ class WorkerPool {
   void Work(unsigned index);
 
   std::vector<std::thread> workers_;
-  std::mutex mutex_;
-  std::condition_variable start_, done_;
+  std::mutex mutex_;  // only for sleeping and waking; the hand-off itself is the atomics
+  std::condition_variable start_;
+  // Written by the caller before it bumps generation_ (release), read by workers after (acquire).
   const std::function<void(size_t, size_t)>* task_ = nullptr;
   size_t n_ = 0;
   unsigned pieces_ = 0;
-  unsigned pending_ = 0;
-  uint64_t generation_ = 0;
   bool stop_ = false;
+  std::atomic<uint64_t> generation_{0};
+  std::atomic<unsigned> pending_{0};  // worker pieces still running
 };
 
 // Piece `index` of `pieces` over [0, n): the same cut for every caller.
