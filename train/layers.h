@@ -42,7 +42,6 @@ struct Activation {
 struct RowBits {
   uint32_t words_per_row = 0;
   std::vector<uint32_t> words;
-  bool test(size_t r, uint32_t i) const { return (words[r * words_per_row + i / 32] >> (i % 32)) & 1u; }
 };
 
 // A trained tensor in the layout its kernels want; `ToIr`/`FromIr` convert from the model's.
