@@ -29,22 +29,17 @@ void Adam::Step(double learning_rate) {
     float* m = s.m.data();
     float* v = s.v.data();
     float* v_max = options_.amsgrad ? s.v_max.data() : s.v.data();
-    auto update = [&](size_t begin, size_t end) {
-    for (size_t i = begin; i < end; ++i) {
-      const float g = grad[i];
-      m[i] = b1 * m[i] + (1.f - b1) * g;
-      v[i] = b2 * v[i] + (1.f - b2) * (g * g);
-      v_max[i] = v[i] > v_max[i] ? v[i] : v_max[i];
-      const float denom = std::sqrt(v_max[i]) * inv_sqrt_correction2 + eps;
-      value[i] -= step_size * (m[i] / denom);
-      grad[i] = 0.f;  // ready for the next step's accumulation
-    }
-    };
-    if (pool_) {
-      pool_->For(p.value.size(), update, 4096);
-    } else {
-      update(0, p.value.size());
-    }
+    ParallelFor(pool_, p.value.size(), [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        const float g = grad[i];
+        m[i] = b1 * m[i] + (1.f - b1) * g;
+        v[i] = b2 * v[i] + (1.f - b2) * (g * g);
+        v_max[i] = v[i] > v_max[i] ? v[i] : v_max[i];
+        const float denom = std::sqrt(v_max[i]) * inv_sqrt_correction2 + eps;
+        value[i] -= step_size * (m[i] / denom);
+        grad[i] = 0.f;  // ready for the next step's accumulation
+      }
+    }, 4096);
   }
 }
 

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ir/model.h"
@@ -95,11 +96,7 @@ class TrainLayer {
   // fn(begin, end) over pieces of [0, n), in parallel when there is a pool.
   template <class Fn>
   void For(size_t n, Fn&& fn, size_t grain = 1) const {
-    if (pool_ == nullptr) {
-      if (n > 0) fn(size_t{0}, n);
-      return;
-    }
-    pool_->For(n, std::function<void(size_t, size_t)>(fn), grain);
+    ParallelFor(pool_, n, std::forward<Fn>(fn), grain);
   }
   WorkerPool* pool_ = nullptr;
 

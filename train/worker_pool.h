@@ -42,6 +42,16 @@ class WorkerPool {
   std::atomic<unsigned> pending_{0};  // worker pieces still running
 };
 
+// pool->For, or fn(0, n) on the caller's thread when there is no pool.
+template <class Fn>
+void ParallelFor(WorkerPool* pool, size_t n, Fn&& fn, size_t grain = 1) {
+  if (pool == nullptr) {
+    if (n > 0) fn(size_t{0}, n);
+    return;
+  }
+  pool->For(n, std::function<void(size_t, size_t)>(fn), grain);
+}
+
 // Piece `index` of `pieces` over [0, n): the same cut for every caller.
 inline std::pair<size_t, size_t> Piece(size_t n, unsigned pieces, unsigned index) {
   return {n * index / pieces, n * (index + 1) / pieces};
