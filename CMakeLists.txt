@@ -25,6 +25,8 @@ find_package(Protobuf REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(ZLIB REQUIRED)
 find_library(CXSPARSE_LIBRARY NAMES cxsparse REQUIRED)
 find_path(CXSPARSE_INCLUDE_DIR NAMES cs.h PATH_SUFFIXES suitesparse REQUIRED)
 

@@ -89,7 +89,7 @@ const LayerInputs& RecordedLayers() {
     if (!exec || split.shape.empty()) return rec;
     rec.fc1 = std::get<plan::LinearOp>(exec->plan().steps[2].op);
     executor::Stream stream = exec->NewStream();
-    const uint32_t width = exec->plan().input.width();
+    const uint32_t width = exec->plan().inputs[0].width();
     for (size_t s = 0; s < 4; ++s) {
       const std::vector<float> bins = TimeMajor(split, s);
       stream.Reset();

@@ -41,7 +41,7 @@ void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
   const testing::EvTouchSplit& split = ObjectsTestSplit();
   TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "golden case or EvTouch data missing");
   const std::vector<float> bins = TimeMajor(split, 0);
-  const uint32_t width = exec->plan().input.width();
+  const uint32_t width = exec->plan().inputs[0].width();
   const size_t t_bins = bins.size() / width;
   executor::Stream stream = exec->NewStream();
   size_t t = 0;

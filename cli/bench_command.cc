@@ -122,7 +122,7 @@ int RunBench(const BenchArgs& args) {
   if (!exec.ok()) return ReportError(exec.status());
   auto samples = LoadSamples(args.input);
   if (!samples.ok()) return ReportError(samples.status());
-  const plan::InputSpec& in = exec->plan().input;
+  const plan::InputSpec& in = exec->plan().inputs[0];
   if (Status s = exec->CheckInputShape(samples->batch_shape(1)); !s.ok()) return ReportError(s.WithContext(args.input));
   const size_t per_sample = samples->data.size() / samples->size();
   // One batch of `batch` samples, cycling through the inputs.

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 
 #include "cli/commands.h"
 #include "ir/model_import.h"
@@ -45,7 +46,31 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
     f.steps = out.time_steps;
   } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
     f.ops_per_step = width_in;
+  } else if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) {
+    // X Theta^T, plus the factored propagation of min(in, out) channels (two incidence products).
+    f.parameters = TensorSize(h->weight) + TensorSize(h->bias);
+    uint64_t incidence = 0;
+    if (const ir::Hypergraph* g = model.sensor.FindHypergraph(h->hypergraph)) {
+      std::map<std::string, size_t> patch_size;
+      for (const ir::Patch& patch : model.sensor.patches) patch_size[patch.name] = patch.taxels.size();
+      if (g->hyperedge_per_patch) incidence += model.sensor.num_taxels;
+      for (const ir::Hyperedge& e : g->hyperedges) {
+        incidence += e.taxels.size();
+        for (const std::string& p : e.patches) incidence += patch_size[p];
+      }
+    }
+    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * h->in_channels * h->out_channels +
+                     2.0 * incidence * std::min(h->in_channels, h->out_channels);
+    f.steps = 1;
+  } else if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) {
+    f.parameters = TensorSize(g->weight) + TensorSize(g->bias);
+    double edges = model.sensor.num_taxels;
+    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges += static_cast<double>(e->source.size());
+    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * g->in_channels * g->out_channels +
+                     edges * std::min(g->in_channels, g->out_channels);
+    f.steps = 1;
   }
+  if (model.is_static()) f.steps = 1;  // one frame per sample
   return f;
 }
 
@@ -55,12 +80,14 @@ int InspectModel(const std::string& path, bool json) {
   auto analysis = ir::ValidateModel(*model);
   if (!analysis.ok()) return ReportError(analysis.status());
   std::vector<LayerFacts> layers;
-  ir::ValueShape in = analysis->input_shape;
+  std::map<std::string, ir::ValueShape> shape_of;
+  for (size_t i = 0; i < model->inputs.size(); ++i) shape_of[model->inputs[i].name] = analysis->input_shapes[i];
   uint64_t parameters = 0;
   double ops = 0;
   for (size_t index : analysis->order) {
-    layers.push_back(DescribeLayer(*model, model->layers[index], in, analysis->shapes[index]));
-    in = analysis->shapes[index];
+    const ir::Layer& layer = model->layers[index];
+    layers.push_back(DescribeLayer(*model, layer, shape_of[layer.inputs[0]], analysis->shapes[index]));
+    shape_of[layer.name] = analysis->shapes[index];
     parameters += layers.back().parameters;
     ops += layers.back().ops_per_step * layers.back().steps;
   }
@@ -81,9 +108,15 @@ int InspectModel(const std::string& path, bool json) {
   }
   std::printf("model %s (ir_version %u, producer \"%s\")\n", model->name.c_str(), model->ir_version,
               model->producer.c_str());
-  std::printf("sensor: %u taxels, %s\ninput '%s': %s\n", model->sensor.num_taxels,
-              edges ? (std::to_string(edges) + " directed edges").c_str() : "graph built by rule at compile time",
-              model->input.name.c_str(), analysis->input_shape.ToString().c_str());
+  std::printf("%s model; sensor: %u taxels, %s, %zu patches, %zu hypergraphs\n",
+              model->is_static() ? "static" : "spiking", model->sensor.num_taxels,
+              edges ? (std::to_string(edges) + " directed edges").c_str()
+                    : std::holds_alternative<std::monostate>(model->sensor.graph) ? "no graph"
+                                                                                   : "graph built by rule at compile time",
+              model->sensor.patches.size(), model->sensor.hypergraphs.size());
+  for (size_t i = 0; i < model->inputs.size(); ++i) {
+    std::printf("input '%s': %s\n", model->inputs[i].name.c_str(), analysis->input_shapes[i].ToString().c_str());
+  }
   std::printf("%-16s %-18s %-28s %12s %14s\n", "layer", "kind", "output", "parameters", "ops/step");
   for (const LayerFacts& f : layers) {
     std::printf("%-16s %-18s %-28s %12llu %14.0f\n", f.name.c_str(), f.kind.c_str(), f.shape.c_str(),
@@ -105,6 +138,14 @@ uint64_t OpFloats(const plan::Op& op) {
     uint64_t operator()(const plan::LifOp&) const { return 0; }
     uint64_t operator()(const plan::SpikeRateOp&) const { return 0; }
     uint64_t operator()(const plan::VotingOp&) const { return 0; }
+    uint64_t operator()(const plan::StaticGraphConvOp& c) const {
+      return c.left.value.size() + c.right.value.size() + c.g.value.size() + c.dense_g.size() + c.weight.size() +
+             c.bias.size();
+    }
+    uint64_t operator()(const plan::FullyConnectedOp& f) const { return f.weight.size() + f.bias.size(); }
+    uint64_t operator()(const plan::ActivationOp&) const { return 0; }
+    uint64_t operator()(const plan::FeatureMaxPoolOp&) const { return 0; }
+    uint64_t operator()(const plan::ConcatOp&) const { return 0; }
   };
   return std::visit(Counter{}, op);
 }
@@ -117,6 +158,21 @@ std::string OpDetail(const plan::Op& op) {
     }
     return s;
   }
+  auto epilogue = [](const plan::Epilogue& e) {
+    std::string s;
+    if (e.activation == plan::Activation::kRelu) s += " +relu";
+    if (e.activation == plan::Activation::kSigmoid) s += " +sigmoid";
+    if (e.pool_ratio > 1) s += " +pool" + std::to_string(e.pool_ratio);
+    return s;
+  };
+  if (const auto* c = std::get_if<plan::StaticGraphConvOp>(&op)) {
+    const size_t nnz = c->form == plan::PropagationForm::kFactored ? c->left.column.size() + c->right.column.size()
+                       : c->form == plan::PropagationForm::kSparse ? c->g.column.size()
+                                                                   : c->dense_g.size();
+    return std::string(plan::PropagationFormName(c->form)) + " (" + std::to_string(nnz) + " nz), " +
+           (c->theta_first ? "Theta first" : "Theta after") + epilogue(c->epilogue);
+  }
+  if (const auto* f = std::get_if<plan::FullyConnectedOp>(&op)) return "GEMM" + epilogue(f->epilogue);
   if (const auto* l = std::get_if<plan::LifOp>(&op)) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l->decay, l->threshold);
@@ -138,16 +194,30 @@ int InspectPlan(const std::string& path, bool json) {
                      {"in_width", step.in_width}, {"out_width", step.out_width},
                      {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
   }
-  const size_t state_bytes = exec->NewStream().state_bytes();
+  size_t state_bytes = 0;
+  if (plan->is_static) {
+    auto session = exec->NewStaticSession(1);
+    if (session.ok()) state_bytes = session->state_bytes();
+  } else {
+    state_bytes = exec->NewStream().state_bytes();
+  }
   if (json) {
     std::printf("%s\n", JsonText({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
                                    {"steps", steps}, {"parameter_bytes", floats * 4},
                                    {"stream_state_bytes", state_bytes}}).c_str());
     return 0;
   }
-  std::printf("plan %s (version %u, model %s): input %u taxels x %u channels x %u bins, %s\n", path.c_str(),
-              plan->version, plan->model_name.c_str(), plan->input.taxels, plan->input.channels,
-              plan->input.time_bins, plan->input.binary ? "binary spikes" : "real values");
+  std::printf("plan %s (version %u, model %s, %s)\n", path.c_str(), plan->version, plan->model_name.c_str(),
+              plan->is_static ? "static" : "spiking");
+  for (const plan::InputSpec& in : plan->inputs) {
+    if (in.taxels != 0) {
+      std::printf("input '%s': %u taxels x %u channels%s, %s\n", in.name.c_str(), in.taxels, in.channels,
+                  plan->is_static ? "" : (" x " + std::to_string(in.time_bins) + " bins").c_str(),
+                  in.binary ? "binary spikes" : "real values");
+    } else {
+      std::printf("input '%s': %u features\n", in.name.c_str(), in.features);
+    }
+  }
   std::printf("%-20s %-16s %-32s %8s %8s %6s %12s\n", "step", "op", "detail", "in", "out", "steps", "floats");
   for (const auto& s : steps) {
     std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu\n", s["name"].get<std::string>().c_str(),
@@ -155,8 +225,17 @@ int InspectPlan(const std::string& path, bool json) {
                 s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
                 static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()));
   }
-  std::printf("parameters: %.1f KiB; state per stream: %.1f KiB (allocated once, none per step)\n",
-              floats * 4 / 1024.0, state_bytes / 1024.0);
+  if (plan->is_static) {
+    uint64_t buffers = 0;
+    for (uint32_t f : plan->buffer_floats) buffers += f;
+    std::printf("parameters: %.1f KiB; %zu planned buffers of %llu floats per sample in all; one-frame session: "
+                "%.1f KiB (allocated once, none per frame)\n",
+                floats * 4 / 1024.0, plan->buffer_floats.size(), static_cast<unsigned long long>(buffers),
+                state_bytes / 1024.0);
+  } else {
+    std::printf("parameters: %.1f KiB; state per stream: %.1f KiB (allocated once, none per step)\n",
+                floats * 4 / 1024.0, state_bytes / 1024.0);
+  }
   return 0;
 }
 

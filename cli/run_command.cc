@@ -56,7 +56,7 @@ Expected<Outcome> RunBatches(const executor::Executor& exec, const SampleSet& sa
 Expected<Outcome> RunStreaming(const executor::Executor& exec, const SampleSet& samples) {
   Outcome outcome;
   outcome.num_outputs = exec.plan().num_outputs();
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   TAXEL_RETURN_IF_ERROR(exec.CheckInputShape(samples.batch_shape(1)).WithContext(samples.files[0]));
   executor::Stream stream = exec.NewStream();
   std::vector<float> bins(size_t{in.width()} * in.time_bins);

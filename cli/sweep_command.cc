@@ -70,10 +70,10 @@ Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
     return std::holds_alternative<ir::BatchNorm>(layer.kind);
   });
   if (!v.tdbn && bn_at != model.layers.end()) {
-    const std::string removed = bn_at->name, feeds = bn_at->input;
+    const std::string removed = bn_at->name, feeds = bn_at->inputs[0];
     model.layers.erase(bn_at);
     for (ir::Layer& layer : model.layers) {
-      if (layer.input == removed) layer.input = feeds;
+      if (layer.inputs[0] == removed) layer.inputs[0] = feeds;
     }
     if (model.output == removed) model.output = feeds;
   } else if (v.tdbn && bn_at == model.layers.end()) {
@@ -86,9 +86,9 @@ Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
     bn.eps = 1e-5f, bn.alpha = 1.f, bn.v_th = 0.5f;
     const std::string conv_name = conv_at->name;
     for (ir::Layer& layer : model.layers) {
-      if (layer.input == conv_name) layer.input = "bn1";
+      if (layer.inputs[0] == conv_name) layer.inputs[0] = "bn1";
     }
-    model.layers.insert(conv_at + 1, ir::Layer{"bn1", conv_name, bn});
+    model.layers.insert(conv_at + 1, ir::Layer{"bn1", {conv_name}, bn});
   }
   train::InitializeParameters(model, v.seed);
   auto valid = ir::ValidateModel(model);

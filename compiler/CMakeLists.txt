@@ -4,7 +4,12 @@ add_library(taxel_compiler
   fold_batch_norm.cc
   fuse_pool_into_conv.cc
   choose_conv_order.cc
+  materialize_hypergraphs.cc
+  build_graph_operators.cc
+  choose_propagation.cc
+  fuse_epilogue.cc
   lower_to_plan.cc
+  plan_memory.cc
   pipeline.cc)
 target_include_directories(taxel_compiler PRIVATE ${CXSPARSE_INCLUDE_DIR})
 target_link_libraries(taxel_compiler PUBLIC taxel_ir taxel_plan PRIVATE ${CXSPARSE_LIBRARY})

@@ -47,7 +47,7 @@ Status ChooseConvOrder(ir::Model& model, const ConvCostModel& cost_model, PassLo
     if (!conv) continue;
     bool binary_input = analysis->input_shape.binary;
     for (const ir::Layer& l : model.layers) {
-      if (l.name == layer.input) binary_input = analysis->shapes[&l - model.layers.data()].binary;
+      if (l.name == layer.inputs[0]) binary_input = analysis->shapes[&l - model.layers.data()].binary;
     }
     const ConvCosts costs = EstimateConvCosts(*conv, model.sensor.num_taxels, binary_input, cost_model);
     conv->order = costs.hops_on_outputs < costs.hops_on_inputs ? ir::ConvOrder::kHopsOnOutputs

@@ -10,7 +10,7 @@ Status FoldBatchNorm(ir::Model& model, PassLog& log) {
     if (!bn) continue;
     ir::Layer* producer = nullptr;
     for (ir::Layer& l : model.layers) {
-      if (l.name == model.layers[i].input) producer = &l;
+      if (l.name == model.layers[i].inputs[0]) producer = &l;
     }
     auto* conv = producer ? std::get_if<ir::TagConv>(&producer->kind) : nullptr;
     if (!conv) continue;
@@ -34,7 +34,7 @@ Status FoldBatchNorm(ir::Model& model, PassLog& log) {
     conv->folded_batch_norm = true;
     const std::string bn_name = model.layers[i].name, conv_name = producer->name;
     for (ir::Layer& l : model.layers) {
-      if (l.input == bn_name) l.input = conv_name;
+      if (l.inputs[0] == bn_name) l.inputs[0] = conv_name;
     }
     if (model.output == bn_name) model.output = conv_name;
     model.layers.erase(model.layers.begin() + static_cast<long>(i));

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "ir/validate.h"
 
@@ -129,6 +130,54 @@ plan::LinearOp LowerLinear(const ir::Linear& linear) {
   return op;
 }
 
+plan::Epilogue LowerEpilogue(const ir::Epilogue& e) {
+  plan::Epilogue out;
+  out.activation = e.activation == ir::Activation::kRelu      ? plan::Activation::kRelu
+                   : e.activation == ir::Activation::kSigmoid ? plan::Activation::kSigmoid
+                                                              : plan::Activation::kNone;
+  out.pool_ratio = e.pool_ratio;
+  return out;
+}
+
+plan::CsrMatrix LowerCsr(const ir::SparseMatrix& m) {
+  return plan::CsrMatrix{m.rows, m.cols, m.row_begin, m.column, std::vector<float>(m.value.begin(), m.value.end())};
+}
+
+plan::StaticGraphConvOp LowerStaticGraphConv(const ir::GraphOperator& g, uint32_t in, uint32_t out,
+                                             const ir::Tensor& weight, const ir::Tensor& bias,
+                                             const ir::Epilogue& epilogue) {
+  plan::StaticGraphConvOp op;
+  op.nodes = g.nodes;
+  op.in_channels = in;
+  op.out_channels = out;
+  op.theta_first = g.theta_first;
+  op.weight = weight.values;
+  op.bias = BiasOrZeros(bias, out);
+  op.epilogue = LowerEpilogue(epilogue);
+  switch (g.form) {
+    case ir::PropagationForm::kFactored:
+      op.form = plan::PropagationForm::kFactored;
+      op.left = LowerCsr(g.left);
+      op.right = LowerCsr(g.right);
+      break;
+    case ir::PropagationForm::kDense: {
+      op.form = plan::PropagationForm::kDense;
+      op.dense_g.assign(size_t{g.nodes} * g.nodes, 0.f);
+      for (uint32_t i = 0; i < g.nodes; ++i) {
+        for (uint32_t e = g.g.row_begin[i]; e < g.g.row_begin[i + 1]; ++e) {
+          op.dense_g[size_t{i} * g.nodes + g.g.column[e]] = static_cast<float>(g.g.value[e]);
+        }
+      }
+      break;
+    }
+    default:
+      op.form = plan::PropagationForm::kSparse;
+      op.g = LowerCsr(g.g);
+      break;
+  }
+  return op;
+}
+
 }  // namespace
 
 std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes) {
@@ -158,19 +207,36 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
   plan::Plan plan;
   plan.model_name = model.name;
   plan.producer = model.producer;
-  plan.input = {model.input.name, model.input.taxels, model.input.channels,
-                model.input.time_bins, model.input.binary};
-  ir::ValueShape in_shape = analysis->input_shape;
+  plan.is_static = model.is_static();
+  // Values by IR name: the plan's inputs, then each step's result (a flatten aliases its input).
+  std::map<std::string, uint32_t> value_of;
+  std::map<std::string, const ir::ValueShape*> shape_of;
+  for (size_t i = 0; i < model.inputs.size(); ++i) {
+    const ir::Input& in = model.inputs[i];
+    plan.inputs.push_back({in.name, in.taxels, in.channels, in.time_bins, in.binary, in.features});
+    value_of[in.name] = static_cast<uint32_t>(i);
+    shape_of[in.name] = &analysis->input_shapes[i];
+  }
   for (size_t index : analysis->order) {
     const ir::Layer& layer = model.layers[index];
     const ir::ValueShape& out_shape = analysis->shapes[index];
+    const ir::ValueShape& in_shape = *shape_of.at(layer.inputs[0]);
+    shape_of[layer.name] = &out_shape;
     plan::Step step;
     step.name = layer.name;
-    step.in_width = static_cast<uint32_t>(in_shape.elements());
+    for (const std::string& in : layer.inputs) {
+      step.operands.push_back(value_of.at(in));
+      step.in_width += plan.ValueWidth(value_of.at(in));
+    }
     step.out_width = static_cast<uint32_t>(out_shape.elements());
     step.binary_input = in_shape.binary;
     step.time_steps_out = out_shape.time_steps;
-    in_shape = out_shape;
+    if (std::holds_alternative<ir::Flatten>(layer.kind)) {
+      // [taxels, channels] is stored node-major already: flattening moves no data.
+      value_of[layer.name] = step.operands[0];
+      if (step.operands[0] >= plan.inputs.size()) plan.steps[step.operands[0] - plan.inputs.size()].name += "+" + layer.name;
+      continue;
+    }
     if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
       step.op = plan::TemporalMaxPoolOp{pool->window, pool->stride};
     } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
@@ -197,19 +263,46 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
                             lif->reset == ir::LifReset::kSubtract ? plan::LifReset::kSubtract
                                                                   : plan::LifReset::kToZero};
     } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      step.op = LowerLinear(*linear);
-    } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
-      // [taxels, channels] is stored node-major already: flattening moves no data.
-      if (!plan.steps.empty()) plan.steps.back().name += "+" + layer.name;
-      continue;
+      if (model.is_static()) {
+        step.op = plan::FullyConnectedOp{linear->in_features, linear->out_features, linear->weight.values,
+                                         BiasOrZeros(linear->bias, linear->out_features),
+                                         LowerEpilogue(linear->epilogue)};
+      } else {
+        step.op = LowerLinear(*linear);
+      }
     } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
       step.op = plan::SpikeRateOp{};
     } else if (const auto* voting = std::get_if<ir::Voting>(&layer.kind)) {
       step.op = plan::VotingOp{voting->num_classes, voting->group_size};
+    } else if (const auto* hconv = std::get_if<ir::HypergraphConv>(&layer.kind)) {
+      if (!hconv->op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
+      step.op = LowerStaticGraphConv(*hconv->op, hconv->in_channels, hconv->out_channels, hconv->weight,
+                                     hconv->bias, hconv->epilogue);
+    } else if (const auto* gconv = std::get_if<ir::GcnConv>(&layer.kind)) {
+      if (!gconv->op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
+      step.op = LowerStaticGraphConv(*gconv->op, gconv->in_channels, gconv->out_channels, gconv->weight,
+                                     gconv->bias, gconv->epilogue);
+    } else if (std::holds_alternative<ir::Relu>(layer.kind)) {
+      step.op = plan::ActivationOp{plan::Activation::kRelu};
+    } else if (std::holds_alternative<ir::Sigmoid>(layer.kind)) {
+      step.op = plan::ActivationOp{plan::Activation::kSigmoid};
+    } else if (const auto* fpool = std::get_if<ir::FeatureMaxPool>(&layer.kind)) {
+      step.op = plan::FeatureMaxPoolOp{in_shape.dims.back(), fpool->ratio};
+    } else if (std::holds_alternative<ir::Concat>(layer.kind)) {
+      step.op = plan::ConcatOp{static_cast<uint32_t>(in_shape.elements() / in_shape.dims.back())};
     } else {
       return Status::Error("layer '" + layer.name + "' cannot be lowered");
     }
+    value_of[layer.name] = plan.num_values();
     plan.steps.push_back(std::move(step));
+  }
+  plan.output = value_of.at(model.layers[analysis->output].name);
+  if (plan.is_static) {
+    if (plan.output < plan.inputs.size()) {
+      return Status::Error("the model output '" + model.layers[analysis->output].name +
+                           "' is a model input unchanged; expected at least one computing layer");
+    }
+    AssignBuffers(plan);
   }
   return plan;
 }

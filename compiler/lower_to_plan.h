@@ -9,6 +9,11 @@ namespace taxel::compiler {
 
 Expected<plan::Plan> LowerToPlan(const ir::Model& model);
 
+// plan_memory.cc: gives every step of a static plan a buffer, reusing a buffer once the value in
+// it has been read for the last time (the output is kept), so the peak is about the two
+// largest live activations.
+void AssignBuffers(plan::Plan& plan);
+
 // The folded operator of a TAGConv as rows per input (node*in + channel), each the
 // [node*out + channel] contribution of that input being 1: sum_k P^k[i][j] W_k[c][p].
 std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes);

@@ -2,6 +2,7 @@
 // place that orders them.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,5 +42,34 @@ struct ConvCosts {
 ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
                             const ConvCostModel& model);
 Status ChooseConvOrder(ir::Model& model, const ConvCostModel& costs, PassLog& log);
+
+// materialize_hypergraphs.cc: every hyperedge becomes an explicit, sorted taxel list (patch
+// membership and one-hyperedge-per-patch rules resolved).
+Status MaterializeHypergraphs(ir::Model& model, PassLog& log);
+
+// build_graph_operators.cc: each hypergraph or GCN conv's normalized operator, with CXSparse.
+Status BuildGraphOperators(ir::Model& model, PassLog& log);
+
+// choose_propagation.cc: each static graph conv's operator form and Theta order by cost.
+struct PropagationCostModel {
+  // Relative cost of one multiply-add: a dense GEMM runs several per cycle, a sparse row
+  // gathers an index and a value per entry and adds one channel row.
+  double dense_multiply_add = 1.0;
+  double sparse_multiply_add = 3.0;
+  uint32_t max_dense_nodes = 8192;  // a dense G of more nodes is never built
+};
+struct PropagationCosts {
+  uint32_t channels = 0;  // propagated: min(in, out)
+  double gemm = 0;        // X Theta^T, the same for every choice
+  double factored = -1, sparse = 0, dense = -1;  // -1: not available
+};
+PropagationCosts EstimatePropagationCosts(const ir::GraphOperator& op, uint32_t in_channels,
+                                          uint32_t out_channels, const PropagationCostModel& model);
+Status ChoosePropagation(ir::Model& model, const PropagationCostModel& cost_model,
+                         std::optional<ir::PropagationForm> force_form, std::optional<bool> force_theta_first,
+                         PassLog& log);
+
+// fuse_epilogue.cc: ReLU / sigmoid and feature max-pool become the producer's epilogue.
+Status FuseEpilogue(ir::Model& model, PassLog& log);
 
 }  // namespace taxel::compiler

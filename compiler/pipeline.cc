@@ -16,7 +16,12 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
   PassLog& log = result.log;
   auto run = [&](Status status) { return status.WithContext(where); };
   TAXEL_RETURN_IF_ERROR(run(MaterializeGraph(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(MaterializeHypergraphs(model, log)));
   TAXEL_RETURN_IF_ERROR(run(NormalizeGraph(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(BuildGraphOperators(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(ChoosePropagation(model, options.propagation_cost_model, options.force_propagation,
+                                              options.force_theta_first, log)));
+  if (options.fuse_epilogue) TAXEL_RETURN_IF_ERROR(run(FuseEpilogue(model, log)));
   if (options.fold_batch_norm) TAXEL_RETURN_IF_ERROR(run(FoldBatchNorm(model, log)));
   if (options.fuse_pool_into_conv) TAXEL_RETURN_IF_ERROR(run(FusePoolIntoConv(model, log)));
   TAXEL_RETURN_IF_ERROR(run(ChooseConvOrder(model, options.cost_model, log)));

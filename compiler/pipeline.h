@@ -17,6 +17,11 @@ struct CompileOptions {
   // When set, every TAGConv uses this order instead of the cost model's choice.
   std::optional<ir::ConvOrder> force_conv_order;
   ConvCostModel cost_model;
+  // Static models.
+  bool fuse_epilogue = true;
+  std::optional<ir::PropagationForm> force_propagation;  // every static graph conv uses this form
+  std::optional<bool> force_theta_first;
+  PropagationCostModel propagation_cost_model;
 };
 
 struct CompileResult {

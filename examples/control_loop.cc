@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", sample.status().message().c_str());
     return 1;
   }
-  const taxel::plan::InputSpec& in = executor->plan().input;
+  const taxel::plan::InputSpec& in = executor->plan().inputs[0];
   if (sample->shape != std::vector<int64_t>{in.taxels, in.channels, in.time_bins}) {
     std::fprintf(stderr, "error: %s: expected shape %s, found %s\n", argv[2],
                  taxel::ShapeToString({in.taxels, in.channels, in.time_bins}).c_str(),

@@ -20,7 +20,7 @@ bool AllZeroOrOne(const float* x, size_t n) {
 void RunSamples(const Executor& executor, const float* input, size_t begin, size_t end,
                 BatchResult& result) {
   const plan::Plan& plan = executor.plan();
-  const uint32_t width = plan.input.width(), t_bins = plan.input.time_bins;
+  const uint32_t width = plan.inputs[0].width(), t_bins = plan.inputs[0].time_bins;
   Stream stream = executor.NewStream();
   std::vector<float> bins(size_t{width} * t_bins);  // one sample, time-major
   std::vector<bool> seen(plan.steps.size());
@@ -82,7 +82,7 @@ Stream Executor::NewStream() const {
 }
 
 Status Executor::CheckInputShape(const std::vector<int64_t>& shape) const {
-  const plan::InputSpec& in = plan_->input;
+  const plan::InputSpec& in = plan_->inputs[0];
   const std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
   const bool one_sample = shape == want;
   const bool batch = shape.size() == 4 && shape[0] >= 1 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want;
@@ -95,7 +95,7 @@ Status Executor::CheckInputShape(const std::vector<int64_t>& shape) const {
 Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<int64_t>& shape,
                                          const BatchOptions& options) const {
   TAXEL_RETURN_IF_ERROR(CheckInputShape(shape));
-  const plan::InputSpec& in = plan_->input;
+  const plan::InputSpec& in = plan_->inputs[0];
   const size_t batch = shape.size() == 3 ? 1 : static_cast<size_t>(shape[0]);
   const size_t per_sample = size_t{in.width()} * in.time_bins;
   if (in.binary && !AllZeroOrOne(input, batch * per_sample)) {

@@ -68,6 +68,34 @@ class Stream {
   uint32_t steps_run_ = 0;
 };
 
+// Runs a static plan (one frame per sample) on blocks of up to `capacity` samples. Created once
+// with every buffer it needs (the plan's planned buffers times the capacity, plus scratch);
+// Run never allocates, so a control loop can call it every frame.
+class StaticSession {
+ public:
+  // inputs[k]: plan input k for `batch` samples, [sample][width] contiguous (read in place).
+  Status Run(const float* const* inputs, size_t num_inputs, uint32_t batch, float* scores);
+  // Run without its checks, for inputs already known to fit.
+  void RunUnchecked(const float* const* inputs, uint32_t batch, float* scores);
+  uint32_t capacity() const { return capacity_; }
+  size_t state_bytes() const { return arena_.size() * sizeof(float); }
+  // Value v of the last Run, [sample][width]: an input, or a step's result. Sessions made with
+  // keep_all_values hold every step's result; otherwise a buffer may since hold a later value.
+  const float* value(uint32_t v) const;
+
+ private:
+  friend class Executor;
+  StaticSession(std::shared_ptr<const plan::Plan> plan, uint32_t capacity, bool keep_all_values);
+  std::shared_ptr<const plan::Plan> plan_;
+  uint32_t capacity_ = 0;
+  std::vector<float> arena_;
+  std::vector<float*> step_out_;           // by step: where its result goes
+  float* scratch_ = nullptr;
+  std::vector<const float*> input_views_;  // the last Run's inputs
+  std::vector<const float*> operand_ptrs_;  // concat's operands, sized once
+  std::vector<uint32_t> operand_widths_;
+};
+
 struct BatchOptions {
   int threads = 1;
   bool trace = false;  // record per-step spike counts and first-step values (BatchResult::trace)
@@ -87,8 +115,16 @@ struct BatchResult {
   uint32_t batch = 0;
   uint32_t num_outputs = 0;
   std::vector<float> scores;           // [batch][num_outputs]
-  std::vector<uint32_t> predictions;   // [batch]
+  std::vector<uint32_t> predictions;   // [batch]: argmax of the scores
+  // Static plans: [batch][num_outputs], score > 0.5 (multi-label sigmoid outputs).
+  std::vector<uint8_t> labels;
   std::vector<StepTrace> trace;        // by plan step, when traced
+};
+
+// One input array of a static plan: [batch, ...the input's shape] float32, C order.
+struct InputView {
+  const float* data = nullptr;
+  std::vector<int64_t> shape;
 };
 
 class Executor {
@@ -108,6 +144,15 @@ class Executor {
 
   Expected<BatchResult> RunBatch(const float* input, const std::vector<int64_t>& shape,
                                  const BatchOptions& options = {}) const;
+
+  // Static plans. A session for blocks of up to `capacity` samples (1 for a control loop).
+  Expected<StaticSession> NewStaticSession(uint32_t capacity, bool keep_all_values = false) const;
+  // Whether `inputs` fit the plan's inputs, one array each, with one batch size; returns it.
+  Expected<uint32_t> CheckStaticInputs(const std::vector<InputView>& inputs) const;
+  // Runs a batch in fixed blocks of kStaticBlock samples, the blocks spread over threads: a
+  // sample's result depends on the batch and its place in it, never on the thread count.
+  static constexpr uint32_t kStaticBlock = 16;
+  Expected<BatchResult> RunStatic(const std::vector<InputView>& inputs, const BatchOptions& options = {}) const;
 
  private:
   explicit Executor(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {}

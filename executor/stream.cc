@@ -28,7 +28,7 @@ bool Pools(const plan::GraphConvOp& conv) { return conv.pool_window > 1 || conv.
 
 Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {
   const plan::Plan& p = *plan_;
-  input_active_.resize(p.input.width());
+  input_active_.resize(p.inputs[0].width());
   states_.resize(p.steps.size());
   for (size_t i = 0; i < p.steps.size(); ++i) {
     const plan::Step& step = p.steps[i];
@@ -58,7 +58,7 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
   const auto* first_conv = std::get_if<plan::GraphConvOp>(&p.steps[0].op);
   const bool pools_first = std::holds_alternative<plan::TemporalMaxPoolOp>(p.steps[0].op) ||
                            (first_conv && Pools(*first_conv));
-  gather_input_ = p.input.binary && !pools_first;
+  gather_input_ = p.inputs[0].binary && !pools_first;
 }
 
 size_t Stream::state_bytes() const {
@@ -86,7 +86,7 @@ void Stream::Reset() {
 }
 
 Status Stream::Push(const float* bin, size_t size) {
-  const plan::InputSpec& in = plan_->input;
+  const plan::InputSpec& in = plan_->inputs[0];
   if (size != in.width()) {
     return Status::Error("stream input: expected one time bin of " + std::to_string(in.taxels) +
                          " taxels x " + std::to_string(in.channels) + " channels = " +
@@ -107,7 +107,7 @@ Status Stream::Push(const float* bin, size_t size) {
 }
 
 void Stream::PushUnchecked(const float* bin) {
-  const plan::InputSpec& in = plan_->input;
+  const plan::InputSpec& in = plan_->inputs[0];
   const uint32_t active_count = gather_input_ ? kernels::GatherActive(bin, in.width(), input_active_.data()) : 0;
   ++bins_seen_;
   scores_fresh_ = false;

@@ -16,7 +16,7 @@
 namespace taxel::ir {
 
 // The newest model-file version this build reads.
-inline constexpr uint32_t kCurrentIrVersion = 1;
+inline constexpr uint32_t kCurrentIrVersion = 2;
 
 struct EdgeList {
   std::vector<uint32_t> source;
@@ -31,14 +31,54 @@ struct MstRule {
 };
 using GraphSpec = std::variant<std::monostate, EdgeList, KnnRule, MstRule>;
 
+// A named group of taxels (a skin patch), row-major when rows x cols is given.
+struct Patch {
+  std::string name;
+  std::vector<uint32_t> taxels;
+  uint32_t rows = 0, cols = 0;
+};
+
+// A hyperedge: the union of `taxels` and of the taxels of `patches` (resolved into `taxels`,
+// sorted and unique, by the materialize_hypergraphs pass).
+struct Hyperedge {
+  std::string name;
+  std::string description;
+  std::vector<uint32_t> taxels;
+  std::vector<std::string> patches;
+  float weight = 1.f;
+};
+
+struct Hypergraph {
+  std::string name;
+  std::string description;
+  bool hyperedge_per_patch = false;
+  std::vector<Hyperedge> hyperedges;
+
+  // Whether every hyperedge is an explicit taxel list (after materialize_hypergraphs).
+  bool patches_resolved() const {
+    if (hyperedge_per_patch) return false;
+    for (const Hyperedge& e : hyperedges) if (!e.patches.empty()) return false;
+    return true;
+  }
+};
+
 struct Sensor {
   std::string name;
   uint32_t num_taxels = 0;
   int position_dims = 0;  // 0 (no positions), 2 or 3
   std::vector<std::array<double, 3>> positions;
   GraphSpec graph;
+  std::vector<Patch> patches;
+  std::vector<Hypergraph> hypergraphs;
+
+  const Hypergraph* FindHypergraph(const std::string& name) const {
+    for (const Hypergraph& h : hypergraphs) if (h.name == name) return &h;
+    return nullptr;
+  }
 };
 
+// A per-taxel input [taxels, channels] (per time bin for spiking models), or a feature vector
+// [features] (taxels == 0), e.g. joint angles.
 struct Input {
   std::string name;
   uint32_t taxels = 0;
@@ -46,6 +86,7 @@ struct Input {
   uint32_t time_bins = 0;
   bool binary = false;
   bool kind_specified = false;
+  uint32_t features = 0;
 };
 
 // A tensor as it came from the file: declared shape and values (inline or loaded).
@@ -120,11 +161,23 @@ struct Lif {
   LifReset reset = LifReset::kUnspecified;
 };
 
+// What a static producer (graph conv, linear) applies to its own output before writing it:
+// bias is always part of the producer; then the activation, then a feature max-pool.
+// Filled by the fuse_epilogue pass; authored layers have none.
+enum class Activation { kNone, kRelu, kSigmoid };
+const char* ActivationName(Activation activation);
+struct Epilogue {
+  Activation activation = Activation::kNone;
+  uint32_t pool_ratio = 1;  // 1: no pooling
+  std::vector<std::string> fused_layers;  // the layers it replaced, for messages
+};
+
 struct Linear {
   uint32_t in_features = 0;
   uint32_t out_features = 0;
   Tensor weight;  // [out, in]
   Tensor bias;    // [out] or absent
+  Epilogue epilogue;  // static models only
 };
 
 struct Flatten {};
@@ -134,15 +187,77 @@ struct Voting {
   uint32_t group_size = 0;
 };
 
+// A sparse matrix in CSR form (double values), rows x cols.
+struct SparseMatrix {
+  uint32_t rows = 0, cols = 0;
+  std::vector<uint32_t> row_begin;  // rows + 1
+  std::vector<uint32_t> column;
+  std::vector<double> value;
+  size_t nonzeros() const { return column.size(); }
+};
+
+// How a static graph conv propagates: G = left * right (two sparse products), G explicit and
+// sparse, or G dense. Chosen by choose_propagation.
+enum class PropagationForm { kUnchosen, kFactored, kSparse, kDense };
+const char* PropagationFormName(PropagationForm form);
+
+// The normalized operator of a static graph conv (build_graph_operators), and how to apply it.
+struct GraphOperator {
+  uint32_t nodes = 0;
+  SparseMatrix left;   // factored: [nodes x hyperedges] (GCN: none, left is G)
+  SparseMatrix right;  // factored: [hyperedges x nodes]
+  SparseMatrix g;      // explicit G [nodes x nodes]
+  bool factorable = false;  // a hypergraph operator (GCN has no factored form)
+  PropagationForm form = PropagationForm::kUnchosen;
+  bool theta_first = true;  // G (X Theta^T) rather than (G X) Theta^T
+};
+
+enum class HypergraphNormalization { kUnspecified, kSymmetric, kPyg };
+struct HypergraphConv {
+  std::string hypergraph;
+  uint32_t in_channels = 0;
+  uint32_t out_channels = 0;
+  HypergraphNormalization normalization = HypergraphNormalization::kUnspecified;
+  Tensor weight;  // [out, in]
+  Tensor bias;    // [out] or absent
+  // Filled in by compiler passes.
+  std::optional<GraphOperator> op;
+  Epilogue epilogue;
+};
+
+struct GcnConv {
+  uint32_t in_channels = 0;
+  uint32_t out_channels = 0;
+  bool self_loops = true;
+  Tensor weight;  // [out, in]
+  Tensor bias;    // [out] or absent
+  std::optional<GraphOperator> op;
+  Epilogue epilogue;
+};
+
+struct Relu {};
+struct Sigmoid {};
+struct FeatureMaxPool {
+  uint32_t ratio = 0;
+};
+struct Concat {};
+
 using LayerKind = std::variant<std::monostate, TemporalMaxPool, TagConv, BatchNorm, Lif, Linear,
-                               Flatten, SpikeRate, Voting>;
+                               Flatten, SpikeRate, Voting, HypergraphConv, GcnConv, Relu, Sigmoid,
+                               FeatureMaxPool, Concat>;
 const char* LayerKindName(const LayerKind& kind);
+// Layers that only static (one frame per sample) models have.
+bool IsStaticOnly(const LayerKind& kind);
+// Layers that only spiking (time-stepped) models have.
+bool IsSpikingOnly(const LayerKind& kind);
 
 struct Layer {
   std::string name;
-  std::string input;
+  std::vector<std::string> inputs;  // layer or model-input names, in order
   LayerKind kind;
 };
+
+enum class Execution { kSpiking, kStatic };
 
 struct Model {
   std::string source_path;  // the file it was read from, for messages
@@ -150,11 +265,18 @@ struct Model {
   std::string producer;
   std::string name;
   std::string description;
+  Execution execution = Execution::kSpiking;
   Sensor sensor;
-  Input input;
+  std::vector<Input> inputs;
   std::vector<Layer> layers;
   std::string output;
   uint32_t num_classes = 0;
+
+  bool is_static() const { return execution == Execution::kStatic; }
+  const Input* FindInput(const std::string& input_name) const {
+    for (const Input& i : inputs) if (i.name == input_name) return &i;
+    return nullptr;
+  }
 };
 
 // The shape of what a layer emits at each time step, and over how many steps.

@@ -31,7 +31,11 @@ class TensorSink {
 
 Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
   p->set_name(layer.name);
-  p->set_input(layer.input);
+  if (layer.inputs.size() == 1) {
+    p->set_input(layer.inputs[0]);
+  } else {
+    for (const std::string& in : layer.inputs) p->add_inputs(in);
+  }
   const std::string& n = layer.name;
   if (const auto* pool = std::get_if<TemporalMaxPool>(&layer.kind)) {
     p->mutable_temporal_max_pool()->set_window(pool->window);
@@ -78,6 +82,36 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
   } else if (const auto* voting = std::get_if<Voting>(&layer.kind)) {
     p->mutable_voting()->set_num_classes(voting->num_classes);
     p->mutable_voting()->set_group_size(voting->group_size);
+  } else if (const auto* hconv = std::get_if<HypergraphConv>(&layer.kind)) {
+    if (hconv->op || hconv->epilogue.activation != Activation::kNone || hconv->epilogue.pool_ratio != 1) {
+      return Status::Error("layer '" + n + "': compiled layers cannot be exported as a model file");
+    }
+    pb::HypergraphConv* c = p->mutable_hypergraph_conv();
+    c->set_hypergraph(hconv->hypergraph);
+    c->set_in_channels(hconv->in_channels);
+    c->set_out_channels(hconv->out_channels);
+    c->set_normalization(hconv->normalization == HypergraphNormalization::kPyg ? pb::HypergraphConv::PYG
+                                                                               : pb::HypergraphConv::SYMMETRIC);
+    sink.Put(hconv->weight, n + ".weight", c->mutable_weight());
+    sink.PutIfPresent(hconv->bias, n + ".bias", c->mutable_bias());
+  } else if (const auto* gconv = std::get_if<GcnConv>(&layer.kind)) {
+    if (gconv->op || gconv->epilogue.activation != Activation::kNone || gconv->epilogue.pool_ratio != 1) {
+      return Status::Error("layer '" + n + "': compiled layers cannot be exported as a model file");
+    }
+    pb::GCNConv* c = p->mutable_gcn_conv();
+    c->set_in_channels(gconv->in_channels);
+    c->set_out_channels(gconv->out_channels);
+    c->set_no_self_loops(!gconv->self_loops);
+    sink.Put(gconv->weight, n + ".lin.weight", c->mutable_weight());
+    sink.PutIfPresent(gconv->bias, n + ".bias", c->mutable_bias());
+  } else if (std::holds_alternative<Relu>(layer.kind)) {
+    p->mutable_relu();
+  } else if (std::holds_alternative<Sigmoid>(layer.kind)) {
+    p->mutable_sigmoid();
+  } else if (const auto* fpool = std::get_if<FeatureMaxPool>(&layer.kind)) {
+    p->mutable_feature_max_pool()->set_ratio(fpool->ratio);
+  } else if (std::holds_alternative<Concat>(layer.kind)) {
+    p->mutable_concat();
   } else {
     return Status::Error("layer '" + n + "' has no kind");
   }
@@ -102,6 +136,36 @@ void ExportSensor(const Sensor& sensor, pb::Sensor* p) {
     p->mutable_mst()->set_root(mst->root);
     p->mutable_mst()->set_radius(mst->radius);
   }
+  for (const Patch& patch : sensor.patches) {
+    pb::Patch* q = p->add_patches();
+    q->set_name(patch.name);
+    for (uint32_t t : patch.taxels) q->add_taxels(t);
+    q->set_rows(patch.rows);
+    q->set_cols(patch.cols);
+  }
+  for (const Hypergraph& graph : sensor.hypergraphs) {
+    pb::Hypergraph* h = p->add_hypergraphs();
+    h->set_name(graph.name);
+    h->set_description(graph.description);
+    h->set_hyperedge_per_patch(graph.hyperedge_per_patch);
+    for (const Hyperedge& edge : graph.hyperedges) {
+      pb::Hyperedge* e = h->add_hyperedges();
+      e->set_name(edge.name);
+      e->set_description(edge.description);
+      for (uint32_t t : edge.taxels) e->add_taxels(t);
+      for (const std::string& patch : edge.patches) e->add_patches(patch);
+      if (edge.weight != 1.f) e->set_weight(edge.weight);
+    }
+  }
+}
+
+void ExportInput(const Input& input, pb::Input* in) {
+  in->set_name(input.name);
+  in->set_taxels(input.taxels);
+  in->set_channels(input.channels);
+  in->set_time_bins(input.time_bins);
+  in->set_features(input.features);
+  in->set_kind(input.binary ? pb::Input::BINARY_SPIKES : pb::Input::REAL_VALUES);
 }
 
 }  // namespace
@@ -109,7 +173,8 @@ void ExportSensor(const Sensor& sensor, pb::Sensor* p) {
 Expected<std::string> ModelToText(const Model& model, const std::string& weights_name,
                                   std::map<std::string, FloatTensor>* tensors_out) {
   pb::Model proto;
-  proto.set_ir_version(kCurrentIrVersion);
+  // Spiking models need nothing of version 2, so they stay readable by version-1 readers.
+  proto.set_ir_version(model.is_static() ? kCurrentIrVersion : 1);
   proto.set_producer(model.producer.empty() ? "taxel" : model.producer);
   proto.set_name(model.name);
   proto.set_description(model.description);
@@ -117,12 +182,12 @@ Expected<std::string> ModelToText(const Model& model, const std::string& weights
   proto.set_num_classes(model.num_classes);
   proto.set_weights_file(weights_name);
   ExportSensor(model.sensor, proto.mutable_sensor());
-  pb::Input* in = proto.mutable_input();
-  in->set_name(model.input.name);
-  in->set_taxels(model.input.taxels);
-  in->set_channels(model.input.channels);
-  in->set_time_bins(model.input.time_bins);
-  in->set_kind(model.input.binary ? pb::Input::BINARY_SPIKES : pb::Input::REAL_VALUES);
+  if (model.is_static()) {
+    proto.set_execution(pb::Model::STATIC);
+    for (const Input& input : model.inputs) ExportInput(input, proto.add_inputs());
+  } else {
+    for (const Input& input : model.inputs) ExportInput(input, proto.mutable_input());
+  }
   TensorSink sink(tensors_out);
   for (const Layer& layer : model.layers) {
     TAXEL_RETURN_IF_ERROR(ExportLayer(layer, sink, proto.add_layers()));

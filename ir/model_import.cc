@@ -199,6 +199,39 @@ Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& f
       return LayerKind(SpikeRate{});
     case pb::Layer::kVoting:
       return LayerKind(Voting{layer.voting().num_classes(), layer.voting().group_size()});
+    case pb::Layer::kHypergraphConv: {
+      const pb::HypergraphConv& p = layer.hypergraph_conv();
+      HypergraphConv conv;
+      conv.hypergraph = p.hypergraph();
+      conv.in_channels = p.in_channels();
+      conv.out_channels = p.out_channels();
+      switch (p.normalization()) {
+        case pb::HypergraphConv::SYMMETRIC: conv.normalization = HypergraphNormalization::kSymmetric; break;
+        case pb::HypergraphConv::PYG: conv.normalization = HypergraphNormalization::kPyg; break;
+        default: conv.normalization = HypergraphNormalization::kUnspecified; break;
+      }
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_weight(), p.weight(), "weight", file, files, conv.weight));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_bias(), p.bias(), "bias", file, files, conv.bias));
+      return LayerKind(std::move(conv));
+    }
+    case pb::Layer::kGcnConv: {
+      const pb::GCNConv& p = layer.gcn_conv();
+      GcnConv conv;
+      conv.in_channels = p.in_channels();
+      conv.out_channels = p.out_channels();
+      conv.self_loops = !p.no_self_loops();
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_weight(), p.weight(), "weight", file, files, conv.weight));
+      TAXEL_RETURN_IF_ERROR(ImportField(p.has_bias(), p.bias(), "bias", file, files, conv.bias));
+      return LayerKind(std::move(conv));
+    }
+    case pb::Layer::kRelu:
+      return LayerKind(Relu{});
+    case pb::Layer::kSigmoid:
+      return LayerKind(Sigmoid{});
+    case pb::Layer::kFeatureMaxPool:
+      return LayerKind(FeatureMaxPool{layer.feature_max_pool().ratio()});
+    case pb::Layer::kConcat:
+      return LayerKind(Concat{});
     default:
       return LayerKind(std::monostate{});  // rejected by validation as "no layer kind"
   }
@@ -229,7 +262,50 @@ Sensor ImportSensor(const pb::Sensor& p) {
     default:
       break;
   }
+  for (const pb::Patch& patch : p.patches()) {
+    sensor.patches.push_back(Patch{patch.name(), {patch.taxels().begin(), patch.taxels().end()},
+                                   patch.rows(), patch.cols()});
+  }
+  for (const pb::Hypergraph& h : p.hypergraphs()) {
+    Hypergraph graph{h.name(), h.description(), h.hyperedge_per_patch(), {}};
+    for (const pb::Hyperedge& e : h.hyperedges()) {
+      graph.hyperedges.push_back(Hyperedge{e.name(), e.description(),
+                                           {e.taxels().begin(), e.taxels().end()},
+                                           {e.patches().begin(), e.patches().end()},
+                                           e.has_weight() ? e.weight() : 1.f});
+    }
+    sensor.hypergraphs.push_back(std::move(graph));
+  }
   return sensor;
+}
+
+Input ImportInput(const pb::Input& p) {
+  Input input;
+  input.name = p.name();
+  input.taxels = p.taxels();
+  input.channels = p.channels();
+  input.time_bins = p.time_bins();
+  input.features = p.features();
+  input.binary = p.kind() == pb::Input::BINARY_SPIKES;
+  input.kind_specified = p.kind() == pb::Input::BINARY_SPIKES || p.kind() == pb::Input::REAL_VALUES;
+  return input;
+}
+
+// A sensor_file: a text-format Sensor beside the model file.
+Expected<Sensor> ImportSensorFile(const std::string& relative, const std::string& model_path) {
+  std::filesystem::path path = relative;
+  if (path.is_relative()) path = std::filesystem::path(model_path).parent_path() / path;
+  auto text = ReadFileToString(path.string());
+  if (!text.ok()) return text.status().WithContext("field 'sensor_file'");
+  pb::Sensor proto;
+  google::protobuf::TextFormat::Parser parser;
+  ErrorCollector errors;
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(*text, &proto)) {
+    return Status::Error("field 'sensor_file': " + path.string() + ": " +
+                         (errors.first().empty() ? "not a taxel sensor" : errors.first()));
+  }
+  return ImportSensor(proto);
 }
 
 Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
@@ -251,13 +327,27 @@ Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
   model.description = proto.description();
   model.output = proto.output();
   model.num_classes = proto.num_classes();
-  model.sensor = ImportSensor(proto.sensor());
-  model.input.name = proto.input().name();
-  model.input.taxels = proto.input().taxels();
-  model.input.channels = proto.input().channels();
-  model.input.time_bins = proto.input().time_bins();
-  model.input.binary = proto.input().kind() == pb::Input::BINARY_SPIKES;
-  model.input.kind_specified = proto.input().kind() != pb::Input::KIND_UNSPECIFIED;
+  switch (proto.execution()) {
+    case pb::Model::EXECUTION_UNSPECIFIED:
+    case pb::Model::SPIKING: model.execution = Execution::kSpiking; break;
+    case pb::Model::STATIC: model.execution = Execution::kStatic; break;
+    default:
+      return Status::Error("field 'execution': expected SPIKING or STATIC, found enum value " +
+                           std::to_string(proto.execution()));
+  }
+  if (!proto.sensor_file().empty()) {
+    if (proto.has_sensor()) {
+      return Status::Error("fields 'sensor' and 'sensor_file': expected one of them, found both");
+    }
+    TAXEL_ASSIGN_OR_RETURN(model.sensor, ImportSensorFile(proto.sensor_file(), path));
+  } else {
+    model.sensor = ImportSensor(proto.sensor());
+  }
+  if (proto.has_input() && proto.inputs_size() > 0) {
+    return Status::Error("fields 'input' and 'inputs': expected one of them, found both");
+  }
+  if (proto.has_input()) model.inputs.push_back(ImportInput(proto.input()));
+  for (const pb::Input& input : proto.inputs()) model.inputs.push_back(ImportInput(input));
 
   WeightFiles files(std::filesystem::path(path).parent_path(), options.architecture_only);
   for (int i = 0; i < proto.layers_size(); ++i) {
@@ -269,7 +359,13 @@ Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
     if (!kind.ok()) {
       return kind.status().WithContext("layer " + std::to_string(i) + " '" + p.name() + "'");
     }
-    model.layers.push_back(Layer{p.name(), p.input(), std::move(kind).value()});
+    if (!p.input().empty() && p.inputs_size() > 0) {
+      return Status::Error("layer " + std::to_string(i) + " '" + p.name() +
+                           "', fields 'input' and 'inputs': expected one of them, found both");
+    }
+    std::vector<std::string> inputs(p.inputs().begin(), p.inputs().end());
+    if (inputs.empty()) inputs.push_back(p.input());  // empty names are refused by validation
+    model.layers.push_back(Layer{p.name(), std::move(inputs), std::move(kind).value()});
   }
   return model;
 }

@@ -1,6 +1,7 @@
 #include "ir/validate.h"
 
 #include <cmath>
+#include <algorithm>
 #include <map>
 #include <set>
 #include <string>
@@ -47,10 +48,11 @@ Status CheckTensor(const Where& where, const std::string& field, const Tensor& t
   return Status::Ok();
 }
 
-Status ValidateGraph(const Sensor& sensor, const Where& where) {
+Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed) {
   const uint32_t n = sensor.num_taxels;
   if (std::holds_alternative<std::monostate>(sensor.graph)) {
-    return where.Field("graph", "one of edges, knn or mst", "none");
+    if (!graph_needed) return Status::Ok();
+    return where.Field("graph", "one of edges, knn or mst (a tag_conv or gcn_conv layer uses it)", "none");
   }
   if (const auto* edges = std::get_if<EdgeList>(&sensor.graph)) {
     if (edges->source.size() != edges->target.size()) {
@@ -84,7 +86,90 @@ Status ValidateGraph(const Sensor& sensor, const Where& where) {
   return Status::Ok();
 }
 
-Status ValidateSensor(const Sensor& sensor, const Where& where) {
+Status ValidatePatches(const Sensor& sensor, const Where& where) {
+  std::set<std::string> names;
+  for (size_t p = 0; p < sensor.patches.size(); ++p) {
+    const Patch& patch = sensor.patches[p];
+    const std::string field = "patches[" + Str(p) + "]";
+    if (patch.name.empty()) return where.Field(field + ".name", "a patch name", "an empty name");
+    if (!names.insert(patch.name).second) {
+      return where.Field(field + ".name", "a unique patch name", "'" + patch.name + "' used twice");
+    }
+    if (patch.taxels.empty()) return where.Field(field + " '" + patch.name + "'", "at least one taxel", "none");
+    std::set<uint32_t> seen;
+    for (size_t i = 0; i < patch.taxels.size(); ++i) {
+      if (patch.taxels[i] >= sensor.num_taxels) {
+        return where.Field(field + " '" + patch.name + "'.taxels[" + Str(i) + "]",
+                           "a taxel index below " + Str(sensor.num_taxels), Str(patch.taxels[i]));
+      }
+      if (!seen.insert(patch.taxels[i]).second) {
+        return where.Field(field + " '" + patch.name + "'.taxels[" + Str(i) + "]",
+                           "each taxel once", "taxel " + Str(patch.taxels[i]) + " twice");
+      }
+    }
+    if ((patch.rows != 0 || patch.cols != 0) && uint64_t{patch.rows} * patch.cols != patch.taxels.size()) {
+      return where.Field(field + " '" + patch.name + "'.rows x cols",
+                         Str(patch.taxels.size()) + " (its taxels)", Str(uint64_t{patch.rows} * patch.cols));
+    }
+  }
+  return Status::Ok();
+}
+
+Status ValidateHypergraphs(const Sensor& sensor, const Where& where) {
+  std::set<std::string> names;
+  std::map<std::string, size_t> patch_size;
+  for (const Patch& patch : sensor.patches) patch_size[patch.name] = patch.taxels.size();
+  uint64_t incidence = 0;
+  for (size_t g = 0; g < sensor.hypergraphs.size(); ++g) {
+    const Hypergraph& graph = sensor.hypergraphs[g];
+    const std::string field = "hypergraphs[" + Str(g) + "]";
+    if (graph.name.empty()) return where.Field(field + ".name", "a hypergraph name", "an empty name");
+    if (!names.insert(graph.name).second) {
+      return where.Field(field + ".name", "a unique hypergraph name", "'" + graph.name + "' used twice");
+    }
+    const std::string at = "hypergraph '" + graph.name + "'";
+    if (graph.hyperedge_per_patch && sensor.patches.empty()) {
+      return where.Field(at + ".hyperedge_per_patch", "a sensor with patches", "no patches");
+    }
+    if (!graph.hyperedge_per_patch && graph.hyperedges.empty()) {
+      return where.Field(at + ".hyperedges", "at least one hyperedge", "none");
+    }
+    if (graph.hyperedges.size() > kMaxHyperedges) {
+      return where.Field(at + ".hyperedges", "at most " + Str(kMaxHyperedges), Str(graph.hyperedges.size()));
+    }
+    for (size_t e = 0; e < graph.hyperedges.size(); ++e) {
+      const Hyperedge& edge = graph.hyperedges[e];
+      const std::string he = at + ", hyperedges[" + Str(e) + "]" + (edge.name.empty() ? "" : " '" + edge.name + "'");
+      if (!(edge.weight > 0.f) || !std::isfinite(edge.weight)) {
+        return where.Field(he + ".weight", "a finite weight > 0", Str(double{edge.weight}));
+      }
+      for (size_t i = 0; i < edge.taxels.size(); ++i) {
+        if (edge.taxels[i] >= sensor.num_taxels) {
+          return where.Field(he + ".taxels[" + Str(i) + "]", "a taxel index below " + Str(sensor.num_taxels),
+                             Str(edge.taxels[i]) + " (no such taxel)");
+        }
+      }
+      incidence += edge.taxels.size();
+      for (const std::string& patch : edge.patches) {
+        auto it = patch_size.find(patch);
+        if (it == patch_size.end()) {
+          return where.Field(he + ".patches", "the name of one of the sensor's patches", "'" + patch + "'");
+        }
+        incidence += it->second;
+      }
+      if (edge.taxels.empty() && edge.patches.empty()) {
+        return where.Field(he, "at least one taxel or patch", "an empty hyperedge");
+      }
+    }
+    if (incidence > kMaxIncidence) {
+      return where.Field("hypergraphs", "at most " + Str(kMaxIncidence) + " (taxel, hyperedge) pairs in all",
+                         "more");
+    }
+  }
+  return Status::Ok();
+}
+
+Status ValidateSensor(const Sensor& sensor, const Where& where, bool graph_needed) {
   if (sensor.num_taxels == 0 || sensor.num_taxels > kMaxTaxels) {
     return where.Field("num_taxels", "1.." + Str(kMaxTaxels), Str(sensor.num_taxels));
   }
@@ -104,79 +189,196 @@ Status ValidateSensor(const Sensor& sensor, const Where& where) {
       }
     }
   }
-  return ValidateGraph(sensor, where);
+  TAXEL_RETURN_IF_ERROR(ValidatePatches(sensor, where));
+  TAXEL_RETURN_IF_ERROR(ValidateHypergraphs(sensor, where));
+  return ValidateGraph(sensor, where, graph_needed);
 }
 
-Status ValidateInput(const Input& input, const Sensor& sensor, const Where& where) {
+Status ValidateInput(const Input& input, const Sensor& sensor, bool is_static, const Where& where) {
   if (input.name.empty()) return where.Field("name", "a name for the input", "an empty name");
+  if (!input.kind_specified) return where.Field("kind", "BINARY_SPIKES or REAL_VALUES", "none");
+  if (is_static) {
+    if (input.time_bins != 0) {
+      return where.Field("time_bins", "none (a static model takes one frame per sample)", Str(input.time_bins));
+    }
+    if (input.taxels == 0 && input.channels == 0) {
+      if (input.features == 0 || input.features > kMaxFeatures) {
+        return where.Field("features", "1.." + Str(kMaxFeatures) + " (or taxels and channels)", Str(input.features));
+      }
+      return Status::Ok();
+    }
+    if (input.features != 0) {
+      return where.Field("features", "none for a per-taxel input (taxels, channels)", Str(input.features));
+    }
+  } else if (input.features != 0) {
+    return where.Field("features", "none (a spiking model's input is per taxel, over time)", Str(input.features));
+  }
   if (input.taxels != sensor.num_taxels) {
     return where.Field("taxels", Str(sensor.num_taxels) + " (sensor.num_taxels)", Str(input.taxels));
   }
   if (input.channels == 0 || input.channels > kMaxChannels) {
     return where.Field("channels", "1.." + Str(kMaxChannels), Str(input.channels));
   }
+  if (is_static) return Status::Ok();
   if (input.time_bins == 0 || input.time_bins > kMaxTimeBins) {
     return where.Field("time_bins", "1.." + Str(kMaxTimeBins), Str(input.time_bins));
   }
-  if (!input.kind_specified) return where.Field("kind", "BINARY_SPIKES or REAL_VALUES", "none");
   return Status::Ok();
 }
 
-// Orders the layers from the input to the output and checks the graph is a single chain.
-Expected<std::vector<size_t>> OrderLayers(const Model& model, const std::string& file) {
+Status ValidateInputs(const Model& model, const std::string& file) {
+  if (model.inputs.empty()) return Status::Error(file + ": field 'inputs': expected at least one input, found none");
+  if (!model.is_static() && model.inputs.size() != 1) {
+    return Status::Error(file + ": field 'inputs': expected one input for a spiking model, found " +
+                         Str(model.inputs.size()));
+  }
+  if (model.inputs.size() > kMaxInputs) {
+    return Status::Error(file + ": field 'inputs': expected at most " + Str(kMaxInputs) + ", found " +
+                         Str(model.inputs.size()));
+  }
+  std::set<std::string> names;
+  for (size_t i = 0; i < model.inputs.size(); ++i) {
+    const Input& input = model.inputs[i];
+    const std::string place = model.inputs.size() == 1 ? "input" : "inputs[" + Str(i) + "] '" + input.name + "'";
+    TAXEL_RETURN_IF_ERROR(ValidateInput(input, model.sensor, model.is_static(), Where(file + ": " + place)));
+    if (!names.insert(input.name).second) {
+      return Where(file + ": " + place).Field("name", "a unique input name", "'" + input.name + "' used twice");
+    }
+  }
+  return Status::Ok();
+}
+
+ValueShape InputShape(const Input& input) {
+  if (input.taxels == 0) return ValueShape{{input.features}, 0, input.binary};
+  return ValueShape{{input.taxels, input.channels}, input.time_bins, input.binary};
+}
+
+// Orders the layers so that each comes after what it reads (Kahn's algorithm, ready layers in
+// file order), and checks that every layer leads to the one output. Spiking models must form a
+// single chain: the stream and the trainer run them layer after layer.
+struct LayerOrder {
+  std::vector<size_t> order;
+  size_t output = 0;  // layer index
+};
+Expected<LayerOrder> OrderLayers(const Model& model, const std::string& file) {
   std::map<std::string, size_t> by_name;
   for (size_t i = 0; i < model.layers.size(); ++i) {
     const Layer& layer = model.layers[i];
     const Where where(file + ": layer " + Str(i));
     if (layer.name.empty()) return where.Field("name", "a layer name", "an empty name");
-    if (layer.name == model.input.name) {
-      return where.Field("name", "a name other than the input's", "'" + layer.name + "'");
+    if (model.FindInput(layer.name)) {
+      return where.Field("name", "a name other than an input's", "'" + layer.name + "'");
     }
     if (!by_name.emplace(layer.name, i).second) {
       return where.Field("name", "a unique name", "'" + layer.name + "' used twice");
     }
   }
-  std::map<std::string, std::vector<size_t>> consumers;
+  if (model.layers.empty()) return Status::Error(file + ": field 'layers': expected at least one layer, found none");
+  std::string input_names;
+  for (const Input& input : model.inputs) input_names += (input_names.empty() ? "'" : ", '") + input.name + "'";
+  std::vector<std::vector<size_t>> consumers(model.layers.size());
+  std::vector<size_t> waiting(model.layers.size(), 0);
+  std::map<std::string, size_t> input_uses;
   for (size_t i = 0; i < model.layers.size(); ++i) {
     const Layer& layer = model.layers[i];
     const Where where(file + ": layer '" + layer.name + "'");
-    if (layer.input != model.input.name && !by_name.count(layer.input)) {
-      return where.Field("input", "the model input '" + model.input.name + "' or a layer name",
-                         "'" + layer.input + "', which is neither (dangling input)");
+    if (layer.inputs.empty() || layer.inputs.size() > kMaxLayerInputs) {
+      return where.Field("inputs", "1.." + Str(kMaxLayerInputs) + " input names", Str(layer.inputs.size()));
     }
-    consumers[layer.input].push_back(i);
-  }
-  // A cycle never reaches the input: walk each layer's inputs back, bounded by the layer count.
-  for (size_t i = 0; i < model.layers.size(); ++i) {
-    std::string at = model.layers[i].name;
-    for (size_t steps = 0; at != model.input.name; ++steps) {
-      if (steps > model.layers.size()) {
-        return Status::Error(file + ": layer '" + model.layers[i].name +
-                             "', field 'input': expected a path back to the model input, found "
-                             "a cycle through '" + at + "'");
+    if (layer.inputs.size() > 1 && !std::holds_alternative<Concat>(layer.kind)) {
+      return where.Field("inputs", "one input (only concat takes several)", Str(layer.inputs.size()) + " inputs");
+    }
+    for (const std::string& in : layer.inputs) {
+      if (model.FindInput(in)) {
+        ++input_uses[in];
+        continue;
       }
-      at = model.layers[by_name[at]].input;
+      auto it = by_name.find(in);
+      if (it == by_name.end()) {
+        return where.Field("input", "a model input (" + input_names + ") or a layer name",
+                           "'" + in + "', which is neither (dangling input)");
+      }
+      if (it->second == i) {
+        return where.Field("input", "a path back to a model input", "a cycle through '" + in + "' (it reads itself)");
+      }
+      consumers[it->second].push_back(i);
+      ++waiting[i];
     }
   }
-  std::vector<size_t> order;
-  std::string at = model.input.name;
-  while (consumers.count(at)) {
-    const std::vector<size_t>& next = consumers[at];
-    if (next.size() > 1) {
-      return Status::Error(file + ": '" + at + "' feeds " + Str(next.size()) + " layers ('" +
-                           model.layers[next[0]].name + "', '" + model.layers[next[1]].name +
-                           "'); this version runs chains of layers only, expected 1 consumer");
+  LayerOrder result;
+  std::vector<bool> done(model.layers.size(), false);
+  // Ready layers are taken in file order, so that the order (and the plan) is stable.
+  for (bool progress = true; progress;) {
+    progress = false;
+    for (size_t i = 0; i < model.layers.size(); ++i) {
+      if (done[i] || waiting[i] != 0) continue;
+      done[i] = true;
+      progress = true;
+      result.order.push_back(i);
+      for (size_t c : consumers[i]) --waiting[c];
     }
-    order.push_back(next[0]);
-    at = model.layers[next[0]].name;
   }
-  if (order.empty()) return Status::Error(file + ": field 'layers': expected at least one layer, found none");
-  return order;
+  for (size_t i = 0; i < model.layers.size(); ++i) {
+    if (!done[i]) {
+      return Status::Error(file + ": layer '" + model.layers[i].name +
+                           "', field 'input': expected a path back to a model input, found "
+                           "a cycle through '" + model.layers[i].inputs[0] + "'");
+    }
+  }
+  // The output: named, or the one layer nobody reads. Every other unread layer is a second output.
+  std::vector<size_t> sinks;
+  for (size_t i : result.order) if (consumers[i].empty()) sinks.push_back(i);
+  if (!model.output.empty()) {
+    auto it = by_name.find(model.output);
+    if (it == by_name.end()) {
+      return Status::Error(file + ": field 'output': expected a layer name, found '" + model.output + "'");
+    }
+    result.output = it->second;
+  } else {
+    result.output = sinks.back();
+  }
+  if (!consumers[result.output].empty()) {
+    return Status::Error(file + ": field 'output': expected a layer no other layer reads, found '" +
+                         model.layers[result.output].name + "', read by '" +
+                         model.layers[consumers[result.output][0]].name + "'");
+  }
+  for (size_t i : sinks) {
+    if (i != result.output) {
+      return Status::Error(file + ": layer '" + model.layers[i].name +
+                           "': expected every layer to lead to the output '" + model.layers[result.output].name +
+                           "', found a second output (nothing reads this layer)");
+    }
+  }
+  for (const Input& input : model.inputs) {
+    if (!input_uses.count(input.name)) {
+      return Status::Error(file + ": input '" + input.name + "': expected a layer to read it, found none");
+    }
+  }
+  if (!model.is_static()) {
+    // The stream and the trainer run spiking models as one chain.
+    for (const auto& [name, uses] : input_uses) {
+      if (uses > 1) {
+        return Status::Error(file + ": '" + name + "' feeds " + Str(uses) +
+                             " layers; spiking models run chains of layers only, expected 1 consumer");
+      }
+    }
+    for (size_t i = 0; i < model.layers.size(); ++i) {
+      const std::vector<size_t>& next = consumers[i];
+      if (next.size() > 1) {
+        return Status::Error(file + ": '" + model.layers[i].name + "' feeds " + Str(next.size()) + " layers ('" +
+                             model.layers[next[0]].name + "', '" + model.layers[next[1]].name +
+                             "'); spiking models run chains of layers only, expected 1 consumer");
+      }
+    }
+  }
+  return result;
 }
 
 struct ShapeInference {
   const Where& where;
-  const ValueShape& in;
+  const std::vector<ValueShape>& ins;
+  const ValueShape& in;  // ins[0]
+  const Model& model;
 
   Status NeedNodeMatrix(uint32_t channels, const char* field) const {
     if (!in.has_time() || in.dims.size() != 2) {
@@ -190,7 +392,8 @@ struct ShapeInference {
 
   Expected<ValueShape> operator()(const std::monostate&) const {
     return where.Plain("expected a layer kind (temporal_max_pool, tag_conv, batch_norm, lif, "
-                       "linear, flatten, spike_rate, voting), found none");
+                       "linear, flatten, spike_rate, voting, hypergraph_conv, gcn_conv, relu, "
+                       "sigmoid, feature_max_pool, concat), found none");
   }
   Expected<ValueShape> operator()(const TemporalMaxPool& pool) const {
     if (!in.has_time()) return where.Field("input", "values over time", in.ToString());
@@ -269,8 +472,10 @@ struct ShapeInference {
     return out;
   }
   Expected<ValueShape> operator()(const Linear& linear) const {
-    if (!in.has_time() || in.dims.size() != 1) {
-      return where.Field("input", "per-step feature vectors over time (flatten first)", in.ToString());
+    if (model.is_static() ? in.dims.size() != 1 : (!in.has_time() || in.dims.size() != 1)) {
+      return where.Field("input", model.is_static() ? "a feature vector (flatten first)"
+                                                    : "per-step feature vectors over time (flatten first)",
+                         in.ToString());
     }
     if (linear.in_features != in.dims[0]) {
       return where.Field("in_features", Str(in.dims[0]) + " (the input's features)",
@@ -282,10 +487,11 @@ struct ShapeInference {
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "weight", linear.weight,
                                       {linear.out_features, linear.in_features}, true));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "bias", linear.bias, {linear.out_features}, false));
-    return ValueShape{{linear.out_features}, in.time_steps, false};
+    TAXEL_RETURN_IF_ERROR(CheckEpilogue(linear.epilogue, linear.out_features));
+    return ValueShape{{linear.out_features / linear.epilogue.pool_ratio}, in.time_steps, false};
   }
   Expected<ValueShape> operator()(const Flatten&) const {
-    if (!in.has_time()) return where.Field("input", "values over time", in.ToString());
+    if (!model.is_static() && !in.has_time()) return where.Field("input", "values over time", in.ToString());
     const uint64_t n = in.elements();
     if (n > kMaxFeatures) return where.Field("input", "at most " + Str(kMaxFeatures) + " values", Str(n));
     return ValueShape{{static_cast<uint32_t>(n)}, in.time_steps, in.binary};
@@ -308,49 +514,141 @@ struct ShapeInference {
     }
     return ValueShape{{voting.num_classes}, 0, false};
   }
+
+  // [taxels, in_channels] -> [taxels, out_channels] for a static graph conv.
+  Expected<ValueShape> GraphConvShape(uint32_t in_channels, uint32_t out_channels, const Tensor& weight,
+                                      const Tensor& bias, const Epilogue& epilogue) const {
+    const uint32_t n = model.sensor.num_taxels;
+    if (in.dims.size() != 2 || in.dims[0] != n) {
+      return where.Field("input", "per-taxel features [" + Str(n) + ", channels]", in.ToString());
+    }
+    if (in.dims[1] != in_channels) {
+      return where.Field("in_channels", Str(in.dims[1]) + " (the input's channels)", Str(in_channels));
+    }
+    if (out_channels == 0 || out_channels > kMaxChannels) {
+      return where.Field("out_channels", "1.." + Str(kMaxChannels), Str(out_channels));
+    }
+    TAXEL_RETURN_IF_ERROR(CheckTensor(where, "weight", weight, {out_channels, in_channels}, true));
+    TAXEL_RETURN_IF_ERROR(CheckTensor(where, "bias", bias, {out_channels}, false));
+    TAXEL_RETURN_IF_ERROR(CheckEpilogue(epilogue, out_channels));
+    return ValueShape{{n, out_channels / epilogue.pool_ratio}, 0, false};
+  }
+  Status CheckEpilogue(const Epilogue& epilogue, uint32_t channels) const {
+    if (epilogue.pool_ratio == 0 || channels % epilogue.pool_ratio != 0) {
+      return where.Field("fused pool ratio", "a divisor of " + Str(channels), Str(epilogue.pool_ratio));
+    }
+    return Status::Ok();
+  }
+  Expected<ValueShape> operator()(const HypergraphConv& conv) const {
+    if (model.sensor.FindHypergraph(conv.hypergraph) == nullptr) {
+      std::string known;
+      for (const Hypergraph& h : model.sensor.hypergraphs) known += (known.empty() ? "" : ", ") + h.name;
+      return where.Field("hypergraph", "one of the sensor's hypergraphs (" + (known.empty() ? "none" : known) + ")",
+                         "'" + conv.hypergraph + "'");
+    }
+    if (conv.normalization == HypergraphNormalization::kUnspecified) {
+      return where.Field("normalization", "SYMMETRIC or PYG", "none");
+    }
+    return GraphConvShape(conv.in_channels, conv.out_channels, conv.weight, conv.bias, conv.epilogue);
+  }
+  Expected<ValueShape> operator()(const GcnConv& conv) const {
+    return GraphConvShape(conv.in_channels, conv.out_channels, conv.weight, conv.bias, conv.epilogue);
+  }
+  Expected<ValueShape> operator()(const Relu&) const { return ValueShape{in.dims, 0, in.binary}; }
+  Expected<ValueShape> operator()(const Sigmoid&) const { return ValueShape{in.dims, 0, false}; }
+  Expected<ValueShape> operator()(const FeatureMaxPool& pool) const {
+    if (pool.ratio == 0) return where.Field("ratio", ">= 1", "0");
+    if (in.dims.empty() || in.dims.back() % pool.ratio != 0) {
+      return where.Field("ratio", "a divisor of the last axis of " + in.ToString(), Str(pool.ratio));
+    }
+    ValueShape out{in.dims, 0, in.binary};
+    out.dims.back() /= pool.ratio;
+    return out;
+  }
+  Expected<ValueShape> operator()(const Concat&) const {
+    // Joined along the last axis: every input has the same leading axes.
+    ValueShape out{in.dims, 0, false};
+    uint64_t last = 0;
+    for (size_t i = 0; i < ins.size(); ++i) {
+      const ValueShape& s = ins[i];
+      const bool same_lead = s.dims.size() == in.dims.size() &&
+                             std::equal(s.dims.begin(), s.dims.end() - 1, in.dims.begin());
+      if (!same_lead) {
+        return where.Field("inputs[" + Str(i) + "]",
+                           "the leading axes of inputs[0] " + in.ToString() + " (concat joins the last axis)",
+                           s.ToString());
+      }
+      last += s.dims.back();
+    }
+    if (last > kMaxFeatures) return where.Field("inputs", "at most " + Str(kMaxFeatures) + " joined values", Str(last));
+    out.dims.back() = static_cast<uint32_t>(last);
+    return out;
+  }
 };
 
 }  // namespace
 
 Expected<ModelAnalysis> ValidateModel(const Model& model) {
   const std::string file = model.source_path.empty() ? "<model>" : model.source_path;
-  TAXEL_RETURN_IF_ERROR(ValidateSensor(model.sensor, Where(file + ": sensor")));
-  TAXEL_RETURN_IF_ERROR(ValidateInput(model.input, model.sensor, Where(file + ": input")));
+  bool graph_needed = false;
+  for (const Layer& layer : model.layers) {
+    graph_needed = graph_needed || std::holds_alternative<TagConv>(layer.kind) ||
+                   std::holds_alternative<GcnConv>(layer.kind);
+  }
+  TAXEL_RETURN_IF_ERROR(ValidateSensor(model.sensor, Where(file + ": sensor"), graph_needed));
+  TAXEL_RETURN_IF_ERROR(ValidateInputs(model, file));
 
   ModelAnalysis analysis;
-  analysis.input_shape = ValueShape{{model.input.taxels, model.input.channels},
-                                    model.input.time_bins, model.input.binary};
-  TAXEL_ASSIGN_OR_RETURN(analysis.order, OrderLayers(model, file));
+  for (const Input& input : model.inputs) analysis.input_shapes.push_back(InputShape(input));
+  analysis.input_shape = analysis.input_shapes[0];
+  TAXEL_ASSIGN_OR_RETURN(LayerOrder order, OrderLayers(model, file));
+  analysis.order = order.order;
+  analysis.output = order.output;
   analysis.shapes.resize(model.layers.size());
-  ValueShape current = analysis.input_shape;
-  const Layer* previous = nullptr;
+  std::map<std::string, const ValueShape*> shape_of;
+  for (size_t i = 0; i < model.inputs.size(); ++i) shape_of[model.inputs[i].name] = &analysis.input_shapes[i];
   for (size_t index : analysis.order) {
     const Layer& layer = model.layers[index];
     const Where where(file + ": layer '" + layer.name + "' (" + LayerKindName(layer.kind) + ")");
+    if (model.is_static() && IsSpikingOnly(layer.kind)) {
+      return where.Plain("expected a layer a static model runs (execution: STATIC takes one frame per "
+                         "sample), found a spiking-model layer");
+    }
+    if (!model.is_static() && IsStaticOnly(layer.kind)) {
+      return where.Plain("expected a layer a spiking model runs, found a static-model layer "
+                         "(set execution: STATIC, with inputs that have no time_bins)");
+    }
     // Voting's scores have a rate vector's shape; only a spike_rate's output is one (the plan
     // checker refuses voting after voting too).
-    if (previous && std::holds_alternative<Voting>(layer.kind) &&
-        std::holds_alternative<Voting>(previous->kind)) {
-      return where.Field("input", "a rate vector (after spike_rate)",
-                         "the scores of voting layer '" + previous->name + "'");
+    if (std::holds_alternative<Voting>(layer.kind) && !model.FindInput(layer.inputs[0])) {
+      const Layer* previous = nullptr;
+      for (const Layer& l : model.layers) if (l.name == layer.inputs[0]) previous = &l;
+      if (previous && std::holds_alternative<Voting>(previous->kind)) {
+        return where.Field("input", "a rate vector (after spike_rate)",
+                           "the scores of voting layer '" + previous->name + "'");
+      }
     }
-    previous = &layer;
-    auto shape = std::visit(ShapeInference{where, current}, layer.kind);
+    std::vector<ValueShape> ins;
+    for (const std::string& in : layer.inputs) ins.push_back(*shape_of.at(in));
+    auto shape = std::visit(ShapeInference{where, ins, ins[0], model}, layer.kind);
     if (!shape.ok()) return shape.status();
-    current = analysis.shapes[index] = std::move(shape).value();
+    analysis.shapes[index] = std::move(shape).value();
+    shape_of[layer.name] = &analysis.shapes[index];
   }
-  const size_t last = analysis.order.back();
-  if (!model.output.empty() && model.output != model.layers[last].name) {
-    return Status::Error(file + ": field 'output': expected the last layer of the chain '" +
-                         model.layers[last].name + "', found '" + model.output + "'");
-  }
-  if (current.has_time() || current.dims.size() != 1) {
-    return Status::Error(file + ": layer '" + model.layers[last].name +
+  const Layer& last = model.layers[analysis.output];
+  const ValueShape& out = analysis.shapes[analysis.output];
+  if (!model.is_static() && (out.has_time() || out.dims.size() != 1)) {
+    return Status::Error(file + ": layer '" + last.name +
                          "': expected the model to end in a readout (spike_rate or voting) giving "
-                         "one score per class, found " + current.ToString());
+                         "one score per class, found " + out.ToString());
   }
-  if (model.num_classes != 0 && current.dims[0] != model.num_classes) {
-    return Status::Error(file + ": field 'num_classes': expected " + Str(current.dims[0]) +
+  if (model.is_static() && out.dims.size() != 1) {
+    return Status::Error(file + ": layer '" + last.name +
+                         "': expected the model output to be a vector of scores (flatten first), found " +
+                         out.ToString());
+  }
+  if (model.num_classes != 0 && out.dims[0] != model.num_classes) {
+    return Status::Error(file + ": field 'num_classes': expected " + Str(out.dims[0]) +
                          " (the output's size), found " + Str(model.num_classes));
   }
   return analysis;

@@ -16,11 +16,17 @@ inline constexpr uint32_t kMaxTimeBins = 1u << 20;
 inline constexpr uint32_t kMaxHops = 16;
 inline constexpr uint32_t kMaxFeatures = 1u << 22;
 inline constexpr double kMaxCoordinate = 1e15;
+inline constexpr uint32_t kMaxInputs = 16;
+inline constexpr uint32_t kMaxLayerInputs = 64;
+inline constexpr size_t kMaxHyperedges = size_t{1} << 20;
+inline constexpr uint64_t kMaxIncidence = uint64_t{1} << 24;  // (taxel, hyperedge) pairs
 
 struct ModelAnalysis {
-  std::vector<size_t> order;        // layer indices from the input to the output
+  std::vector<size_t> order;        // layer indices, each after every layer it reads
   std::vector<ValueShape> shapes;   // by layer index: what the layer emits
-  ValueShape input_shape;
+  std::vector<ValueShape> input_shapes;  // by model input
+  ValueShape input_shape;           // input_shapes[0]
+  size_t output = 0;                // the output layer's index
 };
 
 Expected<ModelAnalysis> ValidateModel(const Model& model);

@@ -41,8 +41,45 @@ const char* LayerKindName(const LayerKind& kind) {
     const char* operator()(const Flatten&) const { return "flatten"; }
     const char* operator()(const SpikeRate&) const { return "spike_rate"; }
     const char* operator()(const Voting&) const { return "voting"; }
+    const char* operator()(const HypergraphConv&) const { return "hypergraph_conv"; }
+    const char* operator()(const GcnConv&) const { return "gcn_conv"; }
+    const char* operator()(const Relu&) const { return "relu"; }
+    const char* operator()(const Sigmoid&) const { return "sigmoid"; }
+    const char* operator()(const FeatureMaxPool&) const { return "feature_max_pool"; }
+    const char* operator()(const Concat&) const { return "concat"; }
   };
   return std::visit(Namer{}, kind);
+}
+
+bool IsStaticOnly(const LayerKind& kind) {
+  return std::holds_alternative<HypergraphConv>(kind) || std::holds_alternative<GcnConv>(kind) ||
+         std::holds_alternative<Relu>(kind) || std::holds_alternative<Sigmoid>(kind) ||
+         std::holds_alternative<FeatureMaxPool>(kind) || std::holds_alternative<Concat>(kind);
+}
+
+bool IsSpikingOnly(const LayerKind& kind) {
+  return std::holds_alternative<TemporalMaxPool>(kind) || std::holds_alternative<TagConv>(kind) ||
+         std::holds_alternative<BatchNorm>(kind) || std::holds_alternative<Lif>(kind) ||
+         std::holds_alternative<SpikeRate>(kind) || std::holds_alternative<Voting>(kind);
+}
+
+const char* ActivationName(Activation activation) {
+  switch (activation) {
+    case Activation::kNone: return "none";
+    case Activation::kRelu: return "relu";
+    case Activation::kSigmoid: return "sigmoid";
+  }
+  return "?";
+}
+
+const char* PropagationFormName(PropagationForm form) {
+  switch (form) {
+    case PropagationForm::kUnchosen: return "unchosen";
+    case PropagationForm::kFactored: return "factored";
+    case PropagationForm::kSparse: return "sparse";
+    case PropagationForm::kDense: return "dense";
+  }
+  return "?";
 }
 
 }  // namespace taxel::ir

@@ -1,5 +1,7 @@
-// The compiled plan: what the executor runs. A flat chain of steps with every operator
-// precomputed; it knows nothing of the authoring format or the compiler.
+// The compiled plan: what the executor runs. Values are numbered: the plan's inputs first, then
+// one per step (the step's result), so step i defines value inputs.size() + i; every step names
+// its operands by value number, each defined before it (a DAG in topological order). Every
+// operator is precomputed; the plan knows nothing of the authoring format or the compiler.
 #pragma once
 
 #include <cstdint>
@@ -9,16 +11,20 @@
 
 namespace taxel::plan {
 
-// Version 1: first plan format. The executor refuses other versions, naming both.
-inline constexpr uint32_t kPlanVersion = 1;
+// Version 1: first plan format (a chain). Version 2: several inputs, steps with operands,
+// static models with planned buffers. The executor refuses other versions, naming both.
+inline constexpr uint32_t kPlanVersion = 2;
 
+// A per-taxel input [taxels, channels] per time bin (spiking) or per frame (static, time_bins
+// 0), or a feature vector [features] (taxels 0).
 struct InputSpec {
   std::string name;
   uint32_t taxels = 0;
   uint32_t channels = 0;
   uint32_t time_bins = 0;
   bool binary = false;
-  uint32_t width() const { return taxels * channels; }
+  uint32_t features = 0;
+  uint32_t width() const { return taxels != 0 ? taxels * channels : features; }
 };
 
 struct TemporalMaxPoolOp {
@@ -79,26 +85,104 @@ struct VotingOp {
   uint32_t group_size = 0;
 };
 
+// ---- Static (one frame per sample) operators. Each applies its bias, then its epilogue.
+
+enum class Activation : uint32_t { kNone = 0, kRelu = 1, kSigmoid = 2 };
+// What a producer applies to its own result: activation, then a max over groups of
+// `pool_ratio` consecutive features of the last axis.
+struct Epilogue {
+  Activation activation = Activation::kNone;
+  uint32_t pool_ratio = 1;
+};
+
+// A float CSR matrix, rows x cols.
+struct CsrMatrix {
+  uint32_t rows = 0, cols = 0;
+  std::vector<uint32_t> row_begin;  // rows + 1
+  std::vector<uint32_t> column;
+  std::vector<float> value;
+};
+
+enum class PropagationForm : uint32_t { kFactored = 1, kSparse = 2, kDense = 3 };
+const char* PropagationFormName(PropagationForm form);
+
+// Static graph convolution (hypergraph or GCN): out = G (X Theta^T) + bias, then the epilogue,
+// per sample on X [nodes, in_channels]. theta_first: G (X Theta^T), else (G X) Theta^T.
+struct StaticGraphConvOp {
+  uint32_t nodes = 0;
+  uint32_t in_channels = 0;
+  uint32_t out_channels = 0;
+  PropagationForm form = PropagationForm::kSparse;
+  bool theta_first = true;
+  CsrMatrix left, right;       // kFactored: G = left * right
+  CsrMatrix g;                 // kSparse
+  std::vector<float> dense_g;  // kDense: [nodes][nodes]
+  std::vector<float> weight;   // Theta [out][in] (nn.Linear layout)
+  std::vector<float> bias;     // [out] (zeros when the model has none)
+  Epilogue epilogue;
+  uint32_t out_features() const { return out_channels / epilogue.pool_ratio; }
+};
+
+// Static fully connected layer: out = W x + bias, then the epilogue.
+struct FullyConnectedOp {
+  uint32_t in_features = 0;
+  uint32_t out_features = 0;
+  std::vector<float> weight;  // [out][in] (nn.Linear layout)
+  std::vector<float> bias;    // [out]
+  Epilogue epilogue;
+};
+
+struct ActivationOp {
+  Activation activation = Activation::kRelu;
+};
+// Max over groups of `ratio` consecutive values of the last axis, of length `channels`.
+struct FeatureMaxPoolOp {
+  uint32_t channels = 0;
+  uint32_t ratio = 1;
+};
+// Joins its operands along the last axis; rows = the product of the leading axes.
+struct ConcatOp {
+  uint32_t rows = 1;
+};
+
 using Op = std::variant<TemporalMaxPoolOp, GraphConvOp, ChannelAffineOp, LifOp, LinearOp,
-                        SpikeRateOp, VotingOp>;
+                        SpikeRateOp, VotingOp, StaticGraphConvOp, FullyConnectedOp, ActivationOp,
+                        FeatureMaxPoolOp, ConcatOp>;
 const char* OpName(const Op& op);
+bool IsStaticOp(const Op& op);
 
 struct Step {
   std::string name;        // the model layer(s) it came from
   Op op;
-  uint32_t in_width = 0;   // values per time step in
+  uint32_t in_width = 0;   // values per time step in (sum over the operands)
   uint32_t out_width = 0;  // values per time step out (or in the final readout)
   bool binary_input = false;
-  uint32_t time_steps_out = 0;  // 0 for readouts
+  uint32_t time_steps_out = 0;  // 0 for readouts and static steps
+  std::vector<uint32_t> operands;  // value numbers, each below this step's own
+  uint32_t buffer = 0;     // static plans: the buffer its result lives in
 };
 
 struct Plan {
   uint32_t version = kPlanVersion;
   std::string model_name;
   std::string producer;
-  InputSpec input;
+  bool is_static = false;
+  std::vector<InputSpec> inputs;
   std::vector<Step> steps;
-  uint32_t num_outputs() const { return steps.empty() ? 0 : steps.back().out_width; }
+  uint32_t output = 0;  // value number of the result (spiking plans: the last step)
+  // Static plans: per-sample floats of each buffer; steps' results share them (compile-time
+  // memory planning), so the peak is the weights plus these.
+  std::vector<uint32_t> buffer_floats;
+
+  uint32_t num_values() const { return static_cast<uint32_t>(inputs.size() + steps.size()); }
+  // The step that defines value v, or -1 for an input.
+  int64_t StepOf(uint32_t value) const {
+    return value < inputs.size() ? -1 : static_cast<int64_t>(value - inputs.size());
+  }
+  uint32_t ValueWidth(uint32_t value) const {
+    return value < inputs.size() ? inputs[value].width() : steps[value - inputs.size()].out_width;
+  }
+  uint32_t num_outputs() const { return steps.empty() ? 0 : ValueWidth(output); }
 };
 
 }  // namespace taxel::plan

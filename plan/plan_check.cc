@@ -1,4 +1,6 @@
+#include <algorithm>
 #include <string>
+#include <vector>
 
 #include "plan/plan_io.h"
 
@@ -8,6 +10,10 @@ namespace {
 constexpr uint64_t kMaxWidth = uint64_t{1} << 24;
 constexpr uint64_t kMaxTimeBins = uint64_t{1} << 20;
 constexpr uint64_t kMaxScratchFloats = uint64_t{1} << 26;
+constexpr uint64_t kMaxNodes = uint64_t{1} << 20;
+constexpr uint64_t kMaxDenseOperator = uint64_t{1} << 26;
+constexpr uint64_t kMaxBuffers = 4096;
+constexpr uint64_t kMaxBufferFloats = uint64_t{1} << 28;  // per sample, all buffers together
 
 // Steps a 1-D max pool of `window` and `stride` emits from `steps` inputs (0 if none).
 uint64_t PooledSteps(uint64_t steps, uint64_t window, uint64_t stride) {
@@ -98,26 +104,112 @@ struct OpChecker {
     if (op.num_classes == 0 || op.group_size == 0) return Status::Error(where + ": empty voting groups");
     return Width(uint64_t{op.num_classes} * op.group_size, op.num_classes);
   }
+
+  Status CheckEpilogue(const Epilogue& e, uint64_t channels) const {
+    if (e.pool_ratio == 0 || channels % e.pool_ratio != 0) {
+      return Status::Error(where + ": expected a pool ratio that divides " + std::to_string(channels) +
+                           ", found " + std::to_string(e.pool_ratio));
+    }
+    return Status::Ok();
+  }
+  Status CheckCsr(const char* what, const CsrMatrix& m, uint64_t rows, uint64_t cols) const {
+    const std::string at = where + ", " + what;
+    if (m.rows != rows || (cols != 0 && m.cols != cols) || m.cols == 0 || m.cols > kMaxWidth) {
+      return Status::Error(at + ": expected " + std::to_string(rows) + " x " +
+                           (cols ? std::to_string(cols) : std::string("1..") + std::to_string(kMaxWidth)) +
+                           ", found " + std::to_string(m.rows) + " x " + std::to_string(m.cols));
+    }
+    TAXEL_RETURN_IF_ERROR(Size((std::string(what) + " row_begin").c_str(), rows + 1, m.row_begin.size()));
+    TAXEL_RETURN_IF_ERROR(Size((std::string(what) + " value").c_str(), m.column.size(), m.value.size()));
+    if (m.row_begin[0] != 0 || m.row_begin[rows] != m.column.size()) {
+      return Status::Error(at + ": row_begin does not span the column array");
+    }
+    for (uint64_t i = 0; i < rows; ++i) {
+      if (m.row_begin[i] > m.row_begin[i + 1]) return Status::Error(at + ": row_begin decreases");
+    }
+    for (uint32_t c : m.column) {
+      if (c >= m.cols) return Status::Error(at + ": column index " + std::to_string(c) + " out of range");
+    }
+    return Status::Ok();
+  }
+  Status operator()(const StaticGraphConvOp& op) const {
+    const uint64_t n = op.nodes, in = op.in_channels, out = op.out_channels;
+    if (n == 0 || in == 0 || out == 0 || n * in > kMaxWidth || n * out > kMaxWidth || n > kMaxNodes) {
+      return Status::Error(where + ": expected 1.." + std::to_string(kMaxNodes) + " nodes and nodes*channels <= " +
+                           std::to_string(kMaxWidth) + ", found " + std::to_string(n) + " nodes, " +
+                           std::to_string(in) + " -> " + std::to_string(out) + " channels");
+    }
+    TAXEL_RETURN_IF_ERROR(CheckEpilogue(op.epilogue, out));
+    TAXEL_RETURN_IF_ERROR(Width(n * in, n * (out / op.epilogue.pool_ratio)));
+    TAXEL_RETURN_IF_ERROR(Size("weight", in * out, op.weight.size()));
+    TAXEL_RETURN_IF_ERROR(Size("bias", out, op.bias.size()));
+    switch (op.form) {
+      case PropagationForm::kFactored:
+        TAXEL_RETURN_IF_ERROR(CheckCsr("left factor", op.left, n, 0));
+        return CheckCsr("right factor", op.right, op.left.cols, n);
+      case PropagationForm::kSparse:
+        return CheckCsr("operator", op.g, n, n);
+      case PropagationForm::kDense:
+        if (n * n > kMaxDenseOperator) {
+          return Status::Error(where + ": expected a dense operator of at most " + std::to_string(kMaxDenseOperator) +
+                               " values, found " + std::to_string(n) + " x " + std::to_string(n));
+        }
+        return Size("dense operator", n * n, op.dense_g.size());
+    }
+    return Status::Error(where + ": unknown propagation form");
+  }
+  Status operator()(const FullyConnectedOp& op) const {
+    if (op.in_features == 0 || op.out_features == 0 || op.out_features > kMaxWidth) {
+      return Status::Error(where + ": expected 1.." + std::to_string(kMaxWidth) + " features, found " +
+                           std::to_string(op.in_features) + " -> " + std::to_string(op.out_features));
+    }
+    TAXEL_RETURN_IF_ERROR(CheckEpilogue(op.epilogue, op.out_features));
+    TAXEL_RETURN_IF_ERROR(Width(op.in_features, op.out_features / op.epilogue.pool_ratio));
+    TAXEL_RETURN_IF_ERROR(Size("weight", uint64_t{op.in_features} * op.out_features, op.weight.size()));
+    return Size("bias", op.out_features, op.bias.size());
+  }
+  Status operator()(const ActivationOp&) const { return Width(step.in_width, step.in_width); }
+  Status operator()(const FeatureMaxPoolOp& op) const {
+    if (op.channels == 0 || op.ratio == 0 || op.channels % op.ratio != 0 || step.in_width % op.channels != 0) {
+      return Status::Error(where + ": expected a ratio dividing the channels, which divide the width " +
+                           std::to_string(step.in_width) + ", found ratio " + std::to_string(op.ratio) +
+                           ", channels " + std::to_string(op.channels));
+    }
+    return Width(step.in_width, step.in_width / op.ratio);
+  }
+  Status operator()(const ConcatOp& op) const {
+    if (op.rows == 0) return Status::Error(where + ": expected rows >= 1, found 0");
+    return Width(step.in_width, step.in_width);
+  }
 };
 
 }  // namespace
 
-Status CheckPlan(const Plan& plan, const std::string& name) {
-  const uint64_t input_width = uint64_t{plan.input.taxels} * plan.input.channels;
-  if (input_width == 0 || input_width > kMaxWidth || plan.input.time_bins == 0 ||
-      plan.input.time_bins > kMaxTimeBins) {
+Status CheckSpikingPlan(const Plan& plan, const std::string& name) {
+  if (plan.inputs.size() != 1) {
+    return Status::Error(name + ": expected one input for a spiking plan, found " + std::to_string(plan.inputs.size()));
+  }
+  const InputSpec& input = plan.inputs[0];
+  const uint64_t input_width = uint64_t{input.taxels} * input.channels;
+  if (input_width == 0 || input_width > kMaxWidth || input.time_bins == 0 || input.features != 0 ||
+      input.time_bins > kMaxTimeBins) {
     return Status::Error(name + ": expected an input of 1.." + std::to_string(kMaxWidth) +
                          " values per bin and 1.." + std::to_string(kMaxTimeBins) + " bins, found " +
-                         std::to_string(plan.input.taxels) + " taxels x " + std::to_string(plan.input.channels) +
-                         " channels x " + std::to_string(plan.input.time_bins) + " bins");
+                         std::to_string(input.taxels) + " taxels x " + std::to_string(input.channels) +
+                         " channels x " + std::to_string(input.time_bins) + " bins");
   }
   if (plan.steps.empty()) return Status::Error(name + ": expected at least one step, found none");
-  uint64_t width = input_width, time_steps = plan.input.time_bins;
-  bool binary = plan.input.binary, has_time = true;
+  if (!plan.buffer_floats.empty()) {
+    return Status::Error(name + ": expected no planned buffers in a spiking plan, found " +
+                         std::to_string(plan.buffer_floats.size()));
+  }
+  uint64_t width = input_width, time_steps = input.time_bins;
+  bool binary = input.binary, has_time = true;
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     const Step& step = plan.steps[i];
     const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
                               OpName(step.op) + ")";
+    if (IsStaticOp(step.op)) return Status::Error(where + ": expected a spiking-plan op, found a static one");
     if (step.in_width != width) {
       return Status::Error(where + ": expected input width " + std::to_string(width) +
                            " (previous step's output), found " + std::to_string(step.in_width));
@@ -153,6 +245,12 @@ Status CheckPlan(const Plan& plan, const std::string& name) {
       return Status::Error(where + ": expected " + std::to_string(steps_out) + " output time steps, found " +
                            std::to_string(step.time_steps_out));
     }
+    // The stream runs spiking steps as a chain: each reads the value just before it.
+    if (step.operands != std::vector<uint32_t>{static_cast<uint32_t>(i)}) {
+      return Status::Error(where + ": expected the one operand " + std::to_string(i) +
+                           " (the value before it), found " + std::to_string(step.operands.size()) + " operands" +
+                           (step.operands.empty() ? "" : ", first " + std::to_string(step.operands[0])));
+    }
     width = step.out_width;
     time_steps = steps_out;
     if (readout) has_time = false;
@@ -166,7 +264,102 @@ Status CheckPlan(const Plan& plan, const std::string& name) {
     return Status::Error(name + ": expected the last step '" + plan.steps.back().name +
                          "' to be a readout (spike_rate or voting), found " + OpName(plan.steps.back().op));
   }
+  if (plan.output != plan.num_values() - 1) {
+    return Status::Error(name + ": expected the output to be the last step's value " +
+                         std::to_string(plan.num_values() - 1) + ", found " + std::to_string(plan.output));
+  }
   return Status::Ok();
+}
+
+Status CheckStaticPlan(const Plan& plan, const std::string& name) {
+  if (plan.inputs.empty() || plan.inputs.size() > 16) {
+    return Status::Error(name + ": expected 1..16 inputs, found " + std::to_string(plan.inputs.size()));
+  }
+  for (size_t i = 0; i < plan.inputs.size(); ++i) {
+    const InputSpec& in = plan.inputs[i];
+    const uint64_t width = in.taxels != 0 ? uint64_t{in.taxels} * in.channels : in.features;
+    if (width == 0 || width > kMaxWidth || in.time_bins != 0 || (in.taxels != 0 && in.features != 0) || in.binary) {
+      return Status::Error(name + ": input " + std::to_string(i) + " '" + in.name + "': expected 1.." +
+                           std::to_string(kMaxWidth) + " real values per frame and no time bins, found " +
+                           std::to_string(in.taxels) + " taxels x " + std::to_string(in.channels) + " channels, " +
+                           std::to_string(in.features) + " features, " + std::to_string(in.time_bins) + " bins" +
+                           (in.binary ? ", binary" : ""));
+    }
+  }
+  if (plan.steps.empty()) return Status::Error(name + ": expected at least one step, found none");
+  if (plan.buffer_floats.empty() || plan.buffer_floats.size() > kMaxBuffers) {
+    return Status::Error(name + ": expected 1.." + std::to_string(kMaxBuffers) + " buffers, found " +
+                         std::to_string(plan.buffer_floats.size()));
+  }
+  uint64_t total = 0;
+  for (uint32_t f : plan.buffer_floats) total += f;
+  if (total > kMaxBufferFloats) {
+    return Status::Error(name + ": expected at most " + std::to_string(kMaxBufferFloats) +
+                         " buffer floats per sample, found " + std::to_string(total));
+  }
+  const uint32_t inputs = static_cast<uint32_t>(plan.inputs.size());
+  if (plan.output < inputs || plan.output >= plan.num_values()) {
+    return Status::Error(name + ": expected the output to be a step's value (" + std::to_string(inputs) + ".." +
+                         std::to_string(plan.num_values() - 1) + "), found " + std::to_string(plan.output));
+  }
+  // Where each value is read last; the output is needed to the end.
+  std::vector<uint64_t> last_use(plan.num_values(), 0);
+  last_use[plan.output] = plan.steps.size();
+  std::vector<int64_t> owner(plan.buffer_floats.size(), -1);  // value held by each buffer
+  for (size_t i = 0; i < plan.steps.size(); ++i) {
+    const Step& step = plan.steps[i];
+    const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
+                              OpName(step.op) + ")";
+    if (!IsStaticOp(step.op)) return Status::Error(where + ": expected a static-plan op, found a spiking one");
+    const bool concat = std::holds_alternative<ConcatOp>(step.op);
+    if (step.operands.empty() || step.operands.size() > 64 || (!concat && step.operands.size() != 1)) {
+      return Status::Error(where + ": expected " + (concat ? "1..64 operands" : "one operand") + ", found " +
+                           std::to_string(step.operands.size()));
+    }
+    uint64_t in_width = 0;
+    for (uint32_t v : step.operands) {
+      if (v >= inputs + i) {
+        return Status::Error(where + ": expected operands defined before it (values below " +
+                             std::to_string(inputs + i) + "), found " + std::to_string(v));
+      }
+      in_width += plan.ValueWidth(v);
+      last_use[v] = std::max<uint64_t>(last_use[v], i);
+      if (concat && plan.ValueWidth(v) % std::get<ConcatOp>(step.op).rows != 0) {
+        return Status::Error(where + ": operand " + std::to_string(v) + " of width " +
+                             std::to_string(plan.ValueWidth(v)) + " does not split into the concat's rows");
+      }
+    }
+    if (step.in_width != in_width) {
+      return Status::Error(where + ": expected input width " + std::to_string(in_width) +
+                           " (its operands' widths), found " + std::to_string(step.in_width));
+    }
+    if (step.out_width == 0 || step.out_width > kMaxWidth || step.binary_input || step.time_steps_out != 0) {
+      return Status::Error(where + ": expected an output width of 1.." + std::to_string(kMaxWidth) +
+                           ", real values and no time steps, found width " + std::to_string(step.out_width));
+    }
+    TAXEL_RETURN_IF_ERROR(std::visit(OpChecker{step, where, 0}, step.op));
+    if (step.buffer >= plan.buffer_floats.size() || plan.buffer_floats[step.buffer] < step.out_width) {
+      return Status::Error(where + ": expected a buffer below " + std::to_string(plan.buffer_floats.size()) +
+                           " holding at least " + std::to_string(step.out_width) + " floats, found buffer " +
+                           std::to_string(step.buffer));
+    }
+  }
+  // Replay the buffer assignment: no step may overwrite a value that is still to be read.
+  for (size_t i = 0; i < plan.steps.size(); ++i) {
+    const Step& step = plan.steps[i];
+    const int64_t previous = owner[step.buffer];
+    if (previous >= 0 && last_use[previous] >= i) {
+      return Status::Error(name + ": step " + std::to_string(i) + " '" + step.name + "' writes buffer " +
+                           std::to_string(step.buffer) + ", which holds value " + std::to_string(previous) +
+                           " still read by step " + std::to_string(last_use[previous]));
+    }
+    owner[step.buffer] = inputs + static_cast<int64_t>(i);
+  }
+  return Status::Ok();
+}
+
+Status CheckPlan(const Plan& plan, const std::string& name) {
+  return plan.is_static ? CheckStaticPlan(plan, name) : CheckSpikingPlan(plan, name);
 }
 
 }  // namespace taxel::plan

@@ -12,7 +12,8 @@ constexpr char kMagic[8] = {'T', 'A', 'X', 'E', 'L', 'P', 'L', 'N'};
 // Op tags in the file; never renumber, only append.
 enum class Tag : uint32_t {
   kTemporalMaxPool = 1, kGraphConv = 2, kChannelAffine = 3, kLif = 4, kLinear = 5,
-  kSpikeRate = 6, kVoting = 7,
+  kSpikeRate = 6, kVoting = 7, kStaticGraphConv = 8, kFullyConnected = 9, kActivation = 10,
+  kFeatureMaxPool = 11, kConcat = 12,
 };
 
 class Writer {
@@ -88,8 +89,69 @@ class Reader {
   std::string error_;
 };
 
+void WriteEpilogue(Writer& w, const Epilogue& e) {
+  w.U32(static_cast<uint32_t>(e.activation));
+  w.U32(e.pool_ratio);
+}
+void WriteCsr(Writer& w, const CsrMatrix& m) {
+  w.U32(m.rows);
+  w.U32(m.cols);
+  w.Vec(m.row_begin);
+  w.Vec(m.column);
+  w.Vec(m.value);
+}
+bool ReadActivation(Reader& r, Activation& a) {
+  uint32_t v = 0;
+  if (!r.U32(v, "activation")) return false;
+  if (v > 2) return r.Fail("expected an activation 0..2, found " + std::to_string(v));
+  a = static_cast<Activation>(v);
+  return true;
+}
+bool ReadEpilogue(Reader& r, Epilogue& e) {
+  return ReadActivation(r, e.activation) && r.U32(e.pool_ratio, "pool ratio");
+}
+bool ReadCsr(Reader& r, CsrMatrix& m) {
+  return r.U32(m.rows, "rows") && r.U32(m.cols, "cols") && r.Vec(m.row_begin, "row_begin") &&
+         r.Vec(m.column, "column") && r.Vec(m.value, "value");
+}
+
 struct OpWriter {
   Writer& w;
+  void operator()(const StaticGraphConvOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kStaticGraphConv));
+    for (uint32_t v : {op.nodes, op.in_channels, op.out_channels, static_cast<uint32_t>(op.form),
+                       op.theta_first ? 1u : 0u}) {
+      w.U32(v);
+    }
+    WriteCsr(w, op.left);
+    WriteCsr(w, op.right);
+    WriteCsr(w, op.g);
+    w.Vec(op.dense_g);
+    w.Vec(op.weight);
+    w.Vec(op.bias);
+    WriteEpilogue(w, op.epilogue);
+  }
+  void operator()(const FullyConnectedOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kFullyConnected));
+    w.U32(op.in_features);
+    w.U32(op.out_features);
+    w.Vec(op.weight);
+    w.Vec(op.bias);
+    WriteEpilogue(w, op.epilogue);
+  }
+  void operator()(const ActivationOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kActivation));
+    w.U32(static_cast<uint32_t>(op.activation));
+  }
+  void operator()(const FeatureMaxPoolOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kFeatureMaxPool));
+    w.U32(op.channels);
+    w.U32(op.ratio);
+  }
+  void operator()(const ConcatOp& op) {
+    w.U32(static_cast<uint32_t>(Tag::kConcat));
+    w.U32(op.rows);
+  }
   void operator()(const TemporalMaxPoolOp& op) {
     w.U32(static_cast<uint32_t>(Tag::kTemporalMaxPool));
     w.U32(op.window);
@@ -203,8 +265,51 @@ bool ReadOp(Reader& r, Op& op) {
       op = v;
       return true;
     }
+    case Tag::kStaticGraphConv: {
+      StaticGraphConvOp c;
+      uint32_t form = 0, theta_first = 0;
+      if (!r.U32(c.nodes, "nodes") || !r.U32(c.in_channels, "in_channels") ||
+          !r.U32(c.out_channels, "out_channels") || !r.U32(form, "propagation form") ||
+          !r.U32(theta_first, "theta_first") || !ReadCsr(r, c.left) || !ReadCsr(r, c.right) ||
+          !ReadCsr(r, c.g) || !r.Vec(c.dense_g, "dense_g") || !r.Vec(c.weight, "weight") ||
+          !r.Vec(c.bias, "bias") || !ReadEpilogue(r, c.epilogue)) {
+        return false;
+      }
+      if (form < 1 || form > 3) return r.Fail("expected a propagation form 1..3, found " + std::to_string(form));
+      c.form = static_cast<PropagationForm>(form);
+      c.theta_first = theta_first != 0;
+      op = std::move(c);
+      return true;
+    }
+    case Tag::kFullyConnected: {
+      FullyConnectedOp f;
+      if (!r.U32(f.in_features, "in_features") || !r.U32(f.out_features, "out_features") ||
+          !r.Vec(f.weight, "weight") || !r.Vec(f.bias, "bias") || !ReadEpilogue(r, f.epilogue)) {
+        return false;
+      }
+      op = std::move(f);
+      return true;
+    }
+    case Tag::kActivation: {
+      ActivationOp a;
+      if (!ReadActivation(r, a.activation)) return false;
+      op = a;
+      return true;
+    }
+    case Tag::kFeatureMaxPool: {
+      FeatureMaxPoolOp f;
+      if (!r.U32(f.channels, "channels") || !r.U32(f.ratio, "ratio")) return false;
+      op = f;
+      return true;
+    }
+    case Tag::kConcat: {
+      ConcatOp c;
+      if (!r.U32(c.rows, "rows")) return false;
+      op = c;
+      return true;
+    }
   }
-  return r.Fail("expected an op tag 1..7, found " + std::to_string(tag));
+  return r.Fail("expected an op tag 1..12, found " + std::to_string(tag));
 }
 
 }  // namespace
@@ -229,8 +334,30 @@ const char* OpName(const Op& op) {
     const char* operator()(const LinearOp&) const { return "linear"; }
     const char* operator()(const SpikeRateOp&) const { return "spike_rate"; }
     const char* operator()(const VotingOp&) const { return "voting"; }
+    const char* operator()(const StaticGraphConvOp&) const { return "static_graph_conv"; }
+    const char* operator()(const FullyConnectedOp&) const { return "fully_connected"; }
+    const char* operator()(const ActivationOp& a) const {
+      return a.activation == Activation::kSigmoid ? "sigmoid" : a.activation == Activation::kRelu ? "relu" : "identity";
+    }
+    const char* operator()(const FeatureMaxPoolOp&) const { return "feature_max_pool"; }
+    const char* operator()(const ConcatOp&) const { return "concat"; }
   };
   return std::visit(Namer{}, op);
+}
+
+bool IsStaticOp(const Op& op) {
+  return std::holds_alternative<StaticGraphConvOp>(op) || std::holds_alternative<FullyConnectedOp>(op) ||
+         std::holds_alternative<ActivationOp>(op) || std::holds_alternative<FeatureMaxPoolOp>(op) ||
+         std::holds_alternative<ConcatOp>(op);
+}
+
+const char* PropagationFormName(PropagationForm form) {
+  switch (form) {
+    case PropagationForm::kFactored: return "factored";
+    case PropagationForm::kSparse: return "sparse";
+    case PropagationForm::kDense: return "dense";
+  }
+  return "?";
 }
 
 std::string SerializePlan(const Plan& plan) {
@@ -239,20 +366,29 @@ std::string SerializePlan(const Plan& plan) {
   w.U32(plan.version);
   w.Str(plan.model_name);
   w.Str(plan.producer);
-  w.Str(plan.input.name);
-  w.U32(plan.input.taxels);
-  w.U32(plan.input.channels);
-  w.U32(plan.input.time_bins);
-  w.U32(plan.input.binary ? 1 : 0);
+  w.U32(plan.is_static ? 1 : 0);
+  w.U32(static_cast<uint32_t>(plan.inputs.size()));
+  for (const InputSpec& in : plan.inputs) {
+    w.Str(in.name);
+    w.U32(in.taxels);
+    w.U32(in.channels);
+    w.U32(in.time_bins);
+    w.U32(in.features);
+    w.U32(in.binary ? 1 : 0);
+  }
   w.U32(static_cast<uint32_t>(plan.steps.size()));
   for (const Step& step : plan.steps) {
     w.Str(step.name);
+    w.Vec(step.operands);
     w.U32(step.in_width);
     w.U32(step.out_width);
     w.U32(step.binary_input ? 1 : 0);
     w.U32(step.time_steps_out);
+    w.U32(step.buffer);
     std::visit(OpWriter{w}, step.op);
   }
+  w.U32(plan.output);
+  w.Vec(plan.buffer_floats);
   return out + w.Take();
 }
 
@@ -268,27 +404,40 @@ Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name
                          ", this executor reads version " + std::to_string(kPlanVersion) +
                          "; compile the model again with this taxel");
   }
-  uint32_t binary = 0, count = 0;
+  uint32_t is_static = 0, input_count = 0, count = 0;
   if (!r.Str(plan.model_name, "model name") || !r.Str(plan.producer, "producer") ||
-      !r.Str(plan.input.name, "input name") || !r.U32(plan.input.taxels, "taxels") ||
-      !r.U32(plan.input.channels, "channels") || !r.U32(plan.input.time_bins, "time bins") ||
-      !r.U32(binary, "input kind") || !r.U32(count, "step count")) {
+      !r.U32(is_static, "static flag") || !r.U32(input_count, "input count")) {
     return Status::Error(r.error());
   }
-  plan.input.binary = binary != 0;
+  plan.is_static = is_static != 0;
+  if (input_count > 16) return Status::Error(name + ": expected at most 16 inputs, found " + std::to_string(input_count));
+  for (uint32_t i = 0; i < input_count; ++i) {
+    InputSpec in;
+    uint32_t binary = 0;
+    if (!r.Str(in.name, "input name") || !r.U32(in.taxels, "taxels") || !r.U32(in.channels, "channels") ||
+        !r.U32(in.time_bins, "time bins") || !r.U32(in.features, "features") || !r.U32(binary, "input kind")) {
+      return Status::Error(r.error());
+    }
+    in.binary = binary != 0;
+    plan.inputs.push_back(std::move(in));
+  }
+  if (!r.U32(count, "step count")) return Status::Error(r.error());
   if (count > 4096) return Status::Error(name + ": expected at most 4096 steps, found " + std::to_string(count));
   for (uint32_t i = 0; i < count; ++i) {
     Step step;
     uint32_t step_binary = 0;
-    if (!r.Str(step.name, "step name") || !r.U32(step.in_width, "in width") ||
+    if (!r.Str(step.name, "step name") || !r.Vec(step.operands, "operands") || !r.U32(step.in_width, "in width") ||
         !r.U32(step.out_width, "out width") || !r.U32(step_binary, "binary flag") ||
-        !r.U32(step.time_steps_out, "time steps") || !ReadOp(r, step.op)) {
+        !r.U32(step.time_steps_out, "time steps") || !r.U32(step.buffer, "buffer") || !ReadOp(r, step.op)) {
       return Status::Error(r.error());
     }
     step.binary_input = step_binary != 0;
     plan.steps.push_back(std::move(step));
   }
-  if (!r.at_end()) return Status::Error(name + ": unexpected bytes after the last step");
+  if (!r.U32(plan.output, "output value") || !r.Vec(plan.buffer_floats, "buffer sizes")) {
+    return Status::Error(r.error());
+  }
+  if (!r.at_end()) return Status::Error(name + ": unexpected bytes after the buffer sizes");
   return plan;
 }
 

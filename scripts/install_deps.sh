@@ -2,7 +2,8 @@
 # Installs what taxel needs to build and test on Debian 12, if anything is missing.
 set -euo pipefail
 packages=(cmake g++ make libsuitesparse-dev libprotobuf-dev protobuf-compiler
-          libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev)
+          libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
+          libeigen3-dev zlib1g-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -134,7 +134,7 @@ TEST_P(GoldenParity, StreamingMatchesBatch) {
   auto expected = SafetensorsFile::Open(dir + "/expected.safetensors");
   ASSERT_TRUE(expected.ok());
   executor::Executor exec = CompileThroughPlanFile(c, variant.options);
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   const std::vector<size_t> lifs = LifSteps(exec.plan());
 
   executor::Stream stream = exec.NewStream();

@@ -54,7 +54,7 @@ TEST_P(RealData, BatchStreamingAndThreadsAgreeOnEverySample) {
   EXPECT_EQ(a->predictions, b->predictions);
 
   executor::Stream stream = exec.NewStream();
-  const uint32_t width = exec.plan().input.width(), t_bins = exec.plan().input.time_bins;
+  const uint32_t width = exec.plan().inputs[0].width(), t_bins = exec.plan().inputs[0].time_bins;
   std::vector<float> bin(width);
   size_t mismatches = 0;
   for (int64_t s = 0; s < samples.shape[0]; ++s) {

@@ -80,7 +80,7 @@ class ModelBuilder {
     model_.sensor.name = "test sensor";
     model_.sensor.num_taxels = taxels;
     model_.sensor.graph = RingWithChords(taxels);
-    model_.input = ir::Input{"events", taxels, channels, time_bins, binary, true};
+    model_.inputs = {ir::Input{"events", taxels, channels, time_bins, binary, true}};
     last_ = "events";
   }
 
@@ -128,7 +128,7 @@ class ModelBuilder {
     return Add(name, ir::Lif{decay, threshold, reset});
   }
   ModelBuilder& Flatten(const std::string& name) {
-    features_ = model_.input.taxels * channels_;
+    features_ = model_.inputs[0].taxels * channels_;
     return Add(name, ir::Flatten{});
   }
   // Weights uniform in +-2/sqrt(in): currents of order 1 for inputs of order 1.
@@ -153,7 +153,7 @@ class ModelBuilder {
 
  private:
   ModelBuilder& Add(const std::string& name, ir::LayerKind kind) {
-    model_.layers.push_back(ir::Layer{name, last_, std::move(kind)});
+    model_.layers.push_back(ir::Layer{name, {last_}, std::move(kind)});
     last_ = name;
     return *this;
   }
@@ -215,7 +215,7 @@ inline executor::BatchResult RunTraced(const executor::Executor& exec, const std
   executor::BatchOptions options;
   options.trace = true;
   options.threads = threads;
-  return Must(exec.RunBatch(input.data(), BatchShape(exec.plan().input, batch), options), "run");
+  return Must(exec.RunBatch(input.data(), BatchShape(exec.plan().inputs[0], batch), options), "run");
 }
 
 inline std::vector<size_t> LifSteps(const plan::Plan& plan) {

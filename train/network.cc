@@ -27,8 +27,8 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;
   if (options.threads > 1) net->pool_ = std::make_unique<WorkerPool>(options.threads);
-  net->binary_input_ = model.input.binary;
-  net->sample_shape_ = {model.input.taxels, model.input.channels, model.input.time_bins};
+  net->binary_input_ = model.inputs[0].binary;
+  net->sample_shape_ = {model.inputs[0].taxels, model.inputs[0].channels, model.inputs[0].time_bins};
   const std::string where = model.source_path.empty() ? "model" : model.source_path;
   for (const ir::Layer& layer : graph.layers) {
     if (std::holds_alternative<ir::Voting>(layer.kind)) {

@@ -111,7 +111,7 @@ TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
   const Outcome p = Taxel("inspect " + plan + " --json");
   ASSERT_EQ(p.exit_code, 0) << p.output;
   const nlohmann::json j = nlohmann::json::parse(p.output);
-  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["version"], 2);
   EXPECT_EQ(j["steps"][0]["in_width"], 78);
   // Parameter count of the model, against the weights file itself.
   const Outcome m = Taxel("inspect " + Model() + " --json");
@@ -173,7 +173,7 @@ TEST_F(CliTest, BadInputGivesAClearErrorAndExitOne) {
   o = Taxel("compile " + Path("newer.pbtxt"));
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.output.find("version 7"), std::string::npos) << o.output;
-  EXPECT_NE(o.output.find("up to version 1"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("up to version 2"), std::string::npos) << o.output;
 
   std::ofstream(Path("garbage.plan")) << "not a plan";
   o = Taxel("run " + Path("garbage.plan") + " " + Path("x.npy"));

@@ -144,7 +144,7 @@ std::vector<OrderRun> RunEachOrder(const ir::Model& model, const std::vector<ir:
     compiler::CompileOptions options;
     options.force_conv_order = order;
     const executor::Executor exec = testing::MakeExecutor(model, options);
-    const std::vector<float> input = testing::RandomInput(exec.plan().input, batch, seed);
+    const std::vector<float> input = testing::RandomInput(exec.plan().inputs[0], batch, seed);
     runs.push_back({order, exec.plan(), testing::RunTraced(exec, input, batch)});
   }
   return runs;

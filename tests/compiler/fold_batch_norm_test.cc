@@ -24,7 +24,7 @@ ir::Model ConvBnModel(uint32_t seed = 7) {
 TEST(FoldBatchNormPass, IrBeforeAndAfter) {
   ir::Model model = ConvBnModel();
   ASSERT_NE(FindLayer<ir::BatchNorm>(model), nullptr);
-  EXPECT_EQ(LayerNamed(model, "spike1")->input, "bn1");
+  EXPECT_EQ(LayerNamed(model, "spike1")->inputs[0], "bn1");
   const size_t layers = model.layers.size();
 
   compiler::PassLog log;
@@ -34,7 +34,7 @@ TEST(FoldBatchNormPass, IrBeforeAndAfter) {
   const ir::TagConv* conv = FindLayer<ir::TagConv>(model);
   ASSERT_NE(conv, nullptr);
   EXPECT_TRUE(conv->folded_batch_norm);
-  EXPECT_EQ(LayerNamed(model, "spike1")->input, "conv1") << "the LIF reads the conv directly";
+  EXPECT_EQ(LayerNamed(model, "spike1")->inputs[0], "conv1") << "the LIF reads the conv directly";
   ASSERT_TRUE(ir::ValidateModel(model).ok());
   ASSERT_EQ(log.size(), 1u);
   EXPECT_EQ(log[0], "fold_batch_norm: bn1 folded into conv1");
@@ -110,7 +110,7 @@ TEST(FoldBatchNorm, OutputsWithAndWithoutThePassAgree) {
     ASSERT_EQ(unfolded.plan().steps.size(), folded.plan().steps.size() + 1);
 
     const uint32_t batch = 4;
-    const std::vector<float> input = testing::RandomInput(folded.plan().input, batch, seed + 100);
+    const std::vector<float> input = testing::RandomInput(folded.plan().inputs[0], batch, seed + 100);
     const executor::BatchResult a = testing::RunTraced(folded, input, batch);
     const executor::BatchResult b = testing::RunTraced(unfolded, input, batch);
 

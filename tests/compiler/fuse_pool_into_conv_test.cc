@@ -28,7 +28,7 @@ uint32_t PooledSteps(uint32_t t, uint32_t window, uint32_t stride) { return (t -
 
 TEST(FusePoolIntoConvPass, IrBeforeAndAfter) {
   ir::Model model = PoolConvModel(true);
-  EXPECT_EQ(LayerNamed(model, "conv1")->input, "compress");
+  EXPECT_EQ(LayerNamed(model, "conv1")->inputs[0], "compress");
   compiler::PassLog log;
   ASSERT_TRUE(compiler::FusePoolIntoConv(model, log).ok());
   EXPECT_EQ(FindLayer<ir::TemporalMaxPool>(model), nullptr) << "the pool layer is still there";
@@ -36,7 +36,7 @@ TEST(FusePoolIntoConvPass, IrBeforeAndAfter) {
   ASSERT_TRUE(conv && conv->fused_input_pool);
   EXPECT_EQ(conv->fused_input_pool->window, 5u);
   EXPECT_EQ(conv->fused_input_pool->stride, 2u);
-  EXPECT_EQ(LayerNamed(model, "conv1")->input, model.input.name) << "the conv reads the input";
+  EXPECT_EQ(LayerNamed(model, "conv1")->inputs[0], model.inputs[0].name) << "the conv reads the input";
   ASSERT_TRUE(ir::ValidateModel(model).ok());
   ASSERT_EQ(log.size(), 1u);
   EXPECT_EQ(log[0], "fuse_pool_into_conv: compress (window 5, stride 2) fused into conv1");
@@ -52,7 +52,7 @@ TEST(FusePoolIntoConvPass, OnlyThePoolRightBeforeTheConvIsFused) {
   ASSERT_TRUE(compiler::FusePoolIntoConv(model, log).ok());
   ASSERT_NE(LayerNamed(model, "pool_a"), nullptr);
   EXPECT_EQ(LayerNamed(model, "pool_b"), nullptr);
-  EXPECT_EQ(LayerNamed(model, "conv1")->input, "pool_a");
+  EXPECT_EQ(LayerNamed(model, "conv1")->inputs[0], "pool_a");
   EXPECT_EQ(FindLayer<ir::TagConv>(model)->fused_input_pool->window, 5u);
   EXPECT_TRUE(ir::ValidateModel(model).ok());
 }
@@ -81,7 +81,7 @@ TEST(FusePoolIntoConv, ConvRunsOncePerPooledStep) {
     const executor::Executor exec = testing::MakeExecutor(PoolConvModel(true, 23, 5, 2), options);
     const size_t conv = testing::FirstStep<plan::GraphConvOp>(exec.plan());
     executor::Stream stream = exec.NewStream();
-    std::vector<float> bin(exec.plan().input.width(), 1.f);
+    std::vector<float> bin(exec.plan().inputs[0].width(), 1.f);
     std::vector<uint32_t> ran_at;
     for (uint32_t t = 0; t < 23; ++t) {
       ASSERT_TRUE(stream.Push(bin.data(), bin.size()).ok());
@@ -103,7 +103,7 @@ Runs RunBothWays(const ir::Model& model, ir::ConvOrder order, uint32_t batch, ui
   unfused_options.fuse_pool_into_conv = false;
   const executor::Executor fused = testing::MakeExecutor(model, fused_options);
   const executor::Executor unfused = testing::MakeExecutor(model, unfused_options);
-  const std::vector<float> input = testing::RandomInput(fused.plan().input, batch, seed);
+  const std::vector<float> input = testing::RandomInput(fused.plan().inputs[0], batch, seed);
   return {testing::RunTraced(fused, input, batch), testing::RunTraced(unfused, input, batch), fused.plan(),
           unfused.plan()};
 }

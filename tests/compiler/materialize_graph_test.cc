@@ -255,7 +255,7 @@ TEST(MaterializeGraphPass, MstRuleAgainstTheReferenceEdgeList) {
   }
   auto a = Must(executor::Executor::Create(from_rule.plan));
   auto b = Must(executor::Executor::Create(from_list.plan));
-  const std::vector<float> input = testing::RandomInput(a.plan().input, 3, 11);
+  const std::vector<float> input = testing::RandomInput(a.plan().inputs[0], 3, 11);
   EXPECT_EQ(testing::RunTraced(a, input, 3).scores, testing::RunTraced(b, input, 3).scores);
 }
 

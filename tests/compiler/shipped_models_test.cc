@@ -59,7 +59,7 @@ TEST_P(ShippedModels, CompileWithTheirArchitecture) {
   ASSERT_TRUE(WriteSafetensors(weights, RandomWeights(m.classes, m.pooled)).ok());
   auto model = ir::ImportModelFile(path, {weights});
   ASSERT_TRUE(model.ok()) << model.status().message();
-  EXPECT_EQ(model->input.time_bins, m.time_bins);
+  EXPECT_EQ(model->inputs[0].time_bins, m.time_bins);
   EXPECT_TRUE(std::holds_alternative<ir::EdgeList>(model->sensor.graph));
   auto analysis = ir::ValidateModel(*model);
   ASSERT_TRUE(analysis.ok()) << analysis.status().message();

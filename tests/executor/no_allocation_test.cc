@@ -53,7 +53,7 @@ TEST_P(NoAllocationPerStep, PushAndScoresNeverAllocate) {
   ASSERT_TRUE(compiled.ok()) << compiled.status().message();
   auto exec = executor::Executor::Create(std::move(compiled->plan));
   ASSERT_TRUE(exec.ok());
-  const uint32_t width = exec->plan().input.width(), t_bins = exec->plan().input.time_bins;
+  const uint32_t width = exec->plan().inputs[0].width(), t_bins = exec->plan().inputs[0].time_bins;
   std::vector<float> bins(size_t{width} * t_bins);
   for (uint32_t i = 0; i < width; ++i) {
     for (uint32_t t = 0; t < t_bins; ++t) bins[size_t{t} * width + i] = input->data[size_t{i} * t_bins + t];

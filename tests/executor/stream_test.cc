@@ -59,7 +59,7 @@ bool Contains(const std::string& text, const std::string& part) { return text.fi
 
 TEST(StreamPush, WrongSizeIsRefusedWithoutChangingState) {
   const Executor exec = Network();
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   const std::vector<float> input = testing::RandomInput(in, 1, 3);
   Stream stream = exec.NewStream(), clean = exec.NewStream();
   Feed(stream, in, input, 0, 0, 9);
@@ -80,7 +80,7 @@ TEST(StreamPush, WrongSizeIsRefusedWithoutChangingState) {
 
 TEST(StreamPush, NonBinaryValueOnABinaryModelIsRefusedWithoutChangingState) {
   const Executor exec = Network();
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   const std::vector<float> input = testing::RandomInput(in, 1, 4);
   Stream stream = exec.NewStream(), clean = exec.NewStream();
   Feed(stream, in, input, 0, 0, 2);
@@ -102,7 +102,7 @@ TEST(StreamPush, NonBinaryValueOnABinaryModelIsRefusedWithoutChangingState) {
 TEST(StreamPush, RealValuedModelTakesAnyValue) {
   const Executor exec = Network(true, false);
   Stream stream = exec.NewStream();
-  const std::vector<float> bin(exec.plan().input.width(), 0.37f);
+  const std::vector<float> bin(exec.plan().inputs[0].width(), 0.37f);
   EXPECT_TRUE(stream.Push(bin.data(), bin.size()).ok());
 }
 
@@ -113,7 +113,7 @@ TEST(Stream, ResetGivesTheSameResultsAsAFreshStream) {
   for (bool fuse : {true, false}) {  // fused pooling, and a separate pooling step
     SCOPED_TRACE(fuse ? "fused pool" : "pool step");
     const Executor exec = Network(fuse);
-    const plan::InputSpec& in = exec.plan().input;
+    const plan::InputSpec& in = exec.plan().inputs[0];
     const std::vector<float> input = testing::RandomInput(in, 2, 5);
     Stream used = exec.NewStream();
     Feed(used, in, input, 0, 0, 17);  // stop mid-window
@@ -133,7 +133,7 @@ TEST(Stream, ResetGivesTheSameResultsAsAFreshStream) {
 
 TEST(Stream, SameScoresAsRunBatch) {
   const Executor exec = Network();
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   const uint32_t batch = 3;
   const std::vector<float> input = testing::RandomInput(in, batch, 6);
   const executor::BatchResult result = testing::RunTraced(exec, input, batch);
@@ -155,7 +155,7 @@ TEST(Stream, SameScoresAsRunBatch) {
 TEST(RunBatch, ThreadCountDoesNotChangeResults) {
   const Executor exec = Network();
   const uint32_t batch = 7;
-  const std::vector<float> input = testing::RandomInput(exec.plan().input, batch, 8);
+  const std::vector<float> input = testing::RandomInput(exec.plan().inputs[0], batch, 8);
   const executor::BatchResult one = testing::RunTraced(exec, input, batch, 1);
   for (int threads : {2, 3, 8}) {
     const executor::BatchResult many = testing::RunTraced(exec, input, batch, threads);
@@ -170,7 +170,7 @@ TEST(RunBatch, ThreadCountDoesNotChangeResults) {
 
 TEST(RunBatch, RejectsAWrongShape) {
   const Executor exec = Network();
-  const std::vector<float> input = testing::RandomInput(exec.plan().input, 2, 9);
+  const std::vector<float> input = testing::RandomInput(exec.plan().inputs[0], 2, 9);
   for (const std::vector<int64_t>& shape : std::vector<std::vector<int64_t>>{
            {2, 10, 2, 22}, {2, 9, 2, 23}, {2, 10, 1, 23}, {0, 10, 2, 23}, {10, 2}, {1, 2, 10, 2, 23}}) {
     auto result = exec.RunBatch(input.data(), shape);
@@ -188,7 +188,7 @@ TEST(RunBatch, RejectsAWrongShape) {
 
 TEST(RunBatch, RejectsNonBinaryValues) {
   const Executor exec = Network();
-  const plan::InputSpec& in = exec.plan().input;
+  const plan::InputSpec& in = exec.plan().inputs[0];
   std::vector<float> input = testing::RandomInput(in, 2, 10);
   input[((1 * 10 + 3) * 2 + 1) * 23 + 4] = 0.5f;  // sample 1, taxel 3, channel 1, time bin 4
   auto result = exec.RunBatch(input.data(), testing::BatchShape(in, 2));
@@ -200,10 +200,10 @@ TEST(RunBatch, RejectsNonBinaryValues) {
 
 TEST(RunBatch, RejectsAnAbsurdThreadCount) {
   const Executor exec = Network();
-  const std::vector<float> input = testing::RandomInput(exec.plan().input, 1, 11);
+  const std::vector<float> input = testing::RandomInput(exec.plan().inputs[0], 1, 11);
   executor::BatchOptions options;
   options.threads = 0;
-  auto result = exec.RunBatch(input.data(), testing::BatchShape(exec.plan().input, 1), options);
+  auto result = exec.RunBatch(input.data(), testing::BatchShape(exec.plan().inputs[0], 1), options);
   ASSERT_FALSE(result.ok());
   EXPECT_TRUE(Contains(result.status().message(), "threads: expected 1..256, found 0")) << result.status().message();
 }

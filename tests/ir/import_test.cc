@@ -132,9 +132,9 @@ INSTANTIATE_TEST_SUITE_P(
     Rules, ImportRejects,
     ::testing::Values(
         ImportCase{"ir_version_missing", {RemoveText("ir_version: 1\n")},
-                   {"field 'ir_version': expected a version (1..1), found none"}},
+                   {"field 'ir_version': expected a version (1..2), found none"}},
         ImportCase{"ir_version_newer", {{"ir_version: 1", "ir_version: 7"}},
-                   {"field 'ir_version': file is version 7, this taxel reads up to version 1"}},
+                   {"field 'ir_version': file is version 7, this taxel reads up to version 2"}},
         ImportCase{"inline_too_few_values", {{"values: [0.1, 0.2, 0.3]", "values: [0.1, 0.2]"}},
                    {"layer 0 'conv': field 'bias': inline tensor declares shape [3] (3 values), "
                     "found 2 values"}},
@@ -184,16 +184,16 @@ TEST(ImportModel, ReadsEveryField) {
   ASSERT_NE(edges, nullptr);
   EXPECT_EQ(edges->source, (std::vector<uint32_t>{0, 1, 0, 2, 1, 3, 2, 3}));
   EXPECT_EQ(edges->target, (std::vector<uint32_t>{1, 0, 2, 0, 3, 1, 3, 2}));
-  EXPECT_EQ(model->input.name, "events");
-  EXPECT_EQ(model->input.taxels, 4u);
-  EXPECT_EQ(model->input.channels, 2u);
-  EXPECT_EQ(model->input.time_bins, 10u);
-  EXPECT_TRUE(model->input.binary);
-  EXPECT_TRUE(model->input.kind_specified);
+  EXPECT_EQ(model->inputs[0].name, "events");
+  EXPECT_EQ(model->inputs[0].taxels, 4u);
+  EXPECT_EQ(model->inputs[0].channels, 2u);
+  EXPECT_EQ(model->inputs[0].time_bins, 10u);
+  EXPECT_TRUE(model->inputs[0].binary);
+  EXPECT_TRUE(model->inputs[0].kind_specified);
 
   ASSERT_EQ(model->layers.size(), 7u);
   const auto& conv = std::get<ir::TagConv>(model->layers[0].kind);
-  EXPECT_EQ(model->layers[0].input, "events");
+  EXPECT_EQ(model->layers[0].inputs[0], "events");
   EXPECT_EQ(conv.k, 1u);
   EXPECT_TRUE(conv.symmetric_normalization);
   EXPECT_TRUE(conv.normalization_specified);
@@ -260,12 +260,12 @@ TEST(ImportModel, MissingFileIsNamed) {
 
 TEST(ImportModel, BinaryFormat) {
   TempDir dir;
-  // Field 1 (ir_version), varint 2: a binary model of a version this build does not read.
-  ASSERT_TRUE(WriteFileAtomically(dir.file("newer.pb"), std::string("\x08\x02", 2)).ok());
+  // Field 1 (ir_version), varint 3: a binary model of a version this build does not read.
+  ASSERT_TRUE(WriteFileAtomically(dir.file("newer.pb"), std::string("\x08\x03", 2)).ok());
   auto newer = ir::ImportModelFile(dir.file("newer.pb"));
   ASSERT_FALSE(newer.ok());
   ExpectMessageHas(newer.status().message(),
-                   {dir.file("newer.pb") + ": field 'ir_version': file is version 2", "up to version 1"});
+                   {dir.file("newer.pb") + ": field 'ir_version': file is version 3", "up to version 2"});
 
   // Field 7 (layers), length 5, but only one byte follows.
   ASSERT_TRUE(WriteFileAtomically(dir.file("cut.pb"), std::string("\x3a\x05\x0a", 3)).ok());
@@ -458,6 +458,11 @@ void ExpectSameTensor(const ir::Tensor& a, const ir::Tensor& b, const std::strin
 }
 
 // Compares one layer kind field by field (the compiler-filled fields are not exported).
+template <class T>
+constexpr bool IsStaticLayerType = std::is_same_v<T, ir::HypergraphConv> || std::is_same_v<T, ir::GcnConv> ||
+                                   std::is_same_v<T, ir::Relu> || std::is_same_v<T, ir::Sigmoid> ||
+                                   std::is_same_v<T, ir::FeatureMaxPool> || std::is_same_v<T, ir::Concat>;
+
 struct SameKind {
   const ir::LayerKind& other;
   std::string what;
@@ -469,6 +474,9 @@ struct SameKind {
     return b;
   }
   void operator()(const std::monostate&) const { ADD_FAILURE() << what << ": no kind"; }
+  // Static layers: the same alternative here; the static export test compares their text.
+  template <class T, std::enable_if_t<IsStaticLayerType<T>, int> = 0>
+  void operator()(const T&) const { Other<T>(); }
   void operator()(const ir::TemporalMaxPool& a) const {
     if (const auto* b = Other<ir::TemporalMaxPool>()) {
       EXPECT_EQ(a.window, b->window) << what;
@@ -552,17 +560,17 @@ void ExpectSameModel(const ir::Model& a, const ir::Model& b) {
   EXPECT_EQ(a.sensor.position_dims, b.sensor.position_dims);
   EXPECT_EQ(a.sensor.positions, b.sensor.positions);
   ExpectSameGraph(a.sensor.graph, b.sensor.graph);
-  EXPECT_EQ(a.input.name, b.input.name);
-  EXPECT_EQ(a.input.taxels, b.input.taxels);
-  EXPECT_EQ(a.input.channels, b.input.channels);
-  EXPECT_EQ(a.input.time_bins, b.input.time_bins);
-  EXPECT_EQ(a.input.binary, b.input.binary);
-  EXPECT_EQ(a.input.kind_specified, b.input.kind_specified);
+  EXPECT_EQ(a.inputs[0].name, b.inputs[0].name);
+  EXPECT_EQ(a.inputs[0].taxels, b.inputs[0].taxels);
+  EXPECT_EQ(a.inputs[0].channels, b.inputs[0].channels);
+  EXPECT_EQ(a.inputs[0].time_bins, b.inputs[0].time_bins);
+  EXPECT_EQ(a.inputs[0].binary, b.inputs[0].binary);
+  EXPECT_EQ(a.inputs[0].kind_specified, b.inputs[0].kind_specified);
   ASSERT_EQ(a.layers.size(), b.layers.size());
   for (size_t i = 0; i < a.layers.size(); ++i) {
     const std::string what = "layer " + std::to_string(i) + " '" + a.layers[i].name + "'";
     EXPECT_EQ(a.layers[i].name, b.layers[i].name) << what;
-    EXPECT_EQ(a.layers[i].input, b.layers[i].input) << what;
+    EXPECT_EQ(a.layers[i].inputs[0], b.layers[i].inputs[0]) << what;
     std::visit(SameKind{b.layers[i].kind, what}, a.layers[i].kind);
   }
 }

@@ -66,7 +66,7 @@ std::vector<RejectionCase> SensorCases() {
       {"position_absurd", {{"positions { x: 1 y: 1 }", "positions { x: 1 y: 1e200 }"}},
        {"sensor, field 'positions[3]': expected finite coordinates within +-1e15, found 1e+200"}},
       {"no_graph", {RemoveText(testing::kEdges)},
-       {"sensor, field 'graph': expected one of edges, knn or mst, found none"}},
+       {"sensor, field 'graph': expected one of edges, knn or mst (a tag_conv or gcn_conv layer uses it), found none"}},
       {"edges_length_mismatch",
        {{"target: [1, 0, 2, 0, 3, 1, 3, 2]", "target: [1, 0, 2, 0, 3, 1, 3]"}},
        {"sensor, field 'edges': expected as many targets as sources (8), found 7 targets"}},
@@ -116,32 +116,33 @@ std::vector<RejectionCase> GraphOfLayersCases() {
   return {
       {"layer_without_kind", {RemoveText(" flatten {}")},
        {"layer 'flat' ((none)): expected a layer kind (temporal_max_pool, tag_conv, batch_norm, lif, "
-        "linear, flatten, spike_rate, voting), found none"}},
+        "linear, flatten, spike_rate, voting, hypergraph_conv, gcn_conv, relu, sigmoid, feature_max_pool, "
+        "concat), found none"}},
       {"layer_name_empty", {{"name: \"flat\"", "name: \"\""}},
        {"layer 2, field 'name': expected a layer name, found an empty name"}},
       {"layer_name_duplicate", {{"name: \"flat\"", "name: \"spike1\""}},
        {"layer 2, field 'name': expected a unique name, found 'spike1' used twice"}},
       {"layer_named_like_input", {{"name: \"flat\"", "name: \"events\""}},
-       {"layer 2, field 'name': expected a name other than the input's, found 'events'"}},
+       {"layer 2, field 'name': expected a name other than an input's, found 'events'"}},
       {"dangling_input", {{"input: \"flat\"", "input: \"flatt\""}},
-       {"layer 'fc', field 'input': expected the model input 'events' or a layer name, found "
+       {"layer 'fc', field 'input': expected a model input ('events') or a layer name, found "
         "'flatt', which is neither (dangling input)"}},
       {"cycle", {{"input: \"events\"\n", "input: \"spike1\"\n"}},
-       {"layer 'conv', field 'input': expected a path back to the model input, found a cycle"}},
+       {"layer 'conv', field 'input': expected a path back to a model input, found a cycle through 'spike1'"}},
       {"self_cycle", {{"input: \"flat\"", "input: \"fc\""}},
-       {"layer 'fc', field 'input': expected a path back to the model input, found a cycle "
+       {"layer 'fc', field 'input': expected a path back to a model input, found a cycle "
         "through 'fc'"}},
       {"branching", {AppendLayer("layers { name: \"extra\" input: \"spike1\" flatten {} }\n")},
-       {"'spike1' feeds 2 layers ('flat', 'extra'); this version runs chains of layers only, "
-        "expected 1 consumer"}},
+       {"layer 'extra': expected every layer to lead to the output 'rate', found a second output "
+        "(nothing reads this layer)"}},
       {"no_layers",
        {RemoveText(testing::kConv), RemoveText(testing::kLif1), RemoveText(testing::kFlat),
         RemoveText(testing::kFc), RemoveText(testing::kLif2), RemoveText(testing::kRate)},
        {"field 'layers': expected at least one layer, found none"}},
       {"output_not_last", {{testing::kOutput, "output: \"fc\"\n"}},
-       {"field 'output': expected the last layer of the chain 'rate', found 'fc'"}},
+       {"field 'output': expected a layer no other layer reads, found 'fc', read by 'spike2'"}},
       {"output_unknown", {{testing::kOutput, "output: \"logits\"\n"}},
-       {"field 'output': expected the last layer of the chain 'rate', found 'logits'"}},
+       {"field 'output': expected a layer name, found 'logits'"}},
       {"no_readout", {RemoveText(testing::kRate), RemoveText(testing::kOutput)},
        {"layer 'spike2': expected the model to end in a readout (spike_rate or voting) giving one "
         "score per class, found [2] x 10 steps binary"}},

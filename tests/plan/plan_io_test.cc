@@ -33,7 +33,7 @@ Plan SmallPlan() {
   Plan plan;
   plan.model_name = "tiny";
   plan.producer = "taxel test";
-  plan.input = InputSpec{"events", 3, 2, 8, true};
+  plan.inputs = {InputSpec{"events", 3, 2, 8, true}};
 
   GraphConvOp conv1;
   conv1.nodes = 3;
@@ -74,14 +74,48 @@ Plan SmallPlan() {
       step("rate", SpikeRateOp{}, 4, 4, true, 0),
       step("vote", VotingOp{2, 2}, 4, 2, false, 0),
   };
+  for (uint32_t i = 0; i < plan.steps.size(); ++i) plan.steps[i].operands = {i};  // a chain
+  plan.output = plan.num_values() - 1;
   return plan;
 }
 
 // A plan of one step, for byte-level surgery at known offsets (need not pass CheckPlan).
 Plan OneStepPlan(Op op) {
   Plan plan;
-  plan.input = InputSpec{"", 1, 1, 1, false};
-  plan.steps = {Step{"", std::move(op), 1, 1, false, 0}};
+  plan.inputs = {InputSpec{"", 1, 1, 1, false}};
+  plan.steps = {Step{"", std::move(op), 1, 1, false, 0, {0}}};
+  plan.output = 1;
+  return plan;
+}
+
+// A static plan with every static op: x [2 nodes, 3 channels] and a feature input [2]:
+// graph conv (factored) with relu+pool, standalone relu, pool, concat with the features, fully
+// connected with sigmoid. Buffers planned by hand: values alternate between two buffers.
+Plan SmallStaticPlan() {
+  Plan plan;
+  plan.is_static = true;
+  plan.inputs = {InputSpec{"x", 2, 3, 0, false}, InputSpec{"joints", 0, 0, 0, false, 2}};
+  StaticGraphConvOp conv;
+  conv.nodes = 2, conv.in_channels = 3, conv.out_channels = 4;
+  conv.form = PropagationForm::kFactored;
+  conv.left = CsrMatrix{2, 1, {0, 1, 2}, {0, 0}, {0.5f, 0.5f}};
+  conv.right = CsrMatrix{1, 2, {0, 2}, {0, 1}, {1.f, 1.f}};
+  conv.weight = Pattern(12, 0.5f);
+  conv.bias = {0.f, 0.1f, 0.2f, 0.3f};
+  conv.epilogue = Epilogue{Activation::kRelu, 2};
+  FullyConnectedOp fc{4, 2, Pattern(8, -0.25f), {0.f, 1.f}, Epilogue{Activation::kSigmoid, 1}};
+  auto step = [](std::string name, Op op, uint32_t in, uint32_t out, std::vector<uint32_t> operands, uint32_t buffer) {
+    return Step{std::move(name), std::move(op), in, out, false, 0, std::move(operands), buffer};
+  };
+  plan.steps = {
+      step("conv", conv, 6, 4, {0}, 0),
+      step("relu", ActivationOp{Activation::kRelu}, 4, 4, {2}, 1),
+      step("pool", FeatureMaxPoolOp{2, 2}, 4, 2, {3}, 0),
+      step("cat", ConcatOp{1}, 4, 4, {4, 1}, 1),
+      step("fc", fc, 4, 2, {5}, 0),
+  };
+  plan.output = 6;
+  plan.buffer_floats = {4, 4};
   return plan;
 }
 
@@ -111,6 +145,11 @@ std::string DeserializeError(const std::string& bytes) {
 }
 
 // Field-by-field, floats by bit pattern.
+template <class T>
+constexpr bool IsStaticOpType = std::is_same_v<T, StaticGraphConvOp> || std::is_same_v<T, FullyConnectedOp> ||
+                                std::is_same_v<T, ActivationOp> || std::is_same_v<T, FeatureMaxPoolOp> ||
+                                std::is_same_v<T, ConcatOp>;
+
 struct SameOp {
   const Op& other;
   std::string what;
@@ -121,6 +160,10 @@ struct SameOp {
     EXPECT_NE(b, nullptr) << what << ": op changed to " << OpName(other);
     return b;
   }
+  // Static ops: the same alternative here; their fields are compared byte for byte by the
+  // static round-trip test (serialize, read, serialize again).
+  template <class T, std::enable_if_t<IsStaticOpType<T>, int> = 0>
+  void operator()(const T&) const { Other<T>(); }
   void operator()(const TemporalMaxPoolOp& a) const {
     if (const auto* b = Other<TemporalMaxPoolOp>()) {
       EXPECT_EQ(a.window, b->window) << what;
@@ -178,11 +221,11 @@ void ExpectSamePlan(const Plan& a, const Plan& b) {
   EXPECT_EQ(a.version, b.version);
   EXPECT_EQ(a.model_name, b.model_name);
   EXPECT_EQ(a.producer, b.producer);
-  EXPECT_EQ(a.input.name, b.input.name);
-  EXPECT_EQ(a.input.taxels, b.input.taxels);
-  EXPECT_EQ(a.input.channels, b.input.channels);
-  EXPECT_EQ(a.input.time_bins, b.input.time_bins);
-  EXPECT_EQ(a.input.binary, b.input.binary);
+  EXPECT_EQ(a.inputs[0].name, b.inputs[0].name);
+  EXPECT_EQ(a.inputs[0].taxels, b.inputs[0].taxels);
+  EXPECT_EQ(a.inputs[0].channels, b.inputs[0].channels);
+  EXPECT_EQ(a.inputs[0].time_bins, b.inputs[0].time_bins);
+  EXPECT_EQ(a.inputs[0].binary, b.inputs[0].binary);
   ASSERT_EQ(a.steps.size(), b.steps.size());
   for (size_t i = 0; i < a.steps.size(); ++i) {
     const std::string what = "step " + std::to_string(i) + " '" + a.steps[i].name + "'";
@@ -201,9 +244,12 @@ void ExpectSamePlan(const Plan& a, const Plan& b) {
 TEST(PlanFile, SmallPlanHoldsEveryOpKind) {
   std::set<size_t> kinds;
   for (const Step& step : SmallPlan().steps) kinds.insert(step.op.index());
+  for (const Step& step : SmallStaticPlan().steps) kinds.insert(step.op.index());
   EXPECT_EQ(kinds.size(), std::variant_size_v<Op>);
   const Status checked = CheckPlan(SmallPlan(), kName);
   EXPECT_TRUE(checked.ok()) << checked.message();
+  const Status checked_static = CheckPlan(SmallStaticPlan(), kName);
+  EXPECT_TRUE(checked_static.ok()) << checked_static.message();
 }
 
 TEST(PlanFile, RoundTripIsExact) {
@@ -221,7 +267,7 @@ TEST(PlanFile, StartsWithMagicAndLittleEndianVersion) {
   const std::string bytes = SerializePlan(SmallPlan());
   ASSERT_GE(bytes.size(), 12u);
   EXPECT_EQ(bytes.substr(0, 8), "TAXELPLN");
-  EXPECT_EQ(bytes.substr(8, 4), std::string("\x01\x00\x00\x00", 4));
+  EXPECT_EQ(bytes.substr(8, 4), std::string("\x02\x00\x00\x00", 4));
 }
 
 TEST(PlanFile, EmptyStringsAndVectorsRoundTrip) {
@@ -245,12 +291,16 @@ TEST(PlanFileRejects, BadMagic) {
 
 TEST(PlanFileRejects, OtherVersionNamesBoth) {
   Plan newer = SmallPlan();
-  newer.version = 2;
+  newer.version = 3;
   ExpectMessageHas(DeserializeError(SerializePlan(newer)),
-                   {"plan version 2, this executor reads version 1"});
+                   {"plan version 3, this executor reads version 2"});
   std::string zero = SerializePlan(SmallPlan());
   PutU32(zero, 8, 0);
-  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 1"});
+  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 2"});
+  Plan older = SmallPlan();
+  older.version = 1;  // the chain format before steps named their operands
+  ExpectMessageHas(DeserializeError(SerializePlan(older)),
+                   {"plan version 1, this executor reads version 2", "compile the model again"});
 }
 
 TEST(PlanFileRejects, EveryPrefixIsAnError) {
@@ -278,18 +328,19 @@ TEST(PlanFileRejects, TruncationNamesTheFileOffset) {
 TEST(PlanFileRejects, TrailingBytes) {
   const std::string bytes = SerializePlan(SmallPlan());
   for (const std::string& extra : {std::string(1, '\0'), std::string(4, '\0'), std::string("x")}) {
-    ExpectMessageHas(DeserializeError(bytes + extra), {"unexpected bytes after the last step"});
+    ExpectMessageHas(DeserializeError(bytes + extra), {"unexpected bytes after the buffer sizes"});
   }
 }
 
 TEST(PlanFileRejects, UnknownOpTag) {
-  // A lone spike_rate step ends the file with its 4-byte op tag.
+  // A lone spike_rate step's 4-byte op tag is followed by the output value and an empty
+  // buffer-size vector (4 bytes each).
   const std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
   ASSERT_TRUE(DeserializePlan(bytes, kName).ok());
-  for (uint32_t tag : {0u, 8u, 0xffffffffu}) {
+  for (uint32_t tag : {0u, 13u, 0xffffffffu}) {
     std::string damaged = bytes;
-    PutU32(damaged, damaged.size() - 4, tag);
-    ExpectMessageHas(DeserializeError(damaged), {"expected an op tag 1..7, found " + std::to_string(tag)});
+    PutU32(damaged, damaged.size() - 12, tag);
+    ExpectMessageHas(DeserializeError(damaged), {"expected an op tag 1..12, found " + std::to_string(tag)});
   }
 }
 
@@ -312,9 +363,10 @@ TEST(PlanFileRejects, BadLifReset) {
 }
 
 TEST(PlanFileRejects, AbsurdStepCount) {
-  // Empty names: magic 8, version 4, three empty strings 12, four input fields 16 -> count at 40.
+  // Empty names: magic 8, version 4, two empty strings 8, static flag 4, input count 4, one
+  // input (empty name 4, five fields 20) -> step count at 52.
   std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
-  PutU32(bytes, 40, 5000);
+  PutU32(bytes, 52, 5000);
   ExpectMessageHas(DeserializeError(bytes), {"expected at most 4096 steps, found 5000"});
 }
 
@@ -323,10 +375,11 @@ TEST(PlanFileRejects, AbsurdLengthsAreTruncationNotAllocation) {
   PutU32(name, 12, 0xffffffffu);
   ExpectMessageHas(DeserializeError(name), {"at byte 16: truncated plan: model name needs 4294967295 bytes"});
 
-  // A linear step with no weights ends with the bias vector's element count.
+  // A linear step with no weights ends with the bias vector's element count (then the output
+  // value and the empty buffer-size vector).
   std::string bias = SerializePlan(OneStepPlan(LinearOp{}));
-  PutU32(bias, bias.size() - 4, 0xffffffffu);
-  ExpectMessageHas(DeserializeError(bias), {"truncated plan: bias needs 17179869180 bytes, 0 remain"});
+  PutU32(bias, bias.size() - 12, 0xffffffffu);
+  ExpectMessageHas(DeserializeError(bias), {"truncated plan: bias needs 17179869180 bytes, 8 remain"});
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -349,10 +402,10 @@ std::vector<CheckCase> CheckCases() {
   const std::string conv1 = "step 1 'conv1' (graph_conv)";
   return {
       {"empty_plan", [](Plan& p) { p.steps.clear(); }, {"expected at least one step, found none"}},
-      {"input_without_taxels", [](Plan& p) { p.input.taxels = 0; },
+      {"input_without_taxels", [](Plan& p) { p.inputs[0].taxels = 0; },
        {"expected an input of 1..16777216 values per bin and 1..1048576 bins, found 0 taxels x 2 channels x 8 bins"}},
-      {"input_without_time_bins", [](Plan& p) { p.input.time_bins = 0; }, {"found 3 taxels x 2 channels x 0 bins"}},
-      {"input_absurd_time_bins", [](Plan& p) { p.input.time_bins = 1u << 21; }, {"x 2097152 bins"}},
+      {"input_without_time_bins", [](Plan& p) { p.inputs[0].time_bins = 0; }, {"found 3 taxels x 2 channels x 0 bins"}},
+      {"input_absurd_time_bins", [](Plan& p) { p.inputs[0].time_bins = 1u << 21; }, {"x 2097152 bins"}},
       {"first_width_not_input", [](Plan& p) { p.steps[0].in_width = 5; },
        {"step 0 'pool' (temporal_max_pool): expected input width 6 (previous step's output), found 5"}},
       {"widths_not_chaining", [](Plan& p) { p.steps[2].in_width = 13; },
@@ -445,6 +498,7 @@ INSTANTIATE_TEST_SUITE_P(Rules, CheckPlanRejects, ::testing::ValuesIn(CheckCases
 TEST(CheckPlan, ReadoutWithoutVotingIsComplete) {
   Plan plan = SmallPlan();
   plan.steps.pop_back();
+  plan.output = plan.num_values() - 1;
   const Status status = CheckPlan(plan, kName);
   EXPECT_TRUE(status.ok()) << status.message();
   EXPECT_EQ(plan.num_outputs(), 4u);
@@ -502,6 +556,104 @@ TEST(PlanFileOnDisk, ReadErrorsNameThePath) {
   auto cut = ReadPlanFile(dir.file("cut"));
   ASSERT_FALSE(cut.ok());
   ExpectMessageHas(cut.status().message(), {dir.file("cut") + ": at byte ", "truncated plan"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Static plans.
+
+TEST(StaticPlanFile, RoundTripIsExact) {
+  const std::string bytes = SerializePlan(SmallStaticPlan());
+  auto read = DeserializePlan(bytes, kName);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  EXPECT_TRUE(read->is_static);
+  EXPECT_EQ(read->inputs.size(), 2u);
+  EXPECT_EQ(read->inputs[1].features, 2u);
+  EXPECT_EQ(read->buffer_floats, (std::vector<uint32_t>{4, 4}));
+  EXPECT_EQ(read->steps[3].operands, (std::vector<uint32_t>{4, 1}));
+  EXPECT_EQ(SerializePlan(*read), bytes);
+  const Status checked = CheckPlan(*read, kName);
+  EXPECT_TRUE(checked.ok()) << checked.message();
+}
+
+TEST(StaticPlanFile, BadEnumsAreRejected) {
+  Plan form = SmallStaticPlan();
+  std::get<StaticGraphConvOp>(form.steps[0].op).form = static_cast<PropagationForm>(7);
+  ExpectMessageHas(DeserializeError(SerializePlan(form)), {"expected a propagation form 1..3, found 7"});
+  Plan act = SmallStaticPlan();
+  std::get<ActivationOp>(act.steps[1].op).activation = static_cast<Activation>(5);
+  ExpectMessageHas(DeserializeError(SerializePlan(act)), {"expected an activation 0..2, found 5"});
+}
+
+class StaticCheckPlanRejects : public ::testing::TestWithParam<CheckCase> {};
+
+TEST_P(StaticCheckPlanRejects, NamesStepAndValues) {
+  const CheckCase& c = GetParam();
+  Plan plan = SmallStaticPlan();
+  c.mutate(plan);
+  const Status status = CheckPlan(plan, kName);
+  ASSERT_FALSE(status.ok()) << "accepted a plan that breaks the rule";
+  ExpectMessageHas(status.message(), c.expected);
+}
+
+std::vector<CheckCase> StaticCheckCases() {
+  return {
+      {"operand_not_yet_defined", [](Plan& p) { p.steps[1].operands = {3}; },
+       {"step 1 'relu' (relu): expected operands defined before it (values below 3), found 3"}},
+      {"no_operand", [](Plan& p) { p.steps[1].operands.clear(); }, {"step 1 'relu' (relu): expected one operand, found 0"}},
+      {"two_operands_not_concat", [](Plan& p) { p.steps[1].operands = {2, 2}; },
+       {"step 1 'relu' (relu): expected one operand, found 2"}},
+      {"in_width_not_operands", [](Plan& p) { p.steps[3].in_width = 3; },
+       {"step 3 'cat' (concat): expected input width 4 (its operands' widths), found 3"}},
+      {"overwrites_live_value", [](Plan& p) { p.steps[2].buffer = 1; },
+       {"step 2 'pool' writes buffer 1, which holds value 3 still read by step 2"}},
+      {"output_overwritten", [](Plan& p) { p.output = 4, p.steps[4].buffer = 0; },
+       {"writes buffer 0, which holds value 4"}},
+      {"buffer_too_small", [](Plan& p) { p.buffer_floats[0] = 1; },
+       {"step 0 'conv' (static_graph_conv): expected a buffer below 2 holding at least 4 floats, found buffer 0"}},
+      {"buffer_out_of_range", [](Plan& p) { p.steps[0].buffer = 9; }, {"expected a buffer below 2"}},
+      {"no_buffers", [](Plan& p) { p.buffer_floats.clear(); }, {"expected 1..4096 buffers, found 0"}},
+      {"absurd_buffers", [](Plan& p) { p.buffer_floats[0] = 0xffffffffu, p.buffer_floats[1] = 0xffffffffu; },
+       {"buffer floats per sample, found 8589934590"}},
+      {"output_is_input", [](Plan& p) { p.output = 1; }, {"expected the output to be a step's value (2..6), found 1"}},
+      {"weight_size", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).weight.pop_back(); },
+       {"step 0 'conv' (static_graph_conv), weight: expected 12 values, found 11"}},
+      {"pool_ratio_not_divisor", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).epilogue.pool_ratio = 3; },
+       {"expected a pool ratio that divides 4, found 3"}},
+      {"csr_column_out_of_range", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).right.column[1] = 2; },
+       {"right factor: column index 2 out of range"}},
+      {"csr_row_begin_decreases",
+       [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).left.row_begin = {0, 3, 2}; },
+       {"left factor: row_begin decreases"}},
+      {"factor_shapes_disagree", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).right.rows = 2; },
+       {"right factor: expected 1 x 2, found 2 x 2"}},
+      {"dense_wrong_size",
+       [](Plan& p) {
+         auto& c = std::get<StaticGraphConvOp>(p.steps[0].op);
+         c.form = PropagationForm::kDense;
+         c.dense_g = {1, 0, 0};
+       },
+       {"dense operator: expected 4 values, found 3"}},
+      {"fc_weight_size", [](Plan& p) { std::get<FullyConnectedOp>(p.steps[4].op).weight.resize(3); },
+       {"step 4 'fc' (fully_connected), weight: expected 8 values, found 3"}},
+      {"concat_rows_do_not_split", [](Plan& p) { std::get<ConcatOp>(p.steps[3].op).rows = 3; },
+       {"does not split into the concat's rows"}},
+      {"spiking_op_in_static_plan", [](Plan& p) { p.steps[1].op = LifOp{0.5f, 1.f, LifReset::kToZero}; },
+       {"step 1 'relu' (lif): expected a static-plan op, found a spiking one"}},
+      {"time_bins_in_static_input", [](Plan& p) { p.inputs[0].time_bins = 4; },
+       {"input 0 'x': expected 1..", "no time bins", "4 bins"}},
+  };
+}
+
+INSTANTIATE_TEST_SUITE_P(Rules, StaticCheckPlanRejects, ::testing::ValuesIn(StaticCheckCases()),
+                         [](const auto& info) { return info.param.name; });
+
+TEST(CheckPlan, StaticOpInSpikingPlanIsRejected) {
+  Plan plan = SmallPlan();
+  plan.steps[3].op = ActivationOp{Activation::kRelu};
+  ExpectMessageHas(CheckPlan(plan, kName).message(), {"step 3 'spike1' (relu): expected a spiking-plan op, found a static one"});
+  Plan chain = SmallPlan();
+  chain.steps[4].operands = {2};
+  ExpectMessageHas(CheckPlan(chain, kName).message(), {"step 4 'conv2' (pool+graph_conv): expected the one operand 4"});
 }
 
 }  // namespace

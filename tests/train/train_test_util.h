@@ -49,7 +49,7 @@ inline ir::Model GradientsAsModel(train::Network& net, const ir::Model& model) {
 }
 
 inline size_t SampleSize(const ir::Model& model) {
-  return size_t{model.input.taxels} * model.input.channels * model.input.time_bins;
+  return size_t{model.inputs[0].taxels} * model.inputs[0].channels * model.inputs[0].time_bins;
 }
 
 }  // namespace taxel::testing
