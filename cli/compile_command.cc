@@ -17,6 +17,9 @@ struct CompileArgs {
   bool no_fold = false;
   bool no_fuse = false;
   bool verbose = false;
+  std::string propagation = "auto";
+  std::string theta = "auto";
+  bool no_fuse_epilogue = false;
 };
 
 int RunCompile(const CompileArgs& args) {
@@ -27,6 +30,11 @@ int RunCompile(const CompileArgs& args) {
   if (args.conv_order == "hops-on-inputs") options.force_conv_order = ir::ConvOrder::kHopsOnInputs;
   if (args.conv_order == "hops-on-outputs") options.force_conv_order = ir::ConvOrder::kHopsOnOutputs;
   if (args.conv_order == "event-columns") options.force_conv_order = ir::ConvOrder::kEventColumns;
+  if (args.propagation == "factored") options.force_propagation = ir::PropagationForm::kFactored;
+  if (args.propagation == "sparse") options.force_propagation = ir::PropagationForm::kSparse;
+  if (args.propagation == "dense") options.force_propagation = ir::PropagationForm::kDense;
+  if (args.theta != "auto") options.force_theta_first = args.theta == "first";
+  options.fuse_epilogue = !args.no_fuse_epilogue;
   const std::string weights = args.weights.empty() ? "" : AbsolutePath(args.weights);
   auto compiled = compiler::CompileModelFile(args.model, options, weights);
   if (!compiled.ok()) return ReportError(compiled.status());
@@ -56,7 +64,14 @@ void AddCompileCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--no-fold-batch-norm", args->no_fold, "Keep batch norm as its own step");
   cmd->add_flag("--no-fuse-pool", args->no_fuse, "Keep temporal max-pool as its own step");
-  cmd->add_flag("-v,--verbose", args->verbose, "Print what every pass did, with the conv costs");
+  cmd->add_option("--propagation", args->propagation,
+                  "Static graph convs: form of the operator G (factored: two sparse incidence products)")
+      ->check(CLI::IsMember({"auto", "factored", "sparse", "dense"}));
+  cmd->add_option("--theta", args->theta, "Static graph convs: apply Theta before or after propagating")
+      ->check(CLI::IsMember({"auto", "first", "after"}));
+  cmd->add_flag("--no-fuse-epilogue", args->no_fuse_epilogue,
+                "Keep ReLU, sigmoid and feature max-pool as their own steps");
+  cmd->add_flag("-v,--verbose", args->verbose, "Print what every pass did, with the conv and propagation costs");
   cmd->callback([args, &exit_code] { exit_code = RunCompile(*args); });
 }
 

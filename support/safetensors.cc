@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <zlib.h>
 #include <string>
 #include <utility>
 #include <vector>
@@ -240,8 +241,49 @@ Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>
 // ---------------------------------------------------------------------------------------------
 // Public API.
 
+// A gzip stream (the golden cases ship weights.safetensors.gz) inflated with zlib, bounded so
+// that a small hostile file cannot expand without limit.
+static Expected<std::string> Gunzip(const std::string& compressed, const std::string& path) {
+  constexpr uint64_t kMaxInflatedBytes = uint64_t{4} << 30;
+  z_stream z{};
+  if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) return Status::Error(path + ": cannot start gzip decompression");
+  std::string out;
+  char chunk[1 << 16];
+  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(compressed.data()));
+  z.avail_in = static_cast<uInt>(compressed.size());
+  int rc = Z_OK;
+  while (rc != Z_STREAM_END) {
+    z.next_out = reinterpret_cast<Bytef*>(chunk);
+    z.avail_out = sizeof chunk;
+    rc = inflate(&z, Z_NO_FLUSH);
+    if (rc != Z_OK && rc != Z_STREAM_END) {
+      inflateEnd(&z);
+      return Status::Error(path + ": damaged gzip stream (" + (z.msg ? z.msg : "zlib error " + std::to_string(rc)) +
+                           ") at compressed byte " + std::to_string(z.total_in));
+    }
+    out.append(chunk, sizeof chunk - z.avail_out);
+    if (out.size() > kMaxInflatedBytes) {
+      inflateEnd(&z);
+      return Status::Error(path + ": expected at most " + std::to_string(kMaxInflatedBytes) +
+                           " bytes once decompressed, found more");
+    }
+    if (rc != Z_STREAM_END && z.avail_in == 0 && z.avail_out != 0) {
+      inflateEnd(&z);
+      return Status::Error(path + ": truncated gzip stream after " + std::to_string(compressed.size()) + " bytes");
+    }
+  }
+  const bool trailing = z.avail_in != 0;
+  inflateEnd(&z);
+  if (trailing) return Status::Error(path + ": unexpected bytes after the gzip stream");
+  return out;
+}
+
 Expected<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
   TAXEL_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
+  if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0x1f && static_cast<unsigned char>(bytes[1]) == 0x8b) {
+    TAXEL_ASSIGN_OR_RETURN(std::string inflated, Gunzip(bytes, path));
+    return Parse(std::move(inflated), path);
+  }
   return Parse(std::move(bytes), path);
 }
 

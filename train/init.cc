@@ -53,6 +53,16 @@ void InitializeParameters(ir::Model& model, uint64_t seed) {
       const double bound = 1.0 / std::sqrt(static_cast<double>(linear->in_features));
       Fill(linear->weight, {linear->out_features, linear->in_features}, draw, bound);
       if (linear->bias.present || !linear->bias.origin.empty()) Fill(linear->bias, {linear->out_features}, draw, bound);
+    } else if (auto* hconv = std::get_if<ir::HypergraphConv>(&layer.kind)) {
+      // As the HGCN reference's nn.Linear: U(+-1/sqrt(in)) for Theta and bias.
+      const double bound = 1.0 / std::sqrt(static_cast<double>(hconv->in_channels));
+      Fill(hconv->weight, {hconv->out_channels, hconv->in_channels}, draw, bound);
+      if (hconv->bias.present || !hconv->bias.origin.empty()) Fill(hconv->bias, {hconv->out_channels}, draw, bound);
+    } else if (auto* gcn = std::get_if<ir::GcnConv>(&layer.kind)) {
+      // As torch_geometric's GCNConv: Glorot-uniform Theta, zero bias.
+      const double bound = std::sqrt(6.0 / (static_cast<double>(gcn->in_channels) + gcn->out_channels));
+      Fill(gcn->weight, {gcn->out_channels, gcn->in_channels}, draw, bound);
+      if (gcn->bias.present || !gcn->bias.origin.empty()) Constant(gcn->bias, gcn->out_channels, 0.f);
     } else if (auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
       Constant(bn->gamma, bn->channels, 1.f);
       Constant(bn->beta, bn->channels, 0.f);
