@@ -24,6 +24,16 @@ void AddInitCommand(CLI::App& app, int& exit_code);
 // A plan file (.plan), or a model file compiled in memory with the default passes.
 Expected<executor::Executor> LoadExecutor(const std::string& path, const std::string& weights_override);
 
+// run_static.cc: `taxel run` on a static plan: one .npy per plan input, optional 0/1 labels.
+struct StaticRunArgs {
+  std::vector<std::string> inputs;
+  std::string labels;
+  std::string predictions;
+  int threads = 1;
+  bool json = false;
+};
+int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args);
+
 // Prints "taxel: error: ..." to stderr and returns 1.
 int ReportError(const Status& status);
 

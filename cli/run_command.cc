@@ -15,7 +15,8 @@ namespace {
 
 struct RunArgs {
   std::string model;
-  std::string input;
+  std::vector<std::string> inputs;
+  std::string labels;
   std::string weights;
   std::string predictions;
   std::string mode = "batch";
@@ -95,7 +96,16 @@ std::string PredictionsCsv(const SampleSet& samples, const Outcome& outcome) {
 int RunRun(const RunArgs& args) {
   auto exec = LoadExecutor(args.model, args.weights);
   if (!exec.ok()) return ReportError(exec.status());
-  auto samples = LoadSamples(args.input);
+  if (exec->plan().is_static) {
+    return RunStaticPlan(*exec, StaticRunArgs{args.inputs, args.labels, args.predictions, args.threads, args.json});
+  }
+  if (args.inputs.size() != 1 || !args.labels.empty()) {
+    return ReportError(Status::Error(args.model + ": a spiking model takes one input (a sample, a batch or a "
+                                     "folder of samples, labels in the file names), found " +
+                                     std::to_string(args.inputs.size()) + " inputs" +
+                                     (args.labels.empty() ? "" : " and --labels")));
+  }
+  auto samples = LoadSamples(args.inputs[0]);
   if (!samples.ok()) return ReportError(samples.status());
   const uint32_t outputs = exec->plan().num_outputs();
   for (size_t b = 0; b < samples->size(); ++b) {
@@ -181,14 +191,16 @@ void AddRunCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* cmd = app.add_subcommand("run", "Run a plan (or a model file) on a sample or a directory of samples");
   cmd->add_option("model", args->model, "Plan file (.plan) or model file (.pbtxt, compiled in memory)")->required();
-  cmd->add_option("input", args->input,
-                  "A .npy sample [taxels, channels, T] or batch [B, taxels, channels, T], or a directory "
-                  "of sample_<i>_label_<c>.npy files")->required();
+  cmd->add_option("inputs", args->inputs,
+                  "Spiking: a .npy sample [taxels, channels, T] or batch [B, taxels, channels, T], or a directory "
+                  "of sample_<i>_label_<c>.npy files. Static: one .npy per model input, in the model's order "
+                  "(e.g. features [B, taxels, channels] and joints [B, 16])")->required();
+  cmd->add_option("--labels", args->labels, "Static models: .npy of 0/1 labels [B, outputs], for accuracy");
   cmd->add_option("--weights", args->weights, "Safetensors file replacing a model file's weights_file");
   cmd->add_option("-p,--predictions", args->predictions, "Write per-sample predictions (.csv, or .json with scores)");
   cmd->add_option("--mode", args->mode, "batch: whole samples; stream: one time bin at a time")
       ->check(CLI::IsMember({"batch", "stream"}));
-  cmd->add_option("-j,--threads", args->threads, "Worker threads (batch mode)")->check(CLI::Range(1, 256));
+  cmd->add_option("-j,--threads", args->threads, "Worker threads (batch mode; static: over blocks of 16 samples)")->check(CLI::Range(1, 256));
   cmd->add_flag("--json", args->json, "Print the summary as JSON");
   cmd->callback([args, &exit_code] { exit_code = RunRun(*args); });
 }

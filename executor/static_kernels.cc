@@ -34,7 +34,59 @@ float Activated(plan::Activation a, float v) {
   return v;
 }
 
-// y [nodes][c] = G x for one sample, in the op's form; `temp` holds hyperedges x c floats.
+// Eigen's GEMM takes its packing buffers from the heap on every call once they pass its stack
+// limit; this blocking hands it caller-owned memory instead, so a frame never allocates. Sizes
+// are Eigen's own heuristic for the problem (m x n result, depth k), so results match Eigen's.
+class CallerBlocking : public Eigen::internal::level3_blocking<float, float> {
+ public:
+  CallerBlocking(Eigen::Index m, Eigen::Index n, Eigen::Index k, float* space) {
+    Sizes(m, n, k, m_mc, m_nc, m_kc);
+    m_blockA = Aligned(space);
+    m_blockB = Aligned(m_blockA + m_kc * m_mc);
+  }
+  static size_t Floats(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+    Eigen::Index mc, nc, kc;
+    Sizes(m, n, k, mc, nc, kc);
+    return static_cast<size_t>(kc * mc + kc * nc) + 2 * kAlignFloats;
+  }
+
+ private:
+  static constexpr size_t kAlignFloats = 16;  // 64 bytes, a whole AVX-512 vector
+  static void Sizes(Eigen::Index m, Eigen::Index n, Eigen::Index k, Eigen::Index& mc, Eigen::Index& nc,
+                    Eigen::Index& kc) {
+    kc = k, mc = m, nc = n;
+    Eigen::internal::computeProductBlockingSizes<float, float, 1, Eigen::Index>(kc, mc, nc, 1);
+  }
+  static float* Aligned(float* p) {
+    const uintptr_t a = reinterpret_cast<uintptr_t>(p), align = kAlignFloats * sizeof(float);
+    return reinterpret_cast<float*>((a + align - 1) / align * align);
+  }
+};
+
+// Column-major C (m x n, leading dimension m) = A (m x k) B (k x n), A and B in the given storage
+// orders with leading dimensions lda and ldb; `space` holds CallerBlocking::Floats(m, n, k).
+template <int AOrder, int BOrder>
+void Gemm(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* a, Eigen::Index lda, const float* b,
+          Eigen::Index ldb, float* c, float* space) {
+  std::fill(c, c + m * n, 0.f);
+  CallerBlocking blocking(m, n, k, space);
+  Eigen::internal::general_matrix_matrix_product<Eigen::Index, float, AOrder, false, float, BOrder, false,
+                                                 Eigen::ColMajor, 1>::run(m, n, k, a, lda, b, ldb, c, 1, m, 1.f,
+                                                                          blocking);
+}
+
+// y [rows][out] = x [rows][in] W^T, W [out][in]: column-major y^T = W x^T.
+void TimesTransposed(const float* w, Eigen::Index out, Eigen::Index in, const float* x, Eigen::Index rows, float* y,
+                     float* space) {
+  Gemm<Eigen::RowMajor, Eigen::ColMajor>(out, rows, in, w, in, x, in, y, space);
+}
+size_t TimesTransposedSpace(size_t out, size_t in, size_t rows) {
+  return CallerBlocking::Floats(static_cast<Eigen::Index>(out), static_cast<Eigen::Index>(rows),
+                                static_cast<Eigen::Index>(in));
+}
+
+// y [nodes][c] = G x for one sample, in the op's form; `temp` holds hyperedges x c floats (the
+// dense form: GEMM space).
 void Propagate(const plan::StaticGraphConvOp& op, const float* x, uint32_t c, float* y, float* temp) {
   const Eigen::Index n = op.nodes;
   ConstView in(x, n, c);
@@ -50,7 +102,8 @@ void Propagate(const plan::StaticGraphConvOp& op, const float* x, uint32_t c, fl
       out.noalias() = Sparse(op.g) * in;
       return;
     case plan::PropagationForm::kDense:
-      out.noalias() = ConstView(op.dense_g.data(), n, n) * in;
+      // Column-major y^T (c x n) = x^T (c x n) G^T, G row-major being G^T column-major.
+      Gemm<Eigen::ColMajor, Eigen::ColMajor>(c, n, n, x, c, op.dense_g.data(), n, y, temp);
       return;
   }
 }
@@ -78,7 +131,11 @@ void ApplyEpilogue(const plan::Epilogue& e, const float* bias, const float* acc,
 size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t batch) {
   const size_t rows = size_t{batch} * op.nodes, wide = std::max(op.in_channels, op.out_channels);
   const size_t edges = op.form == plan::PropagationForm::kFactored ? op.right.rows : 0;
-  return rows * wide + rows * op.out_channels + edges * wide;
+  const size_t dense = op.form == plan::PropagationForm::kDense
+                           ? CallerBlocking::Floats(static_cast<Eigen::Index>(wide), op.nodes, op.nodes)
+                           : 0;
+  return rows * wide + rows * op.out_channels +
+         std::max({edges * wide, dense, TimesTransposedSpace(op.out_channels, op.in_channels, rows)});
 }
 
 void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out,
@@ -88,19 +145,18 @@ void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t
   float* first = scratch;                                // [rows][max(in, out)]
   float* acc = first + rows * std::max(in, oc);          // [rows][out]
   float* temp = acc + rows * oc;                         // [hyperedges][max(in, out)]
-  ConstView theta(op.weight.data(), oc, in);
   if (op.theta_first) {
-    View(first, rows, oc).noalias() = ConstView(x, rows, in) * theta.transpose();
+    TimesTransposed(op.weight.data(), oc, in, x, rows, first, temp);
     for (uint32_t s = 0; s < batch; ++s) Propagate(op, first + s * n * oc, oc, acc + s * n * oc, temp);
   } else {
     for (uint32_t s = 0; s < batch; ++s) Propagate(op, x + s * n * in, in, first + s * n * in, temp);
-    View(acc, rows, oc).noalias() = ConstView(first, rows, in) * theta.transpose();
+    TimesTransposed(op.weight.data(), oc, in, first, rows, acc, temp);
   }
   ApplyEpilogue(op.epilogue, op.bias.data(), acc, static_cast<size_t>(rows), op.out_channels, out);
 }
 
 size_t FullyConnectedScratchSize(const plan::FullyConnectedOp& op, uint32_t batch) {
-  return size_t{batch} * op.out_features;
+  return size_t{batch} * op.out_features + TimesTransposedSpace(op.out_features, op.in_features, batch);
 }
 
 void FullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t batch, float* out,
@@ -111,7 +167,7 @@ void FullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t b
     // One frame: a matrix-vector product over W's contiguous rows.
     Eigen::Map<Eigen::VectorXf>(scratch, oc).noalias() = w * Eigen::Map<const Eigen::VectorXf>(x, in);
   } else {
-    View(scratch, batch, oc).noalias() = ConstView(x, batch, in) * w.transpose();
+    TimesTransposed(op.weight.data(), oc, in, x, batch, scratch, scratch + size_t{batch} * oc);
   }
   ApplyEpilogue(op.epilogue, op.bias.data(), scratch, batch, op.out_features, out);
 }

@@ -1,6 +1,12 @@
 #include "plan/plan_io.h"
 
 #include <cstring>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <limits>
 
 #include "support/tensor_io.h"
@@ -37,55 +43,94 @@ class Writer {
   std::string bytes_;
 };
 
+// Where a plan's bytes come from: a string in memory, or a file read straight into each vector
+// (so a 500 MB plan is never held twice while it loads).
+class ByteSource {
+ public:
+  virtual ~ByteSource() = default;
+  virtual uint64_t size() const = 0;
+  virtual bool Read(uint64_t pos, void* out, size_t n) = 0;  // within size(); false on an I/O error
+};
+
+class StringSource : public ByteSource {
+ public:
+  explicit StringSource(const std::string& bytes) : bytes_(bytes) {}
+  uint64_t size() const override { return bytes_.size(); }
+  bool Read(uint64_t pos, void* out, size_t n) override {
+    if (n > 0) std::memcpy(out, bytes_.data() + pos, n);
+    return true;
+  }
+
+ private:
+  const std::string& bytes_;
+};
+
+class FileSource : public ByteSource {
+ public:
+  FileSource(int fd, uint64_t size) : fd_(fd), size_(size) {}
+  ~FileSource() override { ::close(fd_); }
+  uint64_t size() const override { return size_; }
+  bool Read(uint64_t pos, void* out, size_t n) override {
+    char* p = static_cast<char*>(out);
+    while (n > 0) {
+      const ssize_t got = ::pread(fd_, p, n, static_cast<off_t>(pos));
+      if (got < 0 && errno == EINTR) continue;
+      if (got <= 0) return false;
+      p += got, pos += static_cast<uint64_t>(got), n -= static_cast<size_t>(got);
+    }
+    return true;
+  }
+
+ private:
+  int fd_;
+  uint64_t size_;
+};
+
 // Reads fields in order; the first failure sticks and is reported with its byte offset.
 class Reader {
  public:
   // `start`: where the fields begin (after the magic); offsets in messages count from the file start.
-  Reader(const std::string& bytes, const std::string& name, size_t start)
-      : bytes_(bytes), name_(name), pos_(start) {}
+  Reader(ByteSource& source, const std::string& name, size_t start) : source_(source), name_(name), pos_(start) {}
 
   bool U32(uint32_t& v, const char* what) { return Raw(&v, sizeof v, what); }
   bool F32(float& v, const char* what) { return Raw(&v, sizeof v, what); }
   bool Str(std::string& s, const char* what) {
     uint32_t n = 0;
     if (!U32(n, what) || !Fits(n, what)) return false;
-    s.assign(bytes_.data() + pos_, n);
-    pos_ += n;
-    return true;
+    s.resize(n);
+    return Raw(s.data(), n, what);
   }
   template <class T>
   bool Vec(std::vector<T>& v, const char* what) {
     uint32_t n = 0;
     if (!U32(n, what) || !Fits(uint64_t{n} * sizeof(T), what)) return false;
     v.resize(n);
-    if (n > 0) std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));  // data() may be null
-    pos_ += n * sizeof(T);
-    return true;
+    return Raw(v.data(), n * sizeof(T), what);  // data() may be null when n == 0
   }
   bool Fail(const std::string& message) {
     if (error_.empty()) error_ = name_ + ": at byte " + std::to_string(pos_) + ": " + message;
     return false;
   }
   const std::string& error() const { return error_; }
-  bool at_end() const { return pos_ == bytes_.size(); }
+  bool at_end() const { return pos_ == source_.size(); }
 
  private:
   bool Fits(uint64_t n, const char* what) {
-    if (n > bytes_.size() - pos_) {
+    if (n > source_.size() - pos_) {
       return Fail(std::string("truncated plan: ") + what + " needs " + std::to_string(n) +
-                  " bytes, " + std::to_string(bytes_.size() - pos_) + " remain");
+                  " bytes, " + std::to_string(source_.size() - pos_) + " remain");
     }
     return true;
   }
   bool Raw(void* p, size_t n, const char* what) {
     if (!Fits(n, what)) return false;
-    std::memcpy(p, bytes_.data() + pos_, n);
+    if (n > 0 && !source_.Read(pos_, p, n)) return Fail(std::string("read failed at ") + what);
     pos_ += n;
     return true;
   }
-  const std::string& bytes_;
+  ByteSource& source_;
   const std::string& name_;
-  size_t pos_ = 0;
+  uint64_t pos_ = 0;
   std::string error_;
 };
 
@@ -392,11 +437,15 @@ std::string SerializePlan(const Plan& plan) {
   return out + w.Take();
 }
 
-Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name) {
-  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0) {
+namespace {
+
+Expected<Plan> ReadPlan(ByteSource& source, const std::string& name) {
+  char magic[sizeof kMagic] = {};
+  if (source.size() < sizeof kMagic || !source.Read(0, magic, sizeof magic) ||
+      std::memcmp(magic, kMagic, sizeof kMagic) != 0) {
     return Status::Error(name + ": not a taxel plan (expected the magic bytes TAXELPLN)");
   }
-  Reader r(bytes, name, sizeof kMagic);
+  Reader r(source, name, sizeof kMagic);
   Plan plan;
   if (!r.U32(plan.version, "version")) return Status::Error(r.error());
   if (plan.version != kPlanVersion) {
@@ -441,14 +490,28 @@ Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name
   return plan;
 }
 
+}  // namespace
+
+Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name) {
+  StringSource source(bytes);
+  return ReadPlan(source, name);
+}
+
 Status WritePlanFile(const Plan& plan, const std::string& path) {
   return WriteFileAtomically(path, SerializePlan(plan));
 }
 
 Expected<Plan> ReadPlanFile(const std::string& path) {
-  auto bytes = ReadFileToString(path);
-  if (!bytes.ok()) return bytes.status();
-  return DeserializePlan(*bytes, path);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) return Status::Error(path + ": cannot open for reading: " + std::strerror(errno));
+  struct stat info;
+  if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
+    ::close(fd);
+    return Status::Error(path + ": expected a regular file (a plan), found " +
+                         (S_ISDIR(info.st_mode) ? "a directory" : "a special file"));
+  }
+  FileSource source(fd, static_cast<uint64_t>(info.st_size));  // closes fd
+  return ReadPlan(source, path);
 }
 
 }  // namespace taxel::plan

@@ -15,7 +15,15 @@
 
 namespace {
 std::atomic<size_t> g_allocations{0};
+std::atomic<size_t> g_mallocs{0};
 }  // namespace
+
+// Eigen's GEMM takes its blocking buffers from malloc, not operator new: count malloc too (glibc).
+extern "C" void* __libc_malloc(size_t size);
+extern "C" void* malloc(size_t size) {
+  ++g_mallocs;
+  return __libc_malloc(size);
+}
 
 void* operator new(size_t size) {
   ++g_allocations;
@@ -83,6 +91,57 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{&testing::kSgnetObjects, ir::ConvOrder::kHopsOnOutputs, true},
                       Case{&testing::kSgcnObjects, std::nullopt, true},
                       Case{&testing::kSgcnObjects, std::nullopt, false}));
+
+// The static single-frame call: a session made once, then Run never allocates, for every
+// operator form and with the epilogue fused or not.
+struct StaticCase {
+  std::optional<ir::PropagationForm> form;
+  bool fuse;
+  uint32_t capacity;
+};
+void PrintTo(const StaticCase& c, std::ostream* os) {
+  *os << (c.form ? ir::PropagationFormName(*c.form) : "auto") << (c.fuse ? "" : " unfused") << " capacity " << c.capacity;
+}
+
+class NoAllocationPerFrame : public ::testing::TestWithParam<StaticCase> {};
+
+TEST_P(NoAllocationPerFrame, RunNeverAllocates) {
+  const StaticCase& c = GetParam();
+  const std::string dir = testing::GoldenDir("hgcn_22patches");
+  TAXEL_SKIP_UNLESS_EXISTS(dir + "/input_x.npy");
+  auto x = ReadNpy(dir + "/input_x.npy");
+  auto joints = ReadNpy(dir + "/input_joints.npy");
+  ASSERT_TRUE(x.ok() && joints.ok());
+  compiler::CompileOptions options;
+  options.force_propagation = c.form;
+  options.fuse_epilogue = c.fuse;
+  auto compiled = compiler::CompileModelFile(testing::ModelPath("hgcn_A_tacpos.pbtxt"), options,
+                                             dir + "/weights.safetensors.gz");
+  ASSERT_TRUE(compiled.ok()) << compiled.status().message();
+  auto exec = executor::Executor::Create(std::move(compiled->plan));
+  ASSERT_TRUE(exec.ok());
+  auto session = exec->NewStaticSession(c.capacity);
+  ASSERT_TRUE(session.ok());
+  const uint32_t batch = std::min<uint32_t>(c.capacity, 4);
+  std::vector<float> scores(size_t{batch} * exec->plan().num_outputs());
+  const float* inputs[2] = {x->data.data(), joints->data.data()};
+  const size_t before = g_allocations.load(), mallocs_before = g_mallocs.load();
+  for (int frame = 0; frame < 10; ++frame) ASSERT_TRUE(session->Run(inputs, 2, batch, scores.data()).ok());
+  EXPECT_EQ(g_allocations.load(), before) << "operator new during 10 frames";
+  EXPECT_EQ(g_mallocs.load(), mallocs_before) << "malloc during 10 frames";
+  EXPECT_GT(scores[0], 0.f);
+  // The counters themselves work: a new session allocates.
+  { auto other = exec->NewStaticSession(c.capacity); }
+  EXPECT_GT(g_mallocs.load(), mallocs_before);
+}
+
+INSTANTIATE_TEST_SUITE_P(Plans, NoAllocationPerFrame,
+                         ::testing::Values(StaticCase{std::nullopt, true, 1}, StaticCase{std::nullopt, false, 1},
+                                           StaticCase{ir::PropagationForm::kFactored, true, 16},
+                                           StaticCase{ir::PropagationForm::kSparse, true, 1},
+                                           StaticCase{ir::PropagationForm::kSparse, true, 16},
+                                           StaticCase{ir::PropagationForm::kDense, true, 1},
+                                           StaticCase{ir::PropagationForm::kDense, false, 16}));
 
 }  // namespace
 }  // namespace taxel
