@@ -142,7 +142,7 @@ uint64_t OpFloats(const plan::Op& op) {
       return c.left.value.size() + c.right.value.size() + c.g.value.size() + c.dense_g.size() + c.weight.size() +
              c.bias.size();
     }
-    uint64_t operator()(const plan::FullyConnectedOp& f) const { return f.weight.size() + f.bias.size(); }
+    uint64_t operator()(const plan::FullyConnectedOp& f) const { return uint64_t{f.in_features} * f.out_features + f.bias.size(); }
     uint64_t operator()(const plan::ActivationOp&) const { return 0; }
     uint64_t operator()(const plan::FeatureMaxPoolOp&) const { return 0; }
     uint64_t operator()(const plan::ConcatOp&) const { return 0; }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <thread>
 
+#include "executor/static_kernels.h"
 #include "plan/plan_io.h"
 #include "support/tensor_io.h"
 
@@ -66,7 +67,15 @@ void ToTimeMajor(const float* sample, uint32_t width, uint32_t time_bins, float*
 
 Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
   TAXEL_RETURN_IF_ERROR(plan::CheckPlan(plan, name));
-  return Executor(std::make_shared<const plan::Plan>(std::move(plan)));
+  if (!plan.is_static) return Executor(std::make_shared<const plan::Plan>(std::move(plan)));
+  auto packed = std::make_shared<PackedSteps>(plan.steps.size());
+  for (size_t i = 0; i < plan.steps.size(); ++i) {
+    if (auto* fc = std::get_if<plan::FullyConnectedOp>(&plan.steps[i].op)) {
+      (*packed)[i] = kernels::PackWeights(fc->weight.data(), fc->out_features, fc->in_features, kStaticBlock);
+      std::vector<float>().swap(fc->weight);  // held once: packed
+    }
+  }
+  return Executor(std::make_shared<const plan::Plan>(std::move(plan)), std::move(packed));
 }
 
 Expected<Executor> Executor::Load(const std::string& path) {

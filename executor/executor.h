@@ -10,7 +10,15 @@
 #include "plan/plan.h"
 #include "support/status.h"
 
+namespace taxel::kernels {
+struct PackedWeights;
+}  // namespace taxel::kernels
+
 namespace taxel::executor {
+
+// Fully connected weights of a static plan, packed once by Executor::Create (by step; empty
+// for other steps).
+using PackedSteps = std::vector<kernels::PackedWeights>;
 
 // One sample in the EvTouch layout [taxels*channels][T] (time last) to the bins a Stream takes,
 // [T][taxels*channels]; `bins` holds width*time_bins floats.
@@ -85,8 +93,10 @@ class StaticSession {
 
  private:
   friend class Executor;
-  StaticSession(std::shared_ptr<const plan::Plan> plan, uint32_t capacity, bool keep_all_values);
+  StaticSession(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed,
+                uint32_t capacity, bool keep_all_values);
   std::shared_ptr<const plan::Plan> plan_;
+  std::shared_ptr<const PackedSteps> packed_;
   uint32_t capacity_ = 0;
   std::vector<float> arena_;
   std::vector<float*> step_out_;           // by step: where its result goes
@@ -133,6 +143,8 @@ class Executor {
   static Expected<Executor> Create(plan::Plan plan, const std::string& name_for_errors = "<plan>");
   static Expected<Executor> Load(const std::string& plan_path);
 
+  // The plan as run. For a static plan, each fully connected step's weights live packed in the
+  // executor (FullyConnectedOp::weight is then empty), so they are held once, not twice.
   const plan::Plan& plan() const { return *plan_; }
   Stream NewStream() const;
 
@@ -155,8 +167,10 @@ class Executor {
   Expected<BatchResult> RunStatic(const std::vector<InputView>& inputs, const BatchOptions& options = {}) const;
 
  private:
-  explicit Executor(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {}
+  explicit Executor(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed = nullptr)
+      : plan_(std::move(plan)), packed_(std::move(packed)) {}
   std::shared_ptr<const plan::Plan> plan_;
+  std::shared_ptr<const PackedSteps> packed_;
 };
 
 }  // namespace taxel::executor

@@ -110,20 +110,54 @@ void Propagate(const plan::StaticGraphConvOp& op, const float* x, uint32_t c, fl
 
 }  // namespace
 
-void ApplyEpilogue(const plan::Epilogue& e, const float* bias, const float* acc, size_t rows,
+namespace {
+
+// out[p] = max over the group of `ratio` of v; R > 0 fixes the ratio at compile time so that the
+// loop over groups vectorizes.
+template <uint32_t R>
+void PoolRow(const float* v, uint32_t pooled, uint32_t ratio, float* out) {
+  const uint32_t r = R ? R : ratio;
+  for (uint32_t p = 0; p < pooled; ++p) {
+    float m = v[p * r];
+    for (uint32_t g = 1; g < r; ++g) m = std::max(m, v[p * r + g]);
+    out[p] = m;
+  }
+}
+
+void PoolRowAnyRatio(const float* v, uint32_t pooled, uint32_t ratio, float* out) {
+  switch (ratio) {
+    case 2: return PoolRow<2>(v, pooled, ratio, out);
+    case 4: return PoolRow<4>(v, pooled, ratio, out);
+    case 8: return PoolRow<8>(v, pooled, ratio, out);
+    case 16: return PoolRow<16>(v, pooled, ratio, out);
+    default: return PoolRow<0>(v, pooled, ratio, out);
+  }
+}
+
+}  // namespace
+
+void ApplyEpilogue(const plan::Epilogue& e, const float* bias, float* acc, size_t rows,
                    uint32_t channels, float* out) {
   const uint32_t ratio = e.pool_ratio, pooled = channels / ratio;
-  for (size_t r = 0; r < rows; ++r) {
-    const float* a = acc + r * channels;
-    float* o = out + r * pooled;
-    if (ratio == 1) {
-      for (uint32_t ch = 0; ch < channels; ++ch) o[ch] = Activated(e.activation, a[ch] + bias[ch]);
-      continue;
+  // Bias and activation in place over each row (one vector loop), then the max over groups:
+  // both activations are monotone, so activating before pooling gives the same values.
+  float* row = acc;
+  for (size_t r = 0; r < rows; ++r, row += channels) {
+    switch (e.activation) {
+      case plan::Activation::kRelu:
+        for (uint32_t c = 0; c < channels; ++c) row[c] = std::max(row[c] + bias[c], 0.f);
+        break;
+      case plan::Activation::kSigmoid:
+        for (uint32_t c = 0; c < channels; ++c) row[c] = Activated(plan::Activation::kSigmoid, row[c] + bias[c]);
+        break;
+      case plan::Activation::kNone:
+        for (uint32_t c = 0; c < channels; ++c) row[c] += bias[c];
+        break;
     }
-    for (uint32_t p = 0; p < pooled; ++p) {
-      float m = a[p * ratio] + bias[p * ratio];
-      for (uint32_t g = 1; g < ratio; ++g) m = std::max(m, a[p * ratio + g] + bias[p * ratio + g]);
-      o[p] = Activated(e.activation, m);  // both activations are monotone: max first is the same
+    if (ratio == 1) {
+      std::copy(row, row + channels, out + r * channels);
+    } else {
+      PoolRowAnyRatio(row, pooled, ratio, out + r * pooled);
     }
   }
 }
@@ -172,18 +206,87 @@ void FullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t b
   ApplyEpilogue(op.epilogue, op.bias.data(), scratch, batch, op.out_features, out);
 }
 
+namespace {
+
+using Traits = Eigen::internal::gebp_traits<float, float>;
+using LhsMapper = Eigen::internal::const_blas_data_mapper<float, Eigen::Index, Eigen::RowMajor>;
+using RhsMapper = Eigen::internal::const_blas_data_mapper<float, Eigen::Index, Eigen::ColMajor>;
+using ResMapper = Eigen::internal::blas_data_mapper<float, Eigen::Index, Eigen::ColMajor, Eigen::Unaligned, 1>;
+
+// The first 64-byte aligned float of a buffer that has 16 floats to spare.
+float* AlignedStart(float* p) {
+  const uintptr_t a = reinterpret_cast<uintptr_t>(p);
+  return reinterpret_cast<float*>((a + 63) / 64 * 64);
+}
+const float* AlignedStart(const float* p) { return AlignedStart(const_cast<float*>(p)); }
+
+// Visits W's blocks in the order the product consumes them: row blocks, then depth blocks.
+template <class Fn>
+void ForEachBlock(const PackedWeights& w, Fn&& fn) {
+  size_t offset = 0;
+  for (Eigen::Index i = 0; i < w.rows; i += w.mc) {
+    const Eigen::Index rows = std::min(w.mc, w.rows - i);
+    for (Eigen::Index k = 0; k < w.depth; k += w.kc) {
+      const Eigen::Index depth = std::min(w.kc, w.depth - k);
+      fn(i, k, rows, depth, offset);
+      // The kernel loads and stores packed blocks as whole aligned vectors: 64-byte block starts.
+      offset += (static_cast<size_t>(rows * depth) + 15) / 16 * 16;
+    }
+  }
+}
+
+}  // namespace
+
+PackedWeights PackWeights(const float* weight, uint32_t out, uint32_t in, uint32_t max_batch) {
+  PackedWeights w;
+  w.rows = out, w.depth = in, w.max_batch = max_batch;
+  Eigen::Index kc = in, mc = out, nc = max_batch;
+  Eigen::internal::computeProductBlockingSizes<float, float, 1, Eigen::Index>(kc, mc, nc, 1);
+  w.kc = kc, w.mc = mc;
+  size_t floats = 0;
+  ForEachBlock(w, [&](Eigen::Index, Eigen::Index, Eigen::Index rows, Eigen::Index depth, size_t offset) {
+    floats = offset + static_cast<size_t>(rows * depth);
+  });
+  w.data.resize(floats + 16);
+  Eigen::internal::gemm_pack_lhs<float, Eigen::Index, LhsMapper, Traits::mr, Traits::LhsProgress,
+                                 Traits::LhsPacket4Packing, Eigen::RowMajor>
+      pack;
+  const LhsMapper lhs(weight, in);
+  ForEachBlock(w, [&](Eigen::Index i, Eigen::Index k, Eigen::Index rows, Eigen::Index depth, size_t offset) {
+    pack(AlignedStart(w.data.data()) + offset, lhs.getSubMapper(i, k), depth, rows);
+  });
+  return w;
+}
+
+size_t PackedFullyConnectedScratchSize(const PackedWeights& w, uint32_t batch) {
+  return size_t{batch} * static_cast<size_t>(w.rows) + static_cast<size_t>(w.kc) * batch + 16;
+}
+
+void PackedFullyConnected(const plan::FullyConnectedOp& op, const PackedWeights& packed, const float* x,
+                          uint32_t batch, float* out, float* scratch) {
+  // Column-major y^T (out x batch) = W x^T, block by block over the packed W.
+  float* y = scratch;
+  float* rhs_block = y + size_t{batch} * op.out_features;
+  rhs_block = AlignedStart(rhs_block);
+  std::fill(y, y + size_t{batch} * op.out_features, 0.f);
+  const RhsMapper rhs(x, op.in_features);
+  const ResMapper res(y, op.out_features, 1);
+  Eigen::internal::gemm_pack_rhs<float, Eigen::Index, RhsMapper, Traits::nr, Eigen::ColMajor> pack_rhs;
+  Eigen::internal::gebp_kernel<float, float, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
+  ForEachBlock(packed, [&](Eigen::Index i, Eigen::Index k, Eigen::Index rows, Eigen::Index depth, size_t offset) {
+    pack_rhs(rhs_block, rhs.getSubMapper(k, 0), depth, batch);
+    gebp(res.getSubMapper(i, 0), AlignedStart(packed.data.data()) + offset, rhs_block, rows, depth, batch, 1.f);
+  });
+  ApplyEpilogue(op.epilogue, op.bias.data(), y, batch, op.out_features, out);
+}
+
 void Activate(plan::Activation activation, float* x, size_t n) {
   for (size_t i = 0; i < n; ++i) x[i] = Activated(activation, x[i]);
 }
 
 void FeatureMaxPool(const float* x, size_t rows, uint32_t channels, uint32_t ratio, float* out) {
   const uint32_t pooled = channels / ratio;
-  for (size_t r = 0; r < rows; ++r) {
-    for (uint32_t p = 0; p < pooled; ++p) {
-      const float* g = x + r * channels + p * ratio;
-      out[r * pooled + p] = *std::max_element(g, g + ratio);
-    }
-  }
+  for (size_t r = 0; r < rows; ++r) PoolRowAnyRatio(x + r * channels, pooled, ratio, out + r * pooled);
 }
 
 void Concat(const float* const* operands, const uint32_t* widths, size_t count, uint32_t rows,

@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "plan/plan.h"
 
@@ -29,9 +30,25 @@ void FeatureMaxPool(const float* x, size_t rows, uint32_t channels, uint32_t rat
 void Concat(const float* const* operands, const uint32_t* widths, size_t count, uint32_t rows,
             uint32_t batch, float* out);
 
-// Bias, activation and pooling over `rows` accumulated rows of `channels` values.
-void ApplyEpilogue(const plan::Epilogue& e, const float* bias, const float* acc, size_t rows,
-                   uint32_t channels, float* out);
+// Bias, activation and pooling over `rows` accumulated rows of `channels` values; `acc` is
+// overwritten (it is the producer's scratch).
+void ApplyEpilogue(const plan::Epilogue& e, const float* bias, float* acc, size_t rows, uint32_t channels,
+                   float* out);
+
+// A fully connected layer's W [out][in] packed once into the GEMM's own blocked layout (Eigen's
+// packed left-hand side, blocked for batches of up to `max_batch`), so a frame streams the
+// weights as the kernel reads them instead of repacking them on every call.
+struct PackedWeights {
+  int64_t rows = 0, depth = 0;  // out, in
+  int64_t mc = 0, kc = 0;       // block sizes along rows and depth
+  uint32_t max_batch = 0;
+  std::vector<float> data;      // the blocks, each from a 64-byte boundary (from the first in data)
+};
+PackedWeights PackWeights(const float* weight, uint32_t out, uint32_t in, uint32_t max_batch);
+size_t PackedFullyConnectedScratchSize(const PackedWeights& w, uint32_t batch);
+// As FullyConnected, with W from `packed` (op.weight is not read); batch <= packed.max_batch.
+void PackedFullyConnected(const plan::FullyConnectedOp& op, const PackedWeights& packed, const float* x,
+                          uint32_t batch, float* out, float* scratch);
 
 namespace reference {
 void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out);

@@ -9,12 +9,12 @@
 namespace taxel::executor {
 namespace {
 
-size_t ScratchFloats(const plan::Step& step, uint32_t capacity) {
+size_t ScratchFloats(const plan::Step& step, const kernels::PackedWeights& packed, uint32_t capacity) {
   if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
     return kernels::StaticGraphConvScratchSize(*conv, capacity);
   }
-  if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
-    return kernels::FullyConnectedScratchSize(*fc, capacity);
+  if (std::holds_alternative<plan::FullyConnectedOp>(step.op)) {
+    return kernels::PackedFullyConnectedScratchSize(packed, capacity);
   }
   return 0;
 }
@@ -27,13 +27,14 @@ std::string InputShapeText(const plan::InputSpec& in) {
 
 }  // namespace
 
-StaticSession::StaticSession(std::shared_ptr<const plan::Plan> plan, uint32_t capacity, bool keep_all_values)
-    : plan_(std::move(plan)), capacity_(capacity) {
+StaticSession::StaticSession(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed,
+                             uint32_t capacity, bool keep_all_values)
+    : plan_(std::move(plan)), packed_(std::move(packed)), capacity_(capacity) {
   const plan::Plan& p = *plan_;
   size_t scratch = 0, max_operands = 0;
-  for (const plan::Step& step : p.steps) {
-    scratch = std::max(scratch, ScratchFloats(step, capacity));
-    max_operands = std::max(max_operands, step.operands.size());
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    scratch = std::max(scratch, ScratchFloats(p.steps[i], (*packed_)[i], capacity));
+    max_operands = std::max(max_operands, p.steps[i].operands.size());
   }
   std::vector<size_t> offsets;
   size_t total = 0;
@@ -82,7 +83,7 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
     if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
       kernels::StaticGraphConv(*conv, x, batch, out, scratch_);
     } else if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
-      kernels::FullyConnected(*fc, x, batch, out, scratch_);
+      kernels::PackedFullyConnected(*fc, (*packed_)[i], x, batch, out, scratch_);
     } else if (const auto* act = std::get_if<plan::ActivationOp>(&step.op)) {
       std::copy(x, x + size_t{batch} * step.in_width, out);
       kernels::Activate(act->activation, out, size_t{batch} * step.in_width);
@@ -103,10 +104,12 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
 
 Expected<StaticSession> Executor::NewStaticSession(uint32_t capacity, bool keep_all_values) const {
   if (!plan_->is_static) return Status::Error("a static session needs a static plan; this plan is spiking");
-  if (capacity == 0 || capacity > 4096) {
-    return Status::Error("static session: expected a capacity of 1..4096 samples, found " + std::to_string(capacity));
+  // The packed weights are blocked for batches of kStaticBlock; larger batches run block by block.
+  if (capacity == 0 || capacity > kStaticBlock) {
+    return Status::Error("static session: expected a capacity of 1.." + std::to_string(kStaticBlock) +
+                         " samples, found " + std::to_string(capacity) + " (RunStatic takes any batch)");
   }
-  return StaticSession(plan_, capacity, keep_all_values);
+  return StaticSession(plan_, packed_, capacity, keep_all_values);
 }
 
 Expected<uint32_t> Executor::CheckStaticInputs(const std::vector<InputView>& inputs) const {
@@ -172,7 +175,7 @@ Expected<BatchResult> Executor::RunStatic(const std::vector<InputView>& inputs, 
   const uint32_t blocks = (batch + kStaticBlock - 1) / kStaticBlock;
   const uint32_t threads = std::min<uint32_t>(static_cast<uint32_t>(options.threads), blocks);
   auto run_blocks = [&](uint32_t first, uint32_t last) {
-    StaticSession session(plan_, std::min(batch, kStaticBlock), options.trace);
+    StaticSession session(plan_, packed_, std::min(batch, kStaticBlock), options.trace);
     std::vector<const float*> views(inputs.size());
     for (uint32_t block = first; block < last; ++block) {
       const uint32_t begin = block * kStaticBlock, count = std::min(kStaticBlock, batch - begin);
