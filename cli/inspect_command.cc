@@ -97,8 +97,12 @@ int InspectModel(const std::string& path, bool json) {
     nlohmann::json j = {{"file", path}, {"name", model->name}, {"ir_version", model->ir_version},
                         {"producer", model->producer}, {"taxels", model->sensor.num_taxels},
                         {"directed_edges", edges}, {"input", analysis->input_shape.ToString()},
+                        {"execution", model->is_static() ? "static" : "spiking"},
                         {"parameters", parameters}, {"parameter_bytes", parameters * 4},
                         {"dense_ops_per_sample", ops}};
+    for (size_t i = 0; i < model->inputs.size(); ++i) {
+      j["inputs"].push_back({{"name", model->inputs[i].name}, {"shape", analysis->input_shapes[i].ToString()}});
+    }
     for (const LayerFacts& f : layers) {
       j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
                              {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});

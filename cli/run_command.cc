@@ -102,7 +102,7 @@ int RunRun(const RunArgs& args) {
   if (args.inputs.size() != 1 || !args.labels.empty()) {
     return ReportError(Status::Error(args.model + ": a spiking model takes one input (a sample, a batch or a "
                                      "folder of samples, labels in the file names), found " +
-                                     std::to_string(args.inputs.size()) + " inputs" +
+                                     std::to_string(args.inputs.size()) + (args.inputs.size() == 1 ? " input" : " inputs") +
                                      (args.labels.empty() ? "" : " and --labels")));
   }
   auto samples = LoadSamples(args.inputs[0]);

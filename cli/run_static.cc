@@ -29,7 +29,7 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
   if (!batch.ok()) {
     // Name the file: the executor names the plan's input.
     for (size_t k = 0; k < args.inputs.size(); ++k) {
-      if (batch.status().message().find("'" + plan.inputs[k].name + "'") != std::string::npos) {
+      if (batch.status().message().rfind("input '" + plan.inputs[k].name + "':", 0) == 0) {
         return ReportError(batch.status().WithContext(args.inputs[k]));
       }
     }

@@ -70,6 +70,9 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     l->set_threshold(lif->threshold);
     l->set_reset(lif->reset == LifReset::kSubtract ? pb::LIF::SUBTRACT : pb::LIF::TO_ZERO);
   } else if (const auto* linear = std::get_if<Linear>(&layer.kind)) {
+    if (linear->epilogue.activation != Activation::kNone || linear->epilogue.pool_ratio != 1) {
+      return Status::Error("layer '" + n + "': compiled layers cannot be exported as a model file");
+    }
     pb::Linear* l = p->mutable_linear();
     l->set_in_features(linear->in_features);
     l->set_out_features(linear->out_features);
@@ -93,7 +96,7 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     c->set_normalization(hconv->normalization == HypergraphNormalization::kPyg ? pb::HypergraphConv::PYG
                                                                                : pb::HypergraphConv::SYMMETRIC);
     sink.Put(hconv->weight, n + ".weight", c->mutable_weight());
-    sink.PutIfPresent(hconv->bias, n + ".bias", c->mutable_bias());
+    if (hconv->bias.present) sink.Put(hconv->bias, n + ".bias", c->mutable_bias());
   } else if (const auto* gconv = std::get_if<GcnConv>(&layer.kind)) {
     if (gconv->op || gconv->epilogue.activation != Activation::kNone || gconv->epilogue.pool_ratio != 1) {
       return Status::Error("layer '" + n + "': compiled layers cannot be exported as a model file");
@@ -103,7 +106,7 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     c->set_out_channels(gconv->out_channels);
     c->set_no_self_loops(!gconv->self_loops);
     sink.Put(gconv->weight, n + ".lin.weight", c->mutable_weight());
-    sink.PutIfPresent(gconv->bias, n + ".bias", c->mutable_bias());
+    if (gconv->bias.present) sink.Put(gconv->bias, n + ".bias", c->mutable_bias());
   } else if (std::holds_alternative<Relu>(layer.kind)) {
     p->mutable_relu();
   } else if (std::holds_alternative<Sigmoid>(layer.kind)) {

@@ -198,6 +198,9 @@ Status ValidateInput(const Input& input, const Sensor& sensor, bool is_static, c
   if (input.name.empty()) return where.Field("name", "a name for the input", "an empty name");
   if (!input.kind_specified) return where.Field("kind", "BINARY_SPIKES or REAL_VALUES", "none");
   if (is_static) {
+    if (input.binary) {
+      return where.Field("kind", "REAL_VALUES (a static model takes real-valued frames)", "BINARY_SPIKES");
+    }
     if (input.time_bins != 0) {
       return where.Field("time_bins", "none (a static model takes one frame per sample)", Str(input.time_bins));
     }
@@ -319,11 +322,19 @@ Expected<LayerOrder> OrderLayers(const Model& model, const std::string& file) {
     }
   }
   for (size_t i = 0; i < model.layers.size(); ++i) {
-    if (!done[i]) {
-      return Status::Error(file + ": layer '" + model.layers[i].name +
-                           "', field 'input': expected a path back to a model input, found "
-                           "a cycle through '" + model.layers[i].inputs[0] + "'");
+    if (done[i]) continue;
+    // Name an input that is itself stuck: it lies on the cycle (or leads to it).
+    std::string through = model.layers[i].inputs[0];
+    for (const std::string& in : model.layers[i].inputs) {
+      auto it = by_name.find(in);
+      if (it != by_name.end() && !done[it->second]) {
+        through = in;
+        break;
+      }
     }
+    return Status::Error(file + ": layer '" + model.layers[i].name +
+                         "', field 'input': expected a path back to a model input, found "
+                         "a cycle through '" + through + "'");
   }
   // The output: named, or the one layer nobody reads. Every other unread layer is a second output.
   std::vector<size_t> sinks;

@@ -11,7 +11,7 @@ endfunction()
 
 taxel_test(support_tests SOURCES support/tensor_io_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 taxel_test(golden_tests SOURCES golden_parity_test.cc static_golden_test.cc LIBS taxel_compiler taxel_executor nlohmann_json::nlohmann_json)
-taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc LIBS taxel_ir)
+taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc ir/static_validate_test.cc LIBS taxel_ir)
 taxel_test(plan_tests SOURCES plan/plan_io_test.cc LIBS taxel_plan)
 taxel_test(compiler_tests
   SOURCES
@@ -21,10 +21,11 @@ taxel_test(compiler_tests
     compiler/fuse_pool_into_conv_test.cc
     compiler/choose_conv_order_test.cc
     compiler/shipped_models_test.cc
-  LIBS taxel_compiler taxel_executor)
+    compiler/static_passes_test.cc
+  LIBS taxel_compiler taxel_executor taxel_train)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
-taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
+taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
 # Its own binary: it replaces the global operator new.
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)
