@@ -1,6 +1,6 @@
 add_library(taxel_cli_lib dataset.cc progress.cc load.cc compile_command.cc run_command.cc
             inspect_command.cc bench_command.cc curves_svg.cc training_run.cc train_command.cc
-            sweep_command.cc init_command.cc run_static.cc)
+            sweep_command.cc init_command.cc run_static.cc bench_static.cc)
 target_link_libraries(taxel_cli_lib PUBLIC taxel_compiler taxel_executor taxel_train CLI11::CLI11
                       PRIVATE nlohmann_json::nlohmann_json)
 

@@ -13,6 +13,7 @@ namespace taxel::cli {
 namespace {
 
 struct BenchArgs {
+  std::vector<std::string> inputs;
   std::string model, input, weights, json_path;
   int warmup = 5, runs = 50, threads = 1, batch = 1;
   bool stream = false;
@@ -117,9 +118,18 @@ Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const Sam
   return ops;
 }
 
-int RunBench(const BenchArgs& args) {
+int RunBench(BenchArgs args) {
   auto exec = LoadExecutor(args.model, args.weights);
   if (!exec.ok()) return ReportError(exec.status());
+  if (exec->plan().is_static) {
+    return BenchStaticPlan(*exec, StaticBenchArgs{args.inputs, args.json_path, args.warmup, args.runs, args.threads,
+                                                  args.batch});
+  }
+  if (args.inputs.size() != 1) {
+    return ReportError(Status::Error(args.model + ": a spiking model takes one input (a sample, a batch or a folder), found " +
+                                     std::to_string(args.inputs.size())));
+  }
+  args.input = args.inputs[0];
   auto samples = LoadSamples(args.input);
   if (!samples.ok()) return ReportError(samples.status());
   const plan::InputSpec& in = exec->plan().inputs[0];
@@ -197,7 +207,9 @@ void AddBenchCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<BenchArgs>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a plan: warm-up, then N timed runs; latency percentiles");
   cmd->add_option("model", args->model, "Plan file (.plan) or model file")->required();
-  cmd->add_option("input", args->input, "A .npy sample or batch, or a directory of samples")->required();
+  cmd->add_option("inputs", args->inputs,
+                  "Spiking: a .npy sample or batch, or a directory of samples. Static: one .npy per model input "
+                  "(none: seeded random frames)");
   cmd->add_option("--weights", args->weights, "Safetensors file replacing a model file's weights_file");
   cmd->add_option("--warmup", args->warmup, "Untimed runs first")->check(CLI::Range(0, 100000));
   cmd->add_option("-n,--runs", args->runs, "Timed runs")->check(CLI::Range(1, 1000000));

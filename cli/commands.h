@@ -34,6 +34,14 @@ struct StaticRunArgs {
 };
 int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args);
 
+// bench_static.cc: `taxel bench` on a static plan.
+struct StaticBenchArgs {
+  std::vector<std::string> inputs;  // one .npy per plan input, or none for seeded random frames
+  std::string json_path;
+  int warmup = 5, runs = 50, threads = 1, batch = 1;
+};
+int BenchStaticPlan(const executor::Executor& exec, const StaticBenchArgs& args);
+
 // Prints "taxel: error: ..." to stderr and returns 1.
 int ReportError(const Status& status);
 

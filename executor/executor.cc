@@ -71,7 +71,8 @@ Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
   auto packed = std::make_shared<PackedSteps>(plan.steps.size());
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     if (auto* fc = std::get_if<plan::FullyConnectedOp>(&plan.steps[i].op)) {
-      (*packed)[i] = kernels::PackWeights(fc->weight.data(), fc->out_features, fc->in_features, kStaticBlock);
+      (*packed)[i] = kernels::PackWeights(fc->weight.data(), fc->out_features, fc->in_features, kStaticBlock,
+                                          /*release_source=*/true);
       std::vector<float>().swap(fc->weight);  // held once: packed
     }
   }

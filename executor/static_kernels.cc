@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cstring>
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 // The executor splits work over threads itself (by fixed blocks of samples), so every GEMM
 // runs on the calling thread and results do not depend on the thread count.
 #define EIGEN_DONT_PARALLELIZE
@@ -237,23 +240,43 @@ void ForEachBlock(const PackedWeights& w, Fn&& fn) {
 
 }  // namespace
 
-PackedWeights PackWeights(const float* weight, uint32_t out, uint32_t in, uint32_t max_batch) {
+namespace {
+
+// Hands the whole pages inside [begin, end) back to the system (they read as zeros afterwards).
+void ReleasePages(float* begin, float* end) {
+  const uintptr_t page = static_cast<uintptr_t>(::sysconf(_SC_PAGESIZE));
+  const uintptr_t first = (reinterpret_cast<uintptr_t>(begin) + page - 1) / page * page;
+  const uintptr_t last = reinterpret_cast<uintptr_t>(end) / page * page;
+  if (last > first) ::madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
+}
+
+}  // namespace
+
+const float* PackedWeights::blocks() const { return AlignedStart(storage.get()); }
+
+PackedWeights PackWeights(float* weight, uint32_t out, uint32_t in, uint32_t max_batch, bool release_source) {
   PackedWeights w;
   w.rows = out, w.depth = in, w.max_batch = max_batch;
   Eigen::Index kc = in, mc = out, nc = max_batch;
   Eigen::internal::computeProductBlockingSizes<float, float, 1, Eigen::Index>(kc, mc, nc, 1);
-  w.kc = kc, w.mc = mc;
+  // Row blocks of at most kMaxPackRows: packing releases W row block by row block, so this also
+  // bounds how much of W is held twice while it is packed.
+  constexpr Eigen::Index kMaxPackRows = 4 * Traits::mr;
+  w.kc = kc, w.mc = std::min(mc, kMaxPackRows);
   size_t floats = 0;
   ForEachBlock(w, [&](Eigen::Index, Eigen::Index, Eigen::Index rows, Eigen::Index depth, size_t offset) {
     floats = offset + static_cast<size_t>(rows * depth);
   });
-  w.data.resize(floats + 16);
+  w.storage.reset(new float[floats + 16]);
   Eigen::internal::gemm_pack_lhs<float, Eigen::Index, LhsMapper, Traits::mr, Traits::LhsProgress,
                                  Traits::LhsPacket4Packing, Eigen::RowMajor>
       pack;
   const LhsMapper lhs(weight, in);
+  float* blocks = AlignedStart(w.storage.get());
   ForEachBlock(w, [&](Eigen::Index i, Eigen::Index k, Eigen::Index rows, Eigen::Index depth, size_t offset) {
-    pack(AlignedStart(w.data.data()) + offset, lhs.getSubMapper(i, k), depth, rows);
+    pack(blocks + offset, lhs.getSubMapper(i, k), depth, rows);
+    // A row block is done once its last depth block is packed.
+    if (release_source && k + depth == w.depth) ReleasePages(weight + i * in, weight + (i + rows) * in);
   });
   return w;
 }
@@ -275,7 +298,7 @@ void PackedFullyConnected(const plan::FullyConnectedOp& op, const PackedWeights&
   Eigen::internal::gebp_kernel<float, float, Eigen::Index, ResMapper, Traits::mr, Traits::nr, false, false> gebp;
   ForEachBlock(packed, [&](Eigen::Index i, Eigen::Index k, Eigen::Index rows, Eigen::Index depth, size_t offset) {
     pack_rhs(rhs_block, rhs.getSubMapper(k, 0), depth, batch);
-    gebp(res.getSubMapper(i, 0), AlignedStart(packed.data.data()) + offset, rhs_block, rows, depth, batch, 1.f);
+    gebp(res.getSubMapper(i, 0), packed.blocks() + offset, rhs_block, rows, depth, batch, 1.f);
   });
   ApplyEpilogue(op.epilogue, op.bias.data(), y, batch, op.out_features, out);
 }

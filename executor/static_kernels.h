@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "plan/plan.h"
@@ -42,9 +43,15 @@ struct PackedWeights {
   int64_t rows = 0, depth = 0;  // out, in
   int64_t mc = 0, kc = 0;       // block sizes along rows and depth
   uint32_t max_batch = 0;
-  std::vector<float> data;      // the blocks, each from a 64-byte boundary (from the first in data)
+  // The blocks, each from a 64-byte boundary; left uninitialized until packed, so its pages are
+  // touched only as they are filled.
+  std::unique_ptr<float[]> storage;
+  const float* blocks() const;
 };
-PackedWeights PackWeights(const float* weight, uint32_t out, uint32_t in, uint32_t max_batch);
+// Packs W [out][in]. With `release_source`, the pages of W's rows already packed are handed back
+// to the system as packing goes (W must not be read afterwards), so packing never holds the
+// weights twice.
+PackedWeights PackWeights(float* weight, uint32_t out, uint32_t in, uint32_t max_batch, bool release_source);
 size_t PackedFullyConnectedScratchSize(const PackedWeights& w, uint32_t batch);
 // As FullyConnected, with W from `packed` (op.weight is not read); batch <= packed.max_batch.
 void PackedFullyConnected(const plan::FullyConnectedOp& op, const PackedWeights& packed, const float* x,
