@@ -23,7 +23,7 @@ taxel_test(compiler_tests
     compiler/shipped_models_test.cc
     compiler/static_passes_test.cc
   LIBS taxel_compiler taxel_executor taxel_train)
-taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc LIBS taxel_compiler taxel_executor)
+taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc executor/static_kernels_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
