@@ -25,6 +25,31 @@ std::string InputShapeText(const plan::InputSpec& in) {
                         : "[batch, " + std::to_string(in.features) + "] (batch, features)";
 }
 
+// Floats a session of `capacity` samples would allocate: its buffers and the largest scratch.
+uint64_t SessionFloats(const plan::Plan& p, const PackedSteps& packed, uint32_t capacity, bool keep_all_values) {
+  uint64_t buffers = 0, scratch = 0;
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    scratch = std::max<uint64_t>(scratch, ScratchFloats(p.steps[i], packed[i], capacity));
+    if (keep_all_values) buffers += uint64_t{p.steps[i].out_width} * capacity;
+  }
+  if (!keep_all_values) for (uint32_t f : p.buffer_floats) buffers += uint64_t{f} * capacity;
+  return buffers + scratch;
+}
+
+// A session larger than this is refused before anything is allocated (a hostile plan can name
+// widths whose buffers would not fit in memory).
+constexpr uint64_t kMaxSessionFloats = uint64_t{1} << 30;  // 4 GiB
+
+Status CheckSessionSize(const plan::Plan& p, const PackedSteps& packed, uint32_t capacity, bool keep_all_values) {
+  const uint64_t floats = SessionFloats(p, packed, capacity, keep_all_values);
+  if (floats > kMaxSessionFloats) {
+    return Status::Error("static session: " + std::to_string(capacity) + " samples of this plan need " +
+                         std::to_string(floats * 4 >> 20) + " MiB of buffers and scratch, over the " +
+                         std::to_string(kMaxSessionFloats * 4 >> 20) + " MiB limit");
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StaticSession::StaticSession(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed,
@@ -109,6 +134,7 @@ Expected<StaticSession> Executor::NewStaticSession(uint32_t capacity, bool keep_
     return Status::Error("static session: expected a capacity of 1.." + std::to_string(kStaticBlock) +
                          " samples, found " + std::to_string(capacity) + " (RunStatic takes any batch)");
   }
+  TAXEL_RETURN_IF_ERROR(CheckSessionSize(*plan_, *packed_, capacity, keep_all_values));
   return StaticSession(plan_, packed_, capacity, keep_all_values);
 }
 
@@ -159,6 +185,16 @@ Expected<BatchResult> Executor::RunStatic(const std::vector<InputView>& inputs, 
     return Status::Error("threads: expected 1..256, found " + std::to_string(options.threads));
   }
   const plan::Plan& p = *plan_;
+  TAXEL_RETURN_IF_ERROR(CheckSessionSize(p, *packed_, std::min(batch, kStaticBlock), options.trace));
+  if (options.trace) {
+    uint64_t floats = 0;
+    for (const plan::Step& step : p.steps) floats += uint64_t{step.out_width} * batch;
+    if (floats > kMaxSessionFloats) {
+      return Status::Error("trace: " + std::to_string(batch) + " samples of every step's output need " +
+                           std::to_string(floats * 4 >> 20) + " MiB, over the " +
+                           std::to_string(kMaxSessionFloats * 4 >> 20) + " MiB limit; trace fewer samples");
+    }
+  }
   BatchResult result;
   result.batch = batch;
   result.num_outputs = p.num_outputs();

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "executor/executor.h"
 #include "executor/static_kernels.h"
 
 namespace taxel {
@@ -135,6 +136,28 @@ TEST(StaticKernels, PoolingAndConcatByHand) {
   std::vector<float> out(12);
   kernels::Concat(operands, widths, 2, 2, 2, out.data());
   EXPECT_EQ(out, (std::vector<float>{1, 10, 11, 2, 12, 13, 3, 14, 15, 4, 16, 17}));
+}
+
+// A plan that passes CheckPlan can still name buffers whose product with a session's capacity
+// does not fit in memory: the session is refused before anything is allocated.
+TEST(StaticSession, AbsurdBuffersAreRefusedBeforeAllocating) {
+  plan::Plan plan;
+  plan.is_static = true;
+  const uint32_t width = 1u << 24;
+  plan.inputs = {plan::InputSpec{"x", 0, 0, 0, false, width}};
+  for (uint32_t i = 0; i < 16; ++i) {
+    plan.steps.push_back(plan::Step{"relu" + std::to_string(i), plan::ActivationOp{plan::Activation::kRelu}, width,
+                                    width, false, 0, {i}, i});
+    plan.buffer_floats.push_back(width);
+  }
+  plan.output = 16;
+  auto exec = executor::Executor::Create(std::move(plan));
+  ASSERT_TRUE(exec.ok()) << exec.status().message();
+  auto session = exec->NewStaticSession(16);
+  ASSERT_FALSE(session.ok());
+  EXPECT_NE(session.status().message().find("16 samples of this plan need 16384 MiB of buffers and scratch, over the 4096 MiB limit"),
+            std::string::npos)
+      << session.status().message();
 }
 
 }  // namespace
