@@ -111,7 +111,7 @@ void BM_GraphConvForm(benchmark::State& state, const std::string& config, std::o
     if (reference) {
       kernels::reference::StaticGraphConv(*conv, x.data(), batch, out.data());
     } else {
-      kernels::StaticGraphConv(*conv, x.data(), batch, out.data(), scratch.data());
+      kernels::StaticGraphConv(*conv, x.data(), batch, batch, out.data(), scratch.data());
     }
     benchmark::DoNotOptimize(out.data());
   }

@@ -13,6 +13,12 @@ namespace taxel::cli {
 int BenchStaticPlan(const executor::Executor& exec, const StaticBenchArgs& args) {
   const plan::Plan& plan = exec.plan();
   const uint32_t batch = static_cast<uint32_t>(args.batch);
+  for (const plan::InputSpec& in : plan.inputs) {
+    if (uint64_t{batch} * in.width() > (uint64_t{1} << 28)) {
+      return ReportError(Status::Error("--batch: " + std::to_string(batch) + " frames of input '" + in.name +
+                                       "' are over 2^28 values; time fewer at a time"));
+    }
+  }
   std::vector<std::vector<float>> data(plan.inputs.size());
   if (args.inputs.empty()) {
     std::mt19937 rng(1);

@@ -43,11 +43,33 @@ std::vector<ir::Tensor*> ExternalTensors(ir::Model& model) {
   return out;
 }
 
+// The values initialization would draw, from the declared sizes (before anything is drawn: a
+// model file's sizes are not validated yet and may be absurd).
+uint64_t ValuesToDraw(const ir::Model& model) {
+  uint64_t total = 0;
+  auto add = [&](uint64_t a, uint64_t b) {
+    const uint64_t product = a * b;  // each factor < 2^32: no overflow in 64 bits
+    total = total + product < total ? UINT64_MAX : total + product;
+  };
+  for (const ir::Layer& layer : model.layers) {
+    if (const auto* c = std::get_if<ir::TagConv>(&layer.kind)) add(uint64_t{c->k} + 1, uint64_t{c->in_channels} * c->out_channels);
+    if (const auto* l = std::get_if<ir::Linear>(&layer.kind)) add(l->in_features + 1ull, l->out_features);
+    if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) add(h->in_channels + 1ull, h->out_channels);
+    if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) add(g->in_channels + 1ull, g->out_channels);
+  }
+  return total;
+}
+
 int RunInit(const InitArgs& args) {
   ir::ImportOptions options;
   options.architecture_only = true;
   auto model = ir::ImportModelFile(args.model, options);
   if (!model.ok()) return ReportError(model.status());
+  constexpr uint64_t kMaxValues = uint64_t{1} << 31;  // 8 GiB of float32
+  if (const uint64_t values = ValuesToDraw(*model); values > kMaxValues) {
+    return ReportError(Status::Error(args.model + ": expected at most " + std::to_string(kMaxValues) +
+                                     " weights to draw, found layers declaring " + std::to_string(values)));
+  }
   // Initialization fills values and keeps each tensor's origin "file:key".
   train::InitializeParameters(*model, args.seed);
   auto analysis = ir::ValidateModel(*model);

@@ -60,6 +60,18 @@ Expected<ir::GraphOperator> HypergraphOperator(const ir::Hypergraph& graph, uint
     edge_size[e] = static_cast<double>(edge.taxels.size());
     for (uint32_t v : edge.taxels) node_degree[v] += edge.weight;  // Dv = H w
   }
+  // G has at most sum |e|^2 nonzeros (and never more than n^2); bounded before CXSparse
+  // multiplies, since one hyperedge of every taxel would make G dense.
+  constexpr double kMaxOperatorNonzeros = double{uint64_t{1} << 26};
+  double bound = 0;
+  for (double size : edge_size) bound += size * size;
+  bound = std::min(bound, double{n} * n);
+  if (bound > kMaxOperatorNonzeros) {
+    return Status::Error("hypergraph '" + graph.name + "': its operator G could have " +
+                         std::to_string(static_cast<uint64_t>(bound)) + " nonzeros, over the " +
+                         std::to_string(static_cast<uint64_t>(kMaxOperatorNonzeros)) +
+                         " limit (hyperedges too large for this many taxels)");
+  }
   const bool symmetric = normalization == ir::HypergraphNormalization::kSymmetric;
   std::vector<std::tuple<uint32_t, uint32_t, double>> left, right;
   for (size_t e = 0; e < e_count; ++e) {

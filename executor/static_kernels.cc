@@ -67,24 +67,27 @@ class CallerBlocking : public Eigen::internal::level3_blocking<float, float> {
 };
 
 // Column-major C (m x n, leading dimension m) = A (m x k) B (k x n), A and B in the given storage
-// orders with leading dimensions lda and ldb; `space` holds CallerBlocking::Floats(m, n, k).
+// orders with leading dimensions lda and ldb. The blocking is Eigen's for the largest problem the
+// scratch was sized for (max_m x max_n, same k): Eigen's block sizes do not grow steadily with
+// the problem, so a smaller call must reuse them (Eigen clamps them to the real sizes) rather
+// than work out its own. `space` holds CallerBlocking::Floats(max_m, max_n, k).
 template <int AOrder, int BOrder>
 void Gemm(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* a, Eigen::Index lda, const float* b,
-          Eigen::Index ldb, float* c, float* space) {
+          Eigen::Index ldb, float* c, Eigen::Index max_m, Eigen::Index max_n, float* space) {
   std::fill(c, c + m * n, 0.f);
-  CallerBlocking blocking(m, n, k, space);
+  CallerBlocking blocking(max_m, max_n, k, space);
   Eigen::internal::general_matrix_matrix_product<Eigen::Index, float, AOrder, false, float, BOrder, false,
                                                  Eigen::ColMajor, 1>::run(m, n, k, a, lda, b, ldb, c, 1, m, 1.f,
                                                                           blocking);
 }
 
-// y [rows][out] = x [rows][in] W^T, W [out][in]: column-major y^T = W x^T.
-void TimesTransposed(const float* w, Eigen::Index out, Eigen::Index in, const float* x, Eigen::Index rows, float* y,
-                     float* space) {
-  Gemm<Eigen::RowMajor, Eigen::ColMajor>(out, rows, in, w, in, x, in, y, space);
+// y [rows][out] = x [rows][in] W^T, W [out][in]: column-major y^T = W x^T; rows <= max_rows.
+void TimesTransposed(const float* w, Eigen::Index out, Eigen::Index in, const float* x, Eigen::Index rows,
+                     Eigen::Index max_rows, float* y, float* space) {
+  Gemm<Eigen::RowMajor, Eigen::ColMajor>(out, rows, in, w, in, x, in, y, out, max_rows, space);
 }
-size_t TimesTransposedSpace(size_t out, size_t in, size_t rows) {
-  return CallerBlocking::Floats(static_cast<Eigen::Index>(out), static_cast<Eigen::Index>(rows),
+size_t TimesTransposedSpace(size_t out, size_t in, size_t max_rows) {
+  return CallerBlocking::Floats(static_cast<Eigen::Index>(out), static_cast<Eigen::Index>(max_rows),
                                 static_cast<Eigen::Index>(in));
 }
 
@@ -104,10 +107,13 @@ void Propagate(const plan::StaticGraphConvOp& op, const float* x, uint32_t c, fl
     case plan::PropagationForm::kSparse:
       out.noalias() = Sparse(op.g) * in;
       return;
-    case plan::PropagationForm::kDense:
-      // Column-major y^T (c x n) = x^T (c x n) G^T, G row-major being G^T column-major.
-      Gemm<Eigen::ColMajor, Eigen::ColMajor>(c, n, n, x, c, op.dense_g.data(), n, y, temp);
+    case plan::PropagationForm::kDense: {
+      // Column-major y^T (c x n) = x^T (c x n) G^T, G row-major being G^T column-major; blocked
+      // for the wider of the two channel counts, which the scratch was sized for.
+      const Eigen::Index wide = std::max(op.in_channels, op.out_channels);
+      Gemm<Eigen::ColMajor, Eigen::ColMajor>(c, n, n, x, c, op.dense_g.data(), n, y, wide, n, temp);
       return;
+    }
   }
 }
 
@@ -165,8 +171,8 @@ void ApplyEpilogue(const plan::Epilogue& e, const float* bias, float* acc, size_
   }
 }
 
-size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t batch) {
-  const size_t rows = size_t{batch} * op.nodes, wide = std::max(op.in_channels, op.out_channels);
+size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t capacity) {
+  const size_t rows = size_t{capacity} * op.nodes, wide = std::max(op.in_channels, op.out_channels);
   const size_t edges = op.form == plan::PropagationForm::kFactored ? op.right.rows : 0;
   const size_t dense = op.form == plan::PropagationForm::kDense
                            ? CallerBlocking::Floats(static_cast<Eigen::Index>(wide), op.nodes, op.nodes)
@@ -175,38 +181,23 @@ size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t ba
          std::max({edges * wide, dense, TimesTransposedSpace(op.out_channels, op.in_channels, rows)});
 }
 
-void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out,
-                     float* scratch) {
+void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, uint32_t capacity,
+                     float* out, float* scratch) {
   const size_t n = op.nodes, in = op.in_channels, oc = op.out_channels;
   const Eigen::Index rows = static_cast<Eigen::Index>(batch * n);
-  float* first = scratch;                                // [rows][max(in, out)]
-  float* acc = first + rows * std::max(in, oc);          // [rows][out]
-  float* temp = acc + rows * oc;                         // [hyperedges][max(in, out)]
+  const Eigen::Index max_rows = static_cast<Eigen::Index>(size_t{capacity} * n);
+  // Laid out for `capacity` samples, whatever this call's batch, as the scratch was sized.
+  float* first = scratch;                                // [max_rows][max(in, out)]
+  float* acc = first + max_rows * std::max(in, oc);      // [max_rows][out]
+  float* temp = acc + max_rows * oc;                     // propagation or GEMM space
   if (op.theta_first) {
-    TimesTransposed(op.weight.data(), oc, in, x, rows, first, temp);
+    TimesTransposed(op.weight.data(), oc, in, x, rows, max_rows, first, temp);
     for (uint32_t s = 0; s < batch; ++s) Propagate(op, first + s * n * oc, oc, acc + s * n * oc, temp);
   } else {
     for (uint32_t s = 0; s < batch; ++s) Propagate(op, x + s * n * in, in, first + s * n * in, temp);
-    TimesTransposed(op.weight.data(), oc, in, first, rows, acc, temp);
+    TimesTransposed(op.weight.data(), oc, in, first, rows, max_rows, acc, temp);
   }
   ApplyEpilogue(op.epilogue, op.bias.data(), acc, static_cast<size_t>(rows), op.out_channels, out);
-}
-
-size_t FullyConnectedScratchSize(const plan::FullyConnectedOp& op, uint32_t batch) {
-  return size_t{batch} * op.out_features + TimesTransposedSpace(op.out_features, op.in_features, batch);
-}
-
-void FullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t batch, float* out,
-                    float* scratch) {
-  const Eigen::Index in = op.in_features, oc = op.out_features;
-  ConstView w(op.weight.data(), oc, in);
-  if (batch == 1) {
-    // One frame: a matrix-vector product over W's contiguous rows.
-    Eigen::Map<Eigen::VectorXf>(scratch, oc).noalias() = w * Eigen::Map<const Eigen::VectorXf>(x, in);
-  } else {
-    TimesTransposed(op.weight.data(), oc, in, x, batch, scratch, scratch + size_t{batch} * oc);
-  }
-  ApplyEpilogue(op.epilogue, op.bias.data(), scratch, batch, op.out_features, out);
 }
 
 namespace {

@@ -13,16 +13,13 @@
 
 namespace taxel::kernels {
 
-// Scratch floats a block of `batch` samples needs.
-size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t batch);
-size_t FullyConnectedScratchSize(const plan::FullyConnectedOp& op, uint32_t batch);
+// Scratch floats for blocks of up to `capacity` samples.
+size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t capacity);
 
-// out = epilogue(G (x Theta^T) + bias), x [batch][nodes][in], out [batch][nodes][out / ratio].
-void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out,
-                     float* scratch);
-// out = epilogue(x W^T + bias), x [batch][in], out [batch][out / ratio].
-void FullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t batch, float* out,
-                    float* scratch);
+// out = epilogue(G (x Theta^T) + bias), x [batch][nodes][in], out [batch][nodes][out / ratio];
+// batch <= capacity, the capacity `scratch` was sized for.
+void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, uint32_t capacity,
+                     float* out, float* scratch);
 // In place over n values.
 void Activate(plan::Activation activation, float* x, size_t n);
 // out[r][c] = max over g < ratio of x[r][c * ratio + g], for rows r of `channels` values.
@@ -53,7 +50,8 @@ struct PackedWeights {
 // weights twice.
 PackedWeights PackWeights(float* weight, uint32_t out, uint32_t in, uint32_t max_batch, bool release_source);
 size_t PackedFullyConnectedScratchSize(const PackedWeights& w, uint32_t batch);
-// As FullyConnected, with W from `packed` (op.weight is not read); batch <= packed.max_batch.
+// out = epilogue(x W^T + bias), x [batch][in], out [batch][out / ratio], with W from `packed`
+// (op.weight is not read); batch <= packed.max_batch.
 void PackedFullyConnected(const plan::FullyConnectedOp& op, const PackedWeights& packed, const float* x,
                           uint32_t batch, float* out, float* scratch);
 

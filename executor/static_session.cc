@@ -106,7 +106,7 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
     const float* x = value(step.operands[0]);
     float* out = step_out_[i];
     if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
-      kernels::StaticGraphConv(*conv, x, batch, out, scratch_);
+      kernels::StaticGraphConv(*conv, x, batch, capacity_, out, scratch_);
     } else if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
       kernels::PackedFullyConnected(*fc, (*packed_)[i], x, batch, out, scratch_);
     } else if (const auto* act = std::get_if<plan::ActivationOp>(&step.op)) {
@@ -195,6 +195,10 @@ Expected<BatchResult> Executor::RunStatic(const std::vector<InputView>& inputs, 
                            std::to_string(kMaxSessionFloats * 4 >> 20) + " MiB limit; trace fewer samples");
     }
   }
+  if (uint64_t{batch} * p.num_outputs() > kMaxSessionFloats) {
+    return Status::Error("inputs: " + std::to_string(batch) + " samples of " + std::to_string(p.num_outputs()) +
+                         " outputs are over the " + std::to_string(kMaxSessionFloats) + "-score limit; run fewer at a time");
+  }
   BatchResult result;
   result.batch = batch;
   result.num_outputs = p.num_outputs();
@@ -209,7 +213,10 @@ Expected<BatchResult> Executor::RunStatic(const std::vector<InputView>& inputs, 
     }
   }
   const uint32_t blocks = (batch + kStaticBlock - 1) / kStaticBlock;
-  const uint32_t threads = std::min<uint32_t>(static_cast<uint32_t>(options.threads), blocks);
+  // Each thread holds its own session: as many as fit in the session budget together.
+  const uint64_t per_session = std::max<uint64_t>(1, SessionFloats(p, *packed_, std::min(batch, kStaticBlock), options.trace));
+  const uint32_t affordable = static_cast<uint32_t>(std::max<uint64_t>(1, kMaxSessionFloats / per_session));
+  const uint32_t threads = std::min({static_cast<uint32_t>(options.threads), blocks, affordable});
   auto run_blocks = [&](uint32_t first, uint32_t last) {
     StaticSession session(plan_, packed_, std::min(batch, kStaticBlock), options.trace);
     std::vector<const float*> views(inputs.size());

@@ -119,6 +119,10 @@ struct OpChecker {
                            (cols ? std::to_string(cols) : std::string("1..") + std::to_string(kMaxWidth)) +
                            ", found " + std::to_string(m.rows) + " x " + std::to_string(m.cols));
     }
+    // The kernels read the CSR arrays as Eigen's int indices.
+    if (m.column.size() >= (uint64_t{1} << 31)) {
+      return Status::Error(at + ": expected fewer than 2^31 nonzeros, found " + std::to_string(m.column.size()));
+    }
     TAXEL_RETURN_IF_ERROR(Size((std::string(what) + " row_begin").c_str(), rows + 1, m.row_begin.size()));
     TAXEL_RETURN_IF_ERROR(Size((std::string(what) + " value").c_str(), m.column.size(), m.value.size()));
     if (m.row_begin[0] != 0 || m.row_begin[rows] != m.column.size()) {

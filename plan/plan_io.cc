@@ -505,7 +505,12 @@ Expected<Plan> ReadPlanFile(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) return Status::Error(path + ": cannot open for reading: " + std::strerror(errno));
   struct stat info;
-  if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
+  if (::fstat(fd, &info) != 0) {
+    const int error = errno;
+    ::close(fd);
+    return Status::Error(path + ": cannot read its size: " + std::strerror(error));
+  }
+  if (!S_ISREG(info.st_mode)) {
     ::close(fd);
     return Status::Error(path + ": expected a regular file (a plan), found " +
                          (S_ISDIR(info.st_mode) ? "a directory" : "a special file"));

@@ -245,6 +245,9 @@ Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>
 // that a small hostile file cannot expand without limit.
 static Expected<std::string> Gunzip(const std::string& compressed, const std::string& path) {
   constexpr uint64_t kMaxInflatedBytes = uint64_t{4} << 30;
+  if (compressed.size() > std::numeric_limits<uInt>::max()) {
+    return Status::Error(path + ": expected a gzip file under 4 GiB, found " + std::to_string(compressed.size()) + " bytes");
+  }
   z_stream z{};
   if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) return Status::Error(path + ": cannot start gzip decompression");
   std::string out;

@@ -471,5 +471,24 @@ TEST_F(StaticCliTest, BatchMismatchNamesTheMismatchedFile) {
   EXPECT_FALSE(fs::exists(Path("p.csv")));
 }
 
+// Sizes are bounded before anything is drawn: a layer declaring 2^20 x 2^20 weights (4 TiB) is
+// refused with a clear error and no file, not an out-of-memory abort.
+TEST_F(StaticCliTest, InitRefusesAbsurdSizesBeforeDrawing) {
+  const std::string model = Path("absurd.pbtxt");
+  ASSERT_TRUE(WriteFileAtomically(model,
+                                  "ir_version: 2 name: \"absurd\" execution: STATIC weights_file: \"w.safetensors\"\n"
+                                  "sensor { name: \"s\" num_taxels: 1 }\n"
+                                  "inputs { name: \"v\" features: 1048576 kind: REAL_VALUES }\n"
+                                  "layers { name: \"fc\" input: \"v\" linear { in_features: 1048576 out_features: 1048576"
+                                  " weight { external { key: \"fc.weight\" } } } }\n")
+                  .ok());
+  const Outcome o = Taxel("init " + Q(model) + " --seed 0");
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("expected at most 2147483648 weights to draw, found layers declaring 1099512676352"),
+            std::string::npos)
+      << o.output;
+  EXPECT_FALSE(std::filesystem::exists(Path("w.safetensors")));
+}
+
 }  // namespace
 }  // namespace taxel

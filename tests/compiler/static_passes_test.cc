@@ -1019,5 +1019,27 @@ TEST(AllegroModels, GcnTacCompiles) {
   }
 }
 
+// One hyperedge over 9000 taxels would make G 81 M nonzeros (about 1 GB in CXSparse): refused
+// before the product, naming the hypergraph.
+TEST(BuildGraphOperators, HyperedgesTooLargeForAnExplicitOperatorAreRefused) {
+  const uint32_t n = 9000;
+  std::string taxels;
+  for (uint32_t i = 0; i < n; ++i) taxels += (i ? ", " : "") + std::to_string(i);
+  const std::string text =
+      "ir_version: 2 name: \"big\" execution: STATIC\n"
+      "sensor { name: \"s\" num_taxels: 9000 hypergraphs { name: \"all\" hyperedges { taxels: [" + taxels + "] } } }\n"
+      "inputs { name: \"x\" taxels: 9000 channels: 1 kind: REAL_VALUES }\n"
+      "layers { name: \"h\" input: \"x\" hypergraph_conv { hypergraph: \"all\" in_channels: 1 out_channels: 1"
+      " normalization: SYMMETRIC weight { shape: [1, 1] inline { values: [1] } } } }\n"
+      "layers { name: \"flat\" input: \"h\" flatten {} }\n";
+  auto model = ir::ImportModelText(text, "big.pbtxt");
+  ASSERT_TRUE(model.ok()) << model.status().message();
+  auto compiled = compiler::CompileModel(std::move(model).value(), {});
+  ASSERT_FALSE(compiled.ok());
+  EXPECT_NE(compiled.status().message().find("hypergraph 'all': its operator G could have 81000000 nonzeros, over the 67108864 limit"),
+            std::string::npos)
+      << compiled.status().message();
+}
+
 }  // namespace
 }  // namespace taxel

@@ -85,7 +85,7 @@ TEST(StaticKernels, GraphConvMatchesReferenceForEveryFormOrderAndEpilogue) {
               const std::vector<float> x = Random(size_t{batch} * n * in, rng, 0.f, 2.f);
               std::vector<float> got(size_t{batch} * n * (out / ratio)), want(got.size());
               std::vector<float> scratch(kernels::StaticGraphConvScratchSize(op, batch));
-              kernels::StaticGraphConv(op, x.data(), batch, got.data(), scratch.data());
+              kernels::StaticGraphConv(op, x.data(), batch, batch, got.data(), scratch.data());
               kernels::reference::StaticGraphConv(op, x.data(), batch, want.data());
               const std::string what = std::string(plan::PropagationFormName(form)) + (theta_first ? " theta first" : " theta after") +
                                        " act " + std::to_string(static_cast<int>(act)) + " ratio " +
@@ -136,6 +136,41 @@ TEST(StaticKernels, PoolingAndConcatByHand) {
   std::vector<float> out(12);
   kernels::Concat(operands, widths, 2, 2, 2, out.data());
   EXPECT_EQ(out, (std::vector<float>{1, 10, 11, 2, 12, 13, 3, 14, 15, 4, 16, 17}));
+}
+
+// Scratch is sized for a capacity; a smaller batch (the last block of a batch) and the narrower
+// of the two channel counts must stay inside it, though Eigen's block sizes for a smaller problem
+// can be larger (31 nodes, 112 -> 8 channels: 12 samples need 42,560 packing floats where 16
+// need 28,672). A guard after the scratch catches a write past its end.
+TEST(StaticKernels, SmallerCallsStayInsideTheScratch) {
+  std::mt19937 rng(11);
+  struct Shape {
+    uint32_t nodes, in, out, capacity, batch;
+    plan::PropagationForm form;
+    bool theta_first;
+  };
+  for (const Shape& c : {Shape{31, 112, 8, 16, 12, plan::PropagationForm::kSparse, true},
+                         Shape{31, 112, 14, 16, 9, plan::PropagationForm::kFactored, false},
+                         Shape{400, 289, 288, 1, 1, plan::PropagationForm::kDense, true},
+                         Shape{400, 288, 289, 1, 1, plan::PropagationForm::kDense, false}}) {
+    const Operator g = RandomOperator(c.nodes, 5, rng);
+    plan::StaticGraphConvOp op;
+    op.nodes = c.nodes, op.in_channels = c.in, op.out_channels = c.out, op.form = c.form, op.theta_first = c.theta_first;
+    if (c.form == plan::PropagationForm::kSparse) op.g = g.g;
+    if (c.form == plan::PropagationForm::kFactored) op.left = g.left, op.right = g.right;
+    if (c.form == plan::PropagationForm::kDense) op.dense_g = g.dense;
+    op.weight = Random(size_t{c.out} * c.in, rng);
+    op.bias = Random(c.out, rng);
+    const std::vector<float> x = Random(size_t{c.batch} * c.nodes * c.in, rng);
+    const size_t floats = kernels::StaticGraphConvScratchSize(op, c.capacity), guard = 1 << 16;
+    std::vector<float> scratch(floats + guard, 12345.f);
+    std::vector<float> got(size_t{c.batch} * c.nodes * c.out), want(got.size());
+    kernels::StaticGraphConv(op, x.data(), c.batch, c.capacity, got.data(), scratch.data());
+    kernels::reference::StaticGraphConv(op, x.data(), c.batch, want.data());
+    const std::string what = std::to_string(c.nodes) + " nodes " + std::to_string(c.in) + "->" + std::to_string(c.out);
+    for (size_t i = floats; i < scratch.size(); ++i) ASSERT_EQ(scratch[i], 12345.f) << what << ": wrote past the scratch at " << i;
+    for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-4 + 1e-5 * std::fabs(want[i])) << what;
+  }
 }
 
 // A plan that passes CheckPlan can still name buffers whose product with a session's capacity
