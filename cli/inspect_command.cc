@@ -5,6 +5,7 @@
 #include <map>
 
 #include "cli/commands.h"
+#include "compiler/pipeline.h"
 #include "ir/model_import.h"
 #include "ir/validate.h"
 #include "plan/plan_io.h"
@@ -128,6 +129,17 @@ int InspectModel(const std::string& path, bool json) {
   }
   std::printf("parameters: %llu (%.1f KiB float32)\ndense operations per sample: %.3g\n",
               static_cast<unsigned long long>(parameters), parameters * 4 / 1024.0, ops);
+  if (model->is_static()) {
+    // What the compiler would choose for each graph conv, with the costs it weighed.
+    auto compiled = compiler::CompileModel(*model, compiler::CompileOptions{});
+    if (!compiled.ok()) return ReportError(compiled.status());
+    std::printf("operators and the compiler's choices (taxel compile -v prints every pass):\n");
+    for (const std::string& line : compiled->log) {
+      if (line.rfind("build_graph_operators", 0) == 0 || line.rfind("choose_propagation", 0) == 0) {
+        std::printf("  %s\n", line.c_str());
+      }
+    }
+  }
   return 0;
 }
 

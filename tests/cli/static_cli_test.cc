@@ -197,6 +197,13 @@ TEST_F(StaticCliTest, InitCompileRunEndToEnd) {
   EXPECT_EQ(facts["parameters"].get<uint64_t>(), parameters);
   EXPECT_EQ(facts["taxels"], 384);
   EXPECT_EQ(facts["layers"].back()["output"], "[5]");
+  // The text form also shows the compiler's operator choices with their costs.
+  const Outcome text = Taxel("inspect " + Q(model));
+  ASSERT_EQ(text.exit_code, 0) << text.output;
+  for (const char* part : {"static model; sensor: 384 taxels", "input 'joints': [16]",
+                           "choose_propagation: hconv4: factored (cost)", "G nonzeros 6912, factors 768"}) {
+    EXPECT_NE(text.output.find(part), std::string::npos) << part << " in: " << text.output;
+  }
 
   const Outcome compiled = Taxel("compile " + Q(model));
   ASSERT_EQ(compiled.exit_code, 0) << compiled.output;
