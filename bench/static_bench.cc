@@ -106,12 +106,12 @@ void BM_GraphConvForm(benchmark::State& state, const std::string& config, std::o
   const uint32_t batch = 16;
   const std::vector<float> x = Uniform(size_t{batch} * conv->nodes * conv->in_channels, 0.f, 1.f, 3);
   std::vector<float> out(size_t{batch} * conv->nodes * conv->out_features());
-  std::vector<float> scratch(kernels::StaticGraphConvScratchSize(*conv, batch));
+  std::vector<float> scratch(kernels::StaticGraphConvScratchSize(*conv));
   for (auto _ : state) {
     if (reference) {
       kernels::reference::StaticGraphConv(*conv, x.data(), batch, out.data());
     } else {
-      kernels::StaticGraphConv(*conv, x.data(), batch, batch, out.data(), scratch.data());
+      kernels::StaticGraphConv(*conv, x.data(), batch, out.data(), scratch.data());
     }
     benchmark::DoNotOptimize(out.data());
   }

@@ -171,8 +171,8 @@ void ApplyEpilogue(const plan::Epilogue& e, const float* bias, float* acc, size_
   }
 }
 
-size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t capacity) {
-  const size_t rows = size_t{capacity} * op.nodes, wide = std::max(op.in_channels, op.out_channels);
+size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op) {
+  const size_t rows = op.nodes, wide = std::max(op.in_channels, op.out_channels);
   const size_t edges = op.form == plan::PropagationForm::kFactored ? op.right.rows : 0;
   const size_t dense = op.form == plan::PropagationForm::kDense
                            ? CallerBlocking::Floats(static_cast<Eigen::Index>(wide), op.nodes, op.nodes)
@@ -181,23 +181,26 @@ size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t ca
          std::max({edges * wide, dense, TimesTransposedSpace(op.out_channels, op.in_channels, rows)});
 }
 
-void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, uint32_t capacity,
-                     float* out, float* scratch) {
+void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out,
+                     float* scratch) {
   const size_t n = op.nodes, in = op.in_channels, oc = op.out_channels;
-  const Eigen::Index rows = static_cast<Eigen::Index>(batch * n);
-  const Eigen::Index max_rows = static_cast<Eigen::Index>(size_t{capacity} * n);
-  // Laid out for `capacity` samples, whatever this call's batch, as the scratch was sized.
-  float* first = scratch;                                // [max_rows][max(in, out)]
-  float* acc = first + max_rows * std::max(in, oc);      // [max_rows][out]
-  float* temp = acc + max_rows * oc;                     // propagation or GEMM space
-  if (op.theta_first) {
-    TimesTransposed(op.weight.data(), oc, in, x, rows, max_rows, first, temp);
-    for (uint32_t s = 0; s < batch; ++s) Propagate(op, first + s * n * oc, oc, acc + s * n * oc, temp);
-  } else {
-    for (uint32_t s = 0; s < batch; ++s) Propagate(op, x + s * n * in, in, first + s * n * in, temp);
-    TimesTransposed(op.weight.data(), oc, in, first, rows, max_rows, acc, temp);
+  const Eigen::Index rows = static_cast<Eigen::Index>(n);
+  float* first = scratch;                                // [nodes][max(in, out)]
+  float* acc = first + n * std::max(in, oc);             // [nodes][out]
+  float* temp = acc + n * oc;                            // propagation or GEMM space
+  // Sample by sample, so that each sample's intermediate rows stay in cache from the GEMM to
+  // the epilogue (a block's accumulator is megabytes; one sample's is tens of kilobytes).
+  const size_t out_width = n * op.out_features();
+  for (uint32_t s = 0; s < batch; ++s) {
+    if (op.theta_first) {
+      TimesTransposed(op.weight.data(), oc, in, x + s * n * in, rows, rows, first, temp);
+      Propagate(op, first, oc, acc, temp);
+    } else {
+      Propagate(op, x + s * n * in, in, first, temp);
+      TimesTransposed(op.weight.data(), oc, in, first, rows, rows, acc, temp);
+    }
+    ApplyEpilogue(op.epilogue, op.bias.data(), acc, n, op.out_channels, out + s * out_width);
   }
-  ApplyEpilogue(op.epilogue, op.bias.data(), acc, static_cast<size_t>(rows), op.out_channels, out);
 }
 
 namespace {

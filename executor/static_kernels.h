@@ -13,13 +13,12 @@
 
 namespace taxel::kernels {
 
-// Scratch floats for blocks of up to `capacity` samples.
-size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op, uint32_t capacity);
+// Scratch floats (one sample's worth: the kernel runs sample by sample).
+size_t StaticGraphConvScratchSize(const plan::StaticGraphConvOp& op);
 
-// out = epilogue(G (x Theta^T) + bias), x [batch][nodes][in], out [batch][nodes][out / ratio];
-// batch <= capacity, the capacity `scratch` was sized for.
-void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, uint32_t capacity,
-                     float* out, float* scratch);
+// out = epilogue(G (x Theta^T) + bias), x [batch][nodes][in], out [batch][nodes][out / ratio].
+void StaticGraphConv(const plan::StaticGraphConvOp& op, const float* x, uint32_t batch, float* out,
+                     float* scratch);
 // In place over n values.
 void Activate(plan::Activation activation, float* x, size_t n);
 // out[r][c] = max over g < ratio of x[r][c * ratio + g], for rows r of `channels` values.

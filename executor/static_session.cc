@@ -11,7 +11,7 @@ namespace {
 
 size_t ScratchFloats(const plan::Step& step, const kernels::PackedWeights& packed, uint32_t capacity) {
   if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
-    return kernels::StaticGraphConvScratchSize(*conv, capacity);
+    return kernels::StaticGraphConvScratchSize(*conv);
   }
   if (std::holds_alternative<plan::FullyConnectedOp>(step.op)) {
     return kernels::PackedFullyConnectedScratchSize(packed, capacity);
@@ -106,7 +106,7 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
     const float* x = value(step.operands[0]);
     float* out = step_out_[i];
     if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
-      kernels::StaticGraphConv(*conv, x, batch, capacity_, out, scratch_);
+      kernels::StaticGraphConv(*conv, x, batch, out, scratch_);
     } else if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
       kernels::PackedFullyConnected(*fc, (*packed_)[i], x, batch, out, scratch_);
     } else if (const auto* act = std::get_if<plan::ActivationOp>(&step.op)) {

@@ -84,8 +84,8 @@ TEST(StaticKernels, GraphConvMatchesReferenceForEveryFormOrderAndEpilogue) {
               op.epilogue = {act, ratio};
               const std::vector<float> x = Random(size_t{batch} * n * in, rng, 0.f, 2.f);
               std::vector<float> got(size_t{batch} * n * (out / ratio)), want(got.size());
-              std::vector<float> scratch(kernels::StaticGraphConvScratchSize(op, batch));
-              kernels::StaticGraphConv(op, x.data(), batch, batch, got.data(), scratch.data());
+              std::vector<float> scratch(kernels::StaticGraphConvScratchSize(op));
+              kernels::StaticGraphConv(op, x.data(), batch, got.data(), scratch.data());
               kernels::reference::StaticGraphConv(op, x.data(), batch, want.data());
               const std::string what = std::string(plan::PropagationFormName(form)) + (theta_first ? " theta first" : " theta after") +
                                        " act " + std::to_string(static_cast<int>(act)) + " ratio " +
@@ -138,10 +138,11 @@ TEST(StaticKernels, PoolingAndConcatByHand) {
   EXPECT_EQ(out, (std::vector<float>{1, 10, 11, 2, 12, 13, 3, 14, 15, 4, 16, 17}));
 }
 
-// Scratch is sized for a capacity; a smaller batch (the last block of a batch) and the narrower
-// of the two channel counts must stay inside it, though Eigen's block sizes for a smaller problem
-// can be larger (31 nodes, 112 -> 8 channels: 12 samples need 42,560 packing floats where 16
-// need 28,672). A guard after the scratch catches a write past its end.
+// Every call stays inside the scratch the kernel asked for, whatever the batch and for the
+// narrower of the two channel counts, though Eigen's block sizes for a smaller problem can be
+// larger (31 nodes, 112 -> 8 channels: 12 samples' rows need 42,560 packing floats where 16
+// samples' need 28,672, which once overran a block-sized scratch). A guard after the scratch
+// catches a write past its end.
 TEST(StaticKernels, SmallerCallsStayInsideTheScratch) {
   std::mt19937 rng(11);
   struct Shape {
@@ -162,10 +163,10 @@ TEST(StaticKernels, SmallerCallsStayInsideTheScratch) {
     op.weight = Random(size_t{c.out} * c.in, rng);
     op.bias = Random(c.out, rng);
     const std::vector<float> x = Random(size_t{c.batch} * c.nodes * c.in, rng);
-    const size_t floats = kernels::StaticGraphConvScratchSize(op, c.capacity), guard = 1 << 16;
+    const size_t floats = kernels::StaticGraphConvScratchSize(op), guard = 1 << 16;
     std::vector<float> scratch(floats + guard, 12345.f);
     std::vector<float> got(size_t{c.batch} * c.nodes * c.out), want(got.size());
-    kernels::StaticGraphConv(op, x.data(), c.batch, c.capacity, got.data(), scratch.data());
+    kernels::StaticGraphConv(op, x.data(), c.batch, got.data(), scratch.data());
     kernels::reference::StaticGraphConv(op, x.data(), c.batch, want.data());
     const std::string what = std::to_string(c.nodes) + " nodes " + std::to_string(c.in) + "->" + std::to_string(c.out);
     for (size_t i = floats; i < scratch.size(); ++i) ASSERT_EQ(scratch[i], 12345.f) << what << ": wrote past the scratch at " << i;
