@@ -396,18 +396,10 @@ def run_one(args):
 # tested against.
 
 def load_safetensors_gz(path):
-    raw = gzip.open(path, "rb").read()
-    n = struct.unpack("<Q", raw[:8])[0]
-    header = json.loads(raw[8:8 + n])
-    out = {}
-    for name, info in header.items():
-        if name == "__metadata__":
-            continue
-        assert info["dtype"] == "F32", (name, info["dtype"])
-        a, b = info["data_offsets"]
-        out[name] = torch.from_numpy(
-            np.frombuffer(raw[8 + n + a:8 + n + b], dtype="<f4").reshape(info["shape"]).copy())
-    return out
+    # The spiking reference script's reader (it takes .safetensors.gz too).
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from pytorch_reference import load_safetensors
+    return load_safetensors(path)
 
 
 def load_golden_weights(model, w, conv_key):

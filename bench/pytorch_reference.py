@@ -12,7 +12,9 @@ import torch
 
 
 def load_safetensors(path):
-    raw = open(path, "rb").read()
+    # The golden cases ship some weights gzip-compressed (.safetensors.gz).
+    import gzip
+    raw = (gzip.open if path.endswith(".gz") else open)(path, "rb").read()
     n = struct.unpack("<Q", raw[:8])[0]
     header = json.loads(raw[8:8 + n])
     out = {}

@@ -55,10 +55,7 @@ double PlanFlops(const plan::Plan& plan) {
   for (const plan::Step& step : plan.steps) {
     if (const auto* c = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
       const double channels = c->theta_first ? c->out_channels : c->in_channels;
-      const double entries = c->form == plan::PropagationForm::kFactored ? c->left.column.size() + c->right.column.size()
-                             : c->form == plan::PropagationForm::kSparse ? c->g.column.size()
-                                                                         : c->dense_g.size();
-      flops += 2.0 * c->nodes * c->in_channels * c->out_channels + 2.0 * entries * channels;
+      flops += 2.0 * c->nodes * c->in_channels * c->out_channels + 2.0 * c->operator_entries() * channels;
     } else if (const auto* f = std::get_if<plan::FullyConnectedOp>(&step.op)) {
       flops += 2.0 * f->in_features * f->out_features;
     }
@@ -115,10 +112,7 @@ void BM_GraphConvForm(benchmark::State& state, const std::string& config, std::o
     }
     benchmark::DoNotOptimize(out.data());
   }
-  const size_t nnz = conv->form == plan::PropagationForm::kFactored ? conv->left.column.size() + conv->right.column.size()
-                     : conv->form == plan::PropagationForm::kSparse ? conv->g.column.size()
-                                                                    : conv->dense_g.size();
-  state.counters["operator_nonzeros"] = static_cast<double>(nnz);
+  state.counters["operator_nonzeros"] = static_cast<double>(conv->operator_entries());
   state.SetItemsProcessed(state.iterations() * batch);
 }
 #define TAXEL_FORMS(config)                                                                                  \

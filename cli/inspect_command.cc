@@ -182,10 +182,7 @@ std::string OpDetail(const plan::Op& op) {
     return s;
   };
   if (const auto* c = std::get_if<plan::StaticGraphConvOp>(&op)) {
-    const size_t nnz = c->form == plan::PropagationForm::kFactored ? c->left.column.size() + c->right.column.size()
-                       : c->form == plan::PropagationForm::kSparse ? c->g.column.size()
-                                                                   : c->dense_g.size();
-    return std::string(plan::PropagationFormName(c->form)) + " (" + std::to_string(nnz) + " nz), " +
+    return std::string(plan::PropagationFormName(c->form)) + " (" + std::to_string(c->operator_entries()) + " nz), " +
            (c->theta_first ? "Theta first" : "Theta after") + epilogue(c->epilogue);
   }
   if (const auto* f = std::get_if<plan::FullyConnectedOp>(&op)) return "GEMM" + epilogue(f->epilogue);

@@ -25,15 +25,11 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
     arrays.push_back(std::move(t).value());
   }
   for (size_t k = 0; k < arrays.size(); ++k) views.push_back({arrays[k].data.data(), arrays[k].shape});
-  auto batch = exec.CheckStaticInputs(views);
+  size_t failed = args.inputs.size();
+  auto batch = exec.CheckStaticInputs(views, &failed);
   if (!batch.ok()) {
-    // Name the file: the executor names the plan's input.
-    for (size_t k = 0; k < args.inputs.size(); ++k) {
-      if (batch.status().message().rfind("input '" + plan.inputs[k].name + "':", 0) == 0) {
-        return ReportError(batch.status().WithContext(args.inputs[k]));
-      }
-    }
-    return ReportError(batch.status());
+    // The executor names the plan's input; the file is named here.
+    return ReportError(failed < args.inputs.size() ? batch.status().WithContext(args.inputs[failed]) : batch.status());
   }
   const uint32_t outputs = plan.num_outputs();
   FloatTensor labels;

@@ -130,6 +130,8 @@ Expected<ir::GraphOperator> GcnOperator(const ir::EdgeList& edges, uint32_t n, b
 
 Status BuildGraphOperators(ir::Model& model, PassLog& log) {
   const uint32_t n = model.sensor.num_taxels;
+  std::map<std::pair<std::string, int>, ir::GraphOperator> hypergraph_ops;
+  std::map<bool, ir::GraphOperator> gcn_ops;  // by self loops
   for (ir::Layer& layer : model.layers) {
     if (auto* conv = std::get_if<ir::HypergraphConv>(&layer.kind)) {
       if (conv->op) continue;
@@ -138,8 +140,15 @@ Status BuildGraphOperators(ir::Model& model, PassLog& log) {
         return Status::Error("build_graph_operators: layer '" + layer.name + "': hypergraph '" +
                              conv->hypergraph + "' must be materialized first");
       }
-      auto op = HypergraphOperator(*graph, n, conv->normalization);
-      if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
+      // Layers over the same hypergraph and normalization share one operator: built once.
+      const auto key = std::make_pair(conv->hypergraph, static_cast<int>(conv->normalization));
+      auto cached = hypergraph_ops.find(key);
+      if (cached == hypergraph_ops.end()) {
+        auto built = HypergraphOperator(*graph, n, conv->normalization);
+        if (!built.ok()) return built.status().WithContext("layer '" + layer.name + "'");
+        cached = hypergraph_ops.emplace(key, std::move(built).value()).first;
+      }
+      Expected<ir::GraphOperator> op = cached->second;
       log.push_back("build_graph_operators: " + layer.name + ": hypergraph " + graph->name + " (" +
                     std::to_string(graph->hyperedges.size()) + " hyperedges), " +
                     (conv->normalization == ir::HypergraphNormalization::kPyg ? "PyG D^-1 H Be^-1 H^T"
@@ -152,8 +161,13 @@ Status BuildGraphOperators(ir::Model& model, PassLog& log) {
       if (gcn->op) continue;
       const auto* edges = std::get_if<ir::EdgeList>(&model.sensor.graph);
       if (!edges) return Status::Error("build_graph_operators: the graph must be materialized first");
-      auto op = GcnOperator(*edges, n, gcn->self_loops);
-      if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
+      auto cached = gcn_ops.find(gcn->self_loops);
+      if (cached == gcn_ops.end()) {
+        auto built = GcnOperator(*edges, n, gcn->self_loops);
+        if (!built.ok()) return built.status().WithContext("layer '" + layer.name + "'");
+        cached = gcn_ops.emplace(gcn->self_loops, std::move(built).value()).first;
+      }
+      Expected<ir::GraphOperator> op = cached->second;
       log.push_back("build_graph_operators: " + layer.name + ": GCN D^-1/2 (A" + (gcn->self_loops ? " + I" : "") +
                     ") D^-1/2: G " + std::to_string(op->g.nonzeros()) + " nonzeros");
       gcn->op = std::move(op).value();

@@ -160,7 +160,8 @@ class Executor {
   // Static plans. A session for blocks of up to `capacity` samples (1 for a control loop).
   Expected<StaticSession> NewStaticSession(uint32_t capacity, bool keep_all_values = false) const;
   // Whether `inputs` fit the plan's inputs, one array each, with one batch size; returns it.
-  Expected<uint32_t> CheckStaticInputs(const std::vector<InputView>& inputs) const;
+  // On an error about one input, `failed_input` (when given) receives its index.
+  Expected<uint32_t> CheckStaticInputs(const std::vector<InputView>& inputs, size_t* failed_input = nullptr) const;
   // Runs a batch in fixed blocks of kStaticBlock samples, the blocks spread over threads: a
   // sample's result depends on the batch and its place in it, never on the thread count.
   static constexpr uint32_t kStaticBlock = 16;

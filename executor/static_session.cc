@@ -138,7 +138,7 @@ Expected<StaticSession> Executor::NewStaticSession(uint32_t capacity, bool keep_
   return StaticSession(plan_, packed_, capacity, keep_all_values);
 }
 
-Expected<uint32_t> Executor::CheckStaticInputs(const std::vector<InputView>& inputs) const {
+Expected<uint32_t> Executor::CheckStaticInputs(const std::vector<InputView>& inputs, size_t* failed_input) const {
   const plan::Plan& p = *plan_;
   if (!p.is_static) return Status::Error("input: this plan is spiking; use RunBatch");
   if (inputs.size() != p.inputs.size()) {
@@ -146,7 +146,8 @@ Expected<uint32_t> Executor::CheckStaticInputs(const std::vector<InputView>& inp
                          std::to_string(inputs.size()));
   }
   int64_t batch = -1;
-  for (size_t k = 0; k < inputs.size(); ++k) {
+  // One input's shape, batch and values; the caller learns which input failed.
+  auto check = [&](size_t k) -> Status {
     const plan::InputSpec& in = p.inputs[k];
     std::vector<int64_t> want = in.taxels != 0 ? std::vector<int64_t>{in.taxels, in.channels}
                                                : std::vector<int64_t>{in.features};
@@ -174,6 +175,13 @@ Expected<uint32_t> Executor::CheckStaticInputs(const std::vector<InputView>& inp
                                                    std::to_string(r % in.channels)
                                              : ", feature " + std::to_string(r)));
       }
+    }
+    return Status::Ok();
+  };
+  for (size_t k = 0; k < inputs.size(); ++k) {
+    if (Status s = check(k); !s.ok()) {
+      if (failed_input) *failed_input = k;
+      return s;
     }
   }
   return static_cast<uint32_t>(batch);

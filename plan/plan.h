@@ -121,6 +121,15 @@ struct StaticGraphConvOp {
   std::vector<float> bias;     // [out] (zeros when the model has none)
   Epilogue epilogue;
   uint32_t out_features() const { return out_channels / epilogue.pool_ratio; }
+  // Entries the propagation reads per channel: the factors' nonzeros, G's, or n^2 dense.
+  size_t operator_entries() const {
+    switch (form) {
+      case PropagationForm::kFactored: return left.column.size() + right.column.size();
+      case PropagationForm::kSparse: return g.column.size();
+      case PropagationForm::kDense: return dense_g.size();
+    }
+    return 0;
+  }
 };
 
 // Static fully connected layer: out = W x + bias, then the epilogue.

@@ -21,7 +21,8 @@ taxel_test(compiler_tests
     compiler/fuse_pool_into_conv_test.cc
     compiler/choose_conv_order_test.cc
     compiler/shipped_models_test.cc
-    compiler/static_passes_test.cc
+    compiler/static_operators_test.cc
+    compiler/static_lowering_test.cc
   LIBS taxel_compiler taxel_executor taxel_train)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc executor/static_kernels_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
