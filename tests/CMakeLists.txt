@@ -36,4 +36,5 @@ taxel_test(train_tests
     train/golden_training_test.cc
     train/gradients_test.cc
     train/trainer_test.cc
+    train/static_training_test.cc
   LIBS taxel_train taxel_compiler taxel_executor)

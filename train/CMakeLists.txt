@@ -10,8 +10,15 @@ add_library(taxel_train
   adam.cc
   trainer.cc
   training_state.cc
+  dense_math.cc
+  graph_conv_layer.cc
+  dense_linear_layer.cc
+  static_elementwise_layers.cc
+  static_network.cc
+  static_trainer.cc
+  static_training_state.cc
   worker_pool.cc)
-target_link_libraries(taxel_train PUBLIC taxel_ir Threads::Threads PRIVATE taxel_compiler)
+target_link_libraries(taxel_train PUBLIC taxel_ir Threads::Threads Eigen3::Eigen PRIVATE taxel_compiler)
 # Training has no float32 reference to match bit for bit (the golden forward is checked at the
 # spike-count level, with margins of 1e-6), so its kernels may fuse multiply-adds. A plan and
 # input still give the same numbers every run: the same instructions run in the same order.

@@ -1,0 +1,228 @@
+#include "train/static_network.h"
+
+#include <algorithm>
+
+#include "compiler/passes.h"
+#include "ir/validate.h"
+#include "train/static_layers.h"
+
+namespace taxel::train {
+namespace {
+
+Status Refuse(const ir::Layer& layer, const std::string& why) {
+  return Status::Error("layer '" + layer.name + "' (" + ir::LayerKindName(layer.kind) +
+                       "): cannot be trained: " + why);
+}
+
+bool HasFusedEpilogue(const ir::LayerKind& kind) {
+  if (const auto* h = std::get_if<ir::HypergraphConv>(&kind)) return !h->epilogue.fused_layers.empty();
+  if (const auto* g = std::get_if<ir::GcnConv>(&kind)) return !g->epilogue.fused_layers.empty();
+  if (const auto* l = std::get_if<ir::Linear>(&kind)) return !l->epilogue.fused_layers.empty();
+  return false;
+}
+
+}  // namespace
+
+Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& model,
+                                                              const StaticNetworkOptions& options) {
+  const std::string where = model.source_path.empty() ? "model" : model.source_path;
+  if (!model.is_static()) return Status::Error(where + ": not a static model (execution: STATIC)");
+  auto analysis = ir::ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+  // The propagation operators, from the same passes the compiler runs.
+  ir::Model graph = model;
+  compiler::PassLog log;
+  TAXEL_RETURN_IF_ERROR(compiler::MaterializeHypergraphs(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildGraphOperators(graph, log));
+
+  std::unique_ptr<StaticNetwork> net(new StaticNetwork());
+  net->options_ = options;
+  if (options.threads > 1) net->pool_ = std::make_unique<WorkerPool>(options.threads);
+  const size_t inputs = model.inputs.size();
+  std::vector<size_t> value_of_layer(model.layers.size(), 0);
+  for (const ir::ValueShape& shape : analysis->input_shapes) {
+    net->input_widths_.push_back(static_cast<uint32_t>(shape.elements()));
+    net->needs_gradient_.push_back(options.input_gradients);
+  }
+  auto value_named = [&](const std::string& name) -> size_t {
+    for (size_t i = 0; i < inputs; ++i) {
+      if (model.inputs[i].name == name) return i;
+    }
+    for (size_t l = 0; l < model.layers.size(); ++l) {
+      if (model.layers[l].name == name) return value_of_layer[l];
+    }
+    return 0;  // validation guarantees every name resolves
+  };
+  bool any_parameters = false;
+  for (size_t index : analysis->order) {
+    const ir::Layer& layer = graph.layers[index];
+    if (HasFusedEpilogue(layer.kind)) {
+      return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
+    }
+    Node node;
+    node.ir_index = index;
+    node.name = layer.name;
+    for (const std::string& name : layer.inputs) node.operands.push_back(value_named(name));
+    bool operand_gradient = false;
+    for (size_t v : node.operands) operand_gradient = operand_gradient || net->needs_gradient_[v];
+    bool has_parameters = false;
+    if (std::holds_alternative<ir::HypergraphConv>(layer.kind) || std::holds_alternative<ir::GcnConv>(layer.kind)) {
+      node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+      has_parameters = true;
+    } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
+      node.layer = MakeDenseLinear(layer.name, *linear, operand_gradient);
+      has_parameters = true;
+    } else if (std::holds_alternative<ir::Relu>(layer.kind)) {
+      node.layer = MakeRelu(layer.name);
+    } else if (std::holds_alternative<ir::Sigmoid>(layer.kind)) {
+      node.layer = MakeSigmoid(layer.name);
+    } else if (const auto* pool = std::get_if<ir::FeatureMaxPool>(&layer.kind)) {
+      node.layer = MakeFeatureMaxPool(layer.name, pool->ratio);
+    } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
+      node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
+    } else if (std::holds_alternative<ir::Concat>(layer.kind)) {
+      node.kind = NodeKind::kConcat;
+    } else {
+      return Refuse(layer, "it has no backward pass for static models").WithContext(where);
+    }
+    if (node.layer) node.layer->set_pool(net->pool_.get());
+    any_parameters = any_parameters || has_parameters;
+    node.value = inputs + net->nodes_.size();
+    value_of_layer[index] = node.value;
+    net->needs_gradient_.push_back(has_parameters || operand_gradient);
+    net->nodes_.push_back(std::move(node));
+  }
+  if (!any_parameters) return Status::Error(where + ": cannot be trained: no layer has parameters");
+  net->values_.resize(inputs + net->nodes_.size());
+  net->grads_.resize(net->values_.size());
+  net->output_value_ = value_of_layer[analysis->output];
+  net->output_is_sigmoid_ = std::holds_alternative<ir::Sigmoid>(graph.layers[analysis->output].kind);
+  net->outputs_ = static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
+  return net;
+}
+
+void StaticNetwork::RunNode(const Node& node, Mode mode) {
+  Activation& out = values_[node.value];
+  switch (node.kind) {
+    case NodeKind::kLayer: node.layer->Forward(values_[node.operands[0]], out, mode); break;
+    case NodeKind::kCopy: {
+      const Activation& in = values_[node.operands[0]];
+      out.Resize(in.batch, 1, in.width);
+      std::copy(in.values.begin(), in.values.end(), out.values.begin());
+      break;
+    }
+    case NodeKind::kConcat: {
+      uint32_t width = 0;
+      for (size_t v : node.operands) width += values_[v].width;
+      const uint32_t batch = values_[node.operands[0]].batch;
+      out.Resize(batch, 1, width);
+      for (uint32_t b = 0; b < batch; ++b) {
+        float* row = out.row(b);
+        for (size_t v : node.operands) row = std::copy_n(values_[v].row(b), values_[v].width, row);
+      }
+      break;
+    }
+  }
+}
+
+const Activation& StaticNetwork::Forward(const std::vector<const float*>& inputs, uint32_t batch, Mode mode) {
+  for (size_t i = 0; i < input_widths_.size(); ++i) {
+    Activation& value = values_[i];
+    value.Resize(batch, 1, input_widths_[i]);
+    std::copy_n(inputs[i], value.values.size(), value.values.begin());
+  }
+  for (const Node& node : nodes_) RunNode(node, mode);
+  return values_[output_value_];
+}
+
+const Activation* StaticNetwork::logits() const {
+  if (!output_is_sigmoid_) return nullptr;
+  return &values_[nodes_.back().operands[0]];
+}
+
+void StaticNetwork::BackwardNode(const Node& node) {
+  const std::vector<float>& grad_out = grads_[node.value];
+  // Every operand's gradient is added, since a value may feed several layers.
+  auto add_into = [&](size_t v, const float* from) {
+    std::vector<float>& g = grads_[v];
+    for (size_t i = 0; i < g.size(); ++i) g[i] += from[i];
+  };
+  switch (node.kind) {
+    case NodeKind::kLayer: {
+      const size_t v = node.operands[0];
+      float* grad_in = nullptr;
+      if (needs_gradient_[v]) {
+        scratch_.resize(values_[v].values.size());
+        grad_in = scratch_.data();
+      }
+      node.layer->Backward(values_[v], values_[node.value], grad_out.data(), grad_in, nullptr);
+      if (grad_in != nullptr) add_into(v, grad_in);
+      break;
+    }
+    case NodeKind::kCopy:
+      if (needs_gradient_[node.operands[0]]) add_into(node.operands[0], grad_out.data());
+      break;
+    case NodeKind::kConcat: {
+      const uint32_t batch = values_[node.value].batch, width = values_[node.value].width;
+      uint32_t offset = 0;
+      for (size_t v : node.operands) {
+        const uint32_t w = values_[v].width;
+        if (needs_gradient_[v]) {
+          for (uint32_t b = 0; b < batch; ++b) {
+            const float* from = grad_out.data() + size_t{b} * width + offset;
+            float* to = grads_[v].data() + size_t{b} * w;
+            for (uint32_t i = 0; i < w; ++i) to[i] += from[i];
+          }
+        }
+        offset += w;
+      }
+      break;
+    }
+  }
+}
+
+void StaticNetwork::Backward(const float* grad, bool grad_is_for_logits) {
+  for (size_t v = 0; v < values_.size(); ++v) {
+    if (needs_gradient_[v]) grads_[v].assign(values_[v].values.size(), 0.f);
+  }
+  size_t last = nodes_.size();
+  if (grad_is_for_logits) {
+    // The output sigmoid is the last node; its input receives the gradient directly.
+    const size_t logits_value = nodes_.back().operands[0];
+    std::copy_n(grad, grads_[logits_value].size(), grads_[logits_value].begin());
+    --last;
+  } else {
+    std::copy_n(grad, grads_[output_value_].size(), grads_[output_value_].begin());
+  }
+  for (size_t n = last; n-- > 0;) {
+    if (needs_gradient_[nodes_[n].value]) BackwardNode(nodes_[n]);
+  }
+}
+
+std::vector<Parameter*> StaticNetwork::parameters() {
+  std::vector<Parameter*> all;
+  for (Node& node : nodes_) {
+    if (!node.layer) continue;
+    for (Parameter* p : node.layer->parameters()) all.push_back(p);
+  }
+  return all;
+}
+
+Status StaticNetwork::WriteBack(ir::Model& model) const {
+  for (const Node& node : nodes_) {
+    if (node.ir_index >= model.layers.size() || model.layers[node.ir_index].name != node.name) {
+      return Status::Error("model does not match the trained network at layer '" + node.name + "'");
+    }
+    if (node.layer) node.layer->WriteBack(model.layers[node.ir_index].kind);
+  }
+  return Status::Ok();
+}
+
+const Activation* StaticNetwork::output_of(const std::string& layer_name) const {
+  for (const Node& node : nodes_) {
+    if (node.name == layer_name) return &values_[node.value];
+  }
+  return nullptr;
+}
+
+}  // namespace taxel::train

@@ -1,0 +1,96 @@
+// Static trainer checkpoints for resuming: parameters, Adam moments, the epoch and step counts
+// and the per-epoch history, in one safetensors file.
+#include <map>
+
+#include "train/state_tensors.h"
+#include "train/static_trainer.h"
+
+namespace taxel::train {
+namespace {
+
+// epoch, lr, seconds; then loss, exact, detection, mean accuracy and per-property accuracy for
+// the training steps and then the test frames.
+size_t HistoryColumns(uint32_t properties) { return 3 + 2 * (4 + size_t{properties}); }
+
+void AppendMetrics(const MultiLabelMetrics& m, std::vector<float>& row) {
+  for (double v : {m.loss, m.exact_match, m.detection_rate, m.mean_accuracy}) row.push_back(static_cast<float>(v));
+  for (double v : m.property_accuracy) row.push_back(static_cast<float>(v));
+}
+
+MultiLabelMetrics MetricsFrom(const float* r, uint32_t properties) {
+  MultiLabelMetrics m;
+  m.loss = r[0], m.exact_match = r[1], m.detection_rate = r[2], m.mean_accuracy = r[3];
+  m.property_accuracy.assign(r + 4, r + 4 + properties);
+  return m;
+}
+
+}  // namespace
+
+Status StaticTrainer::SaveState(const std::string& path) const {
+  std::map<std::string, FloatTensor> tensors;
+  std::vector<Parameter*> parameters = network_->parameters();
+  for (size_t k = 0; k < parameters.size(); ++k) {
+    const std::string& name = parameters[k]->name;
+    const Adam::Moments& moments = optimizer_->moments()[k];
+    tensors["param/" + name] = VectorTensor(parameters[k]->value);
+    tensors["adam.m/" + name] = VectorTensor(moments.m);
+    tensors["adam.v/" + name] = VectorTensor(moments.v);
+    if (options_.amsgrad) tensors["adam.v_max/" + name] = VectorTensor(moments.v_max);
+  }
+  // Counts stay below 2^24, so float holds them exactly.
+  tensors["progress"] = FloatTensor{{2}, {static_cast<float>(epochs_done_), static_cast<float>(optimizer_->steps())}};
+  const uint32_t properties = network_->outputs();
+  FloatTensor history{{static_cast<int64_t>(history_.size()), static_cast<int64_t>(HistoryColumns(properties))}, {}};
+  for (const StaticEpochMetrics& m : history_) {
+    for (double v : {static_cast<double>(m.epoch), m.learning_rate, m.train_seconds}) {
+      history.data.push_back(static_cast<float>(v));
+    }
+    AppendMetrics(m.train, history.data);
+    AppendMetrics(m.test, history.data);
+  }
+  if (!history_.empty()) tensors["history"] = std::move(history);
+  return WriteSafetensors(path, tensors);
+}
+
+Status StaticTrainer::LoadState(const std::string& path) {
+  auto file = SafetensorsFile::Open(path);
+  if (!file.ok()) return file.status();
+  std::vector<Parameter*> parameters = network_->parameters();
+  for (size_t k = 0; k < parameters.size(); ++k) {
+    const std::string& name = parameters[k]->name;
+    Adam::Moments& moments = optimizer_->moments()[k];
+    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "param/" + name, parameters[k]->value));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.m/" + name, moments.m));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v/" + name, moments.v));
+    if (options_.amsgrad) TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v_max/" + name, moments.v_max));
+  }
+  std::vector<float> progress(2);
+  TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "progress", progress));
+  auto epochs = CountFromFloat(*file, "the epoch count (progress[0])", progress[0], 1u << 24);
+  if (!epochs.ok()) return epochs.status();
+  auto steps = CountFromFloat(*file, "the optimizer step count (progress[1])", progress[1], 1u << 24);
+  if (!steps.ok()) return steps.status();
+  const uint32_t properties = network_->outputs();
+  const size_t columns = HistoryColumns(properties);
+  std::vector<StaticEpochMetrics> history;
+  if (*epochs > 0) {
+    std::vector<float> rows(size_t{*epochs} * columns);
+    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "history", rows));
+    for (uint32_t e = 0; e < *epochs; ++e) {
+      const float* r = rows.data() + e * columns;
+      StaticEpochMetrics m;
+      m.epoch = e + 1;
+      m.learning_rate = r[1];
+      m.train_seconds = r[2];
+      m.train = MetricsFrom(r + 3, properties);
+      m.test = MetricsFrom(r + 3 + 4 + properties, properties);
+      history.push_back(std::move(m));
+    }
+  }
+  epochs_done_ = *epochs;
+  optimizer_->set_steps(*steps);
+  history_ = std::move(history);
+  return Status::Ok();
+}
+
+}  // namespace taxel::train
