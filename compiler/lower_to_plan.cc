@@ -213,7 +213,7 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
   std::map<std::string, const ir::ValueShape*> shape_of;
   for (size_t i = 0; i < model.inputs.size(); ++i) {
     const ir::Input& in = model.inputs[i];
-    plan.inputs.push_back({in.name, in.taxels, in.channels, in.time_bins, in.binary, in.features});
+    plan.inputs.push_back({in.name, in.taxels, in.channels, in.time_bins, in.binary, in.features, in.fields});
     value_of[in.name] = static_cast<uint32_t>(i);
     shape_of[in.name] = &analysis->input_shapes[i];
   }

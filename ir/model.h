@@ -87,6 +87,7 @@ struct Input {
   bool binary = false;
   bool kind_specified = false;
   uint32_t features = 0;
+  std::vector<std::string> fields;  // data-folder fields joined into it; empty: {name}
 };
 
 // A tensor as it came from the file: declared shape and values (inline or loaded).

@@ -168,6 +168,7 @@ void ExportInput(const Input& input, pb::Input* in) {
   in->set_channels(input.channels);
   in->set_time_bins(input.time_bins);
   in->set_features(input.features);
+  for (const std::string& field : input.fields) in->add_fields(field);
   in->set_kind(input.binary ? pb::Input::BINARY_SPIKES : pb::Input::REAL_VALUES);
 }
 

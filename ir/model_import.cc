@@ -286,6 +286,7 @@ Input ImportInput(const pb::Input& p) {
   input.channels = p.channels();
   input.time_bins = p.time_bins();
   input.features = p.features();
+  input.fields.assign(p.fields().begin(), p.fields().end());
   input.binary = p.kind() == pb::Input::BINARY_SPIKES;
   input.kind_specified = p.kind() == pb::Input::BINARY_SPIKES || p.kind() == pb::Input::REAL_VALUES;
   return input;

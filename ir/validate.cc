@@ -247,6 +247,17 @@ Status ValidateInputs(const Model& model, const std::string& file) {
     if (!names.insert(input.name).second) {
       return Where(file + ": " + place).Field("name", "a unique input name", "'" + input.name + "' used twice");
     }
+    if (input.fields.size() > kMaxInputs) {
+      return Where(file + ": " + place).Field("fields", "at most " + Str(kMaxInputs) + " data fields",
+                                              Str(input.fields.size()));
+    }
+    std::set<std::string> fields;
+    for (size_t f = 0; f < input.fields.size(); ++f) {
+      if (input.fields[f].empty() || !fields.insert(input.fields[f]).second) {
+        return Where(file + ": " + place).Field("fields[" + Str(f) + "]", "a non-empty field name used once",
+                                                "'" + input.fields[f] + "'");
+      }
+    }
   }
   return Status::Ok();
 }

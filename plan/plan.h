@@ -13,7 +13,7 @@ namespace taxel::plan {
 
 // Version 1: first plan format (a chain). Version 2: several inputs, steps with operands,
 // static models with planned buffers. The executor refuses other versions, naming both.
-inline constexpr uint32_t kPlanVersion = 2;
+inline constexpr uint32_t kPlanVersion = 3;
 
 // A per-taxel input [taxels, channels] per time bin (spiking) or per frame (static, time_bins
 // 0), or a feature vector [features] (taxels 0).
@@ -24,6 +24,7 @@ struct InputSpec {
   uint32_t time_bins = 0;
   bool binary = false;
   uint32_t features = 0;
+  std::vector<std::string> fields;  // data-folder fields joined into it (the model's); empty: {name}
   uint32_t width() const { return taxels != 0 ? taxels * channels : features; }
 };
 

@@ -420,6 +420,8 @@ std::string SerializePlan(const Plan& plan) {
     w.U32(in.time_bins);
     w.U32(in.features);
     w.U32(in.binary ? 1 : 0);
+    w.U32(static_cast<uint32_t>(in.fields.size()));
+    for (const std::string& field : in.fields) w.Str(field);
   }
   w.U32(static_cast<uint32_t>(plan.steps.size()));
   for (const Step& step : plan.steps) {
@@ -468,6 +470,13 @@ Expected<Plan> ReadPlan(ByteSource& source, const std::string& name) {
       return Status::Error(r.error());
     }
     in.binary = binary != 0;
+    uint32_t fields = 0;
+    if (!r.U32(fields, "field count")) return Status::Error(r.error());
+    if (fields > 16) return Status::Error(name + ": input '" + in.name + "': expected at most 16 fields, found " + std::to_string(fields));
+    in.fields.resize(fields);
+    for (std::string& field : in.fields) {
+      if (!r.Str(field, "field name")) return Status::Error(r.error());
+    }
     plan.inputs.push_back(std::move(in));
   }
   if (!r.U32(count, "step count")) return Status::Error(r.error());

@@ -23,6 +23,8 @@ SENSOR_FILE = "allegro_hand_uskin.sensor.pbtxt"
 PITCH = 0.0047       # uSkin taxel pitch (a 4 x 4 patch is about 19 mm square)
 TIP_RADIUS = 0.012   # fingertip spheres of the URDF
 FEATURES = {"tac": 3, "pos": 3, "tacpos": 6}  # channels per taxel of each feature set
+# The data-folder fields (taxel simulate's layout) that make x, joined per taxel.
+FIELDS = {"tac": ["tactile"], "pos": ["positions"], "tacpos": ["tactile", "positions"]}
 FEATURE_TEXT = {"tac": "Tac: 3 force axes per taxel", "pos": "Pos: 3 taxel coordinates in the hand "
                 "(palm) frame", "tacpos": "Tac+Pos: the 3 force axes then the 3 coordinates per taxel"}
 CONFIGS = "ABCDE"
@@ -413,7 +415,8 @@ def model_text(arch, feature, config=None):
            "ir_version: 2", 'producer: "scripts/make_allegro_models.py"', "name: %s" % _q(name),
            "description: %s" % _q(description), "execution: STATIC",
            "sensor_file: %s" % _q(SENSOR_FILE), "weights_file: %s" % _q(name + ".safetensors"),
-           'inputs { name: "x" taxels: 384 channels: %d kind: REAL_VALUES }' % channels,
+           'inputs { name: "x" taxels: 384 channels: %d kind: REAL_VALUES %s }'
+           % (channels, " ".join("fields: %s" % _q(f) for f in FIELDS[feature])),
            'inputs { name: "joints" features: 16 kind: REAL_VALUES }']
     for lname, kind, inp, params in network(arch, channels, config):
         head = "name: %s " % _q(lname) + " ".join(

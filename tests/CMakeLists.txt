@@ -37,4 +37,5 @@ taxel_test(train_tests
     train/gradients_test.cc
     train/trainer_test.cc
     train/static_training_test.cc
-  LIBS taxel_train taxel_compiler taxel_executor)
+    train/static_golden_gradients_test.cc
+  LIBS taxel_train taxel_compiler taxel_executor nlohmann_json::nlohmann_json)

@@ -16,9 +16,15 @@
 #include "ir/model_import.h"
 #include "plan/plan_io.h"
 #include "tests/golden_case.h"
+#include "tests/static_golden_models.h"
 
 namespace taxel {
 namespace {
+
+using static_golden::GcnModel;
+using static_golden::HgcnModel;
+using static_golden::ReadConfig;
+using static_golden::Weights;
 
 struct Variant {
   std::string label;
@@ -45,11 +51,6 @@ std::vector<Variant> Variants() {
     }
   }
   return out;
-}
-
-nlohmann::json ReadConfig(const std::string& golden) {
-  std::ifstream in(testing::GoldenDir(golden) + "/config.json");
-  return nlohmann::json::parse(in, nullptr, false);
 }
 
 FloatTensor MustRead(const std::string& path) {
@@ -81,24 +82,6 @@ struct StaticCase {
   bool has_joints = true;
 };
 void PrintTo(const StaticCase& c, std::ostream* os) { *os << c.golden; }
-
-std::string Weights(const std::string& golden) { return testing::GoldenDir(golden) + "/weights.safetensors.gz"; }
-
-Expected<ir::Model> HgcnModel() {
-  return ir::ImportModelFile(testing::ModelPath("hgcn_A_tacpos.pbtxt"), {Weights("hgcn_22patches")});
-}
-
-// The GCN baseline file over the reference's graph (grid neighbours inside each patch only).
-Expected<ir::Model> GcnModel() {
-  auto model = ir::ImportModelFile(testing::ModelPath("gcn_tacpos.pbtxt"), {Weights("gcn_allegro_patchgrid")});
-  if (!model.ok()) return model;
-  const nlohmann::json config = ReadConfig("gcn_allegro_patchgrid");
-  ir::EdgeList edges;
-  edges.source = config["graph"]["edge_index"][0].get<std::vector<uint32_t>>();
-  edges.target = config["graph"]["edge_index"][1].get<std::vector<uint32_t>>();
-  model->sensor.graph = std::move(edges);
-  return model;
-}
 
 // PyG HypergraphConv x2 over the reference's 30 weighted hyperedges, written as a model file.
 Expected<ir::Model> PygModel() {

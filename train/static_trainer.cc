@@ -15,7 +15,7 @@ void MultiLabelTally::Add(const float* probabilities, const float* targets, uint
   for (uint32_t b = 0; b < batch; ++b) {
     bool all = true;
     for (size_t j = 0; j < properties; ++j) {
-      const bool predicted = probabilities[b * properties + j] >= 0.5f;
+      const bool predicted = probabilities[b * properties + j] > 0.5f;  // as the executor's labels
       const bool present = targets[b * properties + j] != 0.f;
       if (predicted == present) {
         ++correct_[j];

@@ -40,7 +40,7 @@ struct StaticTrainOptions {
   unsigned threads = 1;
 };
 
-// Multi-label scores at the 0.5 threshold.
+// Multi-label scores: a property is predicted present where its probability is above 0.5.
 struct MultiLabelMetrics {
   double loss = 0;
   double exact_match = 0;     // frames with every property right

@@ -225,7 +225,16 @@ std::vector<StaticCase> HypergraphCases() {
 }
 
 std::vector<StaticCase> InputCases() {
+  std::string many_fields;
+  for (int i = 0; i < 17; ++i) many_fields += " fields: \"f" + std::to_string(i) + "\"";
   return {
+      {"input_field_empty", {{"channels: 3 kind: REAL_VALUES", "channels: 3 kind: REAL_VALUES fields: \"\""}},
+       {"inputs[0] 'x', field 'fields[0]': expected a non-empty field name used once, found ''"}},
+      {"input_field_twice",
+       {{"channels: 3 kind: REAL_VALUES", "channels: 3 kind: REAL_VALUES fields: \"tactile\" fields: \"tactile\""}},
+       {"inputs[0] 'x', field 'fields[1]': expected a non-empty field name used once, found 'tactile'"}},
+      {"input_too_many_fields", {{"channels: 3 kind: REAL_VALUES", "channels: 3 kind: REAL_VALUES" + many_fields}},
+       {"inputs[0] 'x', field 'fields': expected at most 16 data fields, found 17"}},
       {"input_taxels_not_sensor", {{"taxels: 4 channels: 3", "taxels: 5 channels: 3"}},
        {"inputs[0] 'x', field 'taxels': expected 4 (sensor.num_taxels), found 5"}},
       {"time_bins_on_static_input", {{"channels: 3 kind", "channels: 3 time_bins: 5 kind"}},
@@ -593,7 +602,8 @@ TEST(StaticExport, RoundTripKeepsEveryField) {
         "in_features: 14 out_features: 2\n"
         "    weight { shape: [2, 14] inline { values: [0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.7, -0.8, 0.9, -1,\n"
         "      -0.05, 0.15, -0.25, 0.35, -0.45, 0.55, -0.65, 0.75, -0.85, 0.95, 1, 2, 3, 4, 5, 6, 7, 8] } }\n"},
-       AppendStaticLayer(gcn_branch)}));
+       AppendStaticLayer(gcn_branch),
+       {"channels: 3 kind: REAL_VALUES", "channels: 3 kind: REAL_VALUES fields: [\"tactile\", \"positions\"]"}}));
   auto analysis = ir::ValidateModel(original);
   ASSERT_TRUE(analysis.ok()) << analysis.status().message();
 
@@ -627,6 +637,8 @@ TEST(StaticExport, RoundTripKeepsEveryField) {
   EXPECT_FALSE(std::get<ir::GcnConv>(again->layers[8].kind).self_loops);
   EXPECT_EQ(again->inputs[1].features, 2u);
   EXPECT_EQ(again->inputs[1].taxels, 0u);
+  EXPECT_EQ(again->inputs[0].fields, (std::vector<std::string>{"tactile", "positions"}));
+  EXPECT_TRUE(again->inputs[1].fields.empty());
 
   // Tensors are named as the PyTorch state_dicts name them (GCNConv's Theta is lin.weight).
   auto weights = SafetensorsFile::Open(dir.file("out.safetensors"));

@@ -267,7 +267,7 @@ TEST(PlanFile, StartsWithMagicAndLittleEndianVersion) {
   const std::string bytes = SerializePlan(SmallPlan());
   ASSERT_GE(bytes.size(), 12u);
   EXPECT_EQ(bytes.substr(0, 8), "TAXELPLN");
-  EXPECT_EQ(bytes.substr(8, 4), std::string("\x02\x00\x00\x00", 4));
+  EXPECT_EQ(bytes.substr(8, 4), std::string("\x03\x00\x00\x00", 4));
 }
 
 TEST(PlanFile, EmptyStringsAndVectorsRoundTrip) {
@@ -291,16 +291,16 @@ TEST(PlanFileRejects, BadMagic) {
 
 TEST(PlanFileRejects, OtherVersionNamesBoth) {
   Plan newer = SmallPlan();
-  newer.version = 3;
+  newer.version = 4;
   ExpectMessageHas(DeserializeError(SerializePlan(newer)),
-                   {"plan version 3, this executor reads version 2"});
+                   {"plan version 4, this executor reads version 3"});
   std::string zero = SerializePlan(SmallPlan());
   PutU32(zero, 8, 0);
-  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 2"});
+  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 3"});
   Plan older = SmallPlan();
   older.version = 1;  // the chain format before steps named their operands
   ExpectMessageHas(DeserializeError(SerializePlan(older)),
-                   {"plan version 1, this executor reads version 2", "compile the model again"});
+                   {"plan version 1, this executor reads version 3", "compile the model again"});
 }
 
 TEST(PlanFileRejects, EveryPrefixIsAnError) {
@@ -364,10 +364,24 @@ TEST(PlanFileRejects, BadLifReset) {
 
 TEST(PlanFileRejects, AbsurdStepCount) {
   // Empty names: magic 8, version 4, two empty strings 8, static flag 4, input count 4, one
-  // input (empty name 4, five fields 20) -> step count at 52.
+  // input (empty name 4, five fields 20, data-field count 4) -> step count at 56.
+  std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
+  PutU32(bytes, 56, 5000);
+  ExpectMessageHas(DeserializeError(bytes), {"expected at most 4096 steps, found 5000"});
+}
+
+TEST(PlanFileRejects, AbsurdInputFieldCount) {
   std::string bytes = SerializePlan(OneStepPlan(SpikeRateOp{}));
   PutU32(bytes, 52, 5000);
-  ExpectMessageHas(DeserializeError(bytes), {"expected at most 4096 steps, found 5000"});
+  ExpectMessageHas(DeserializeError(bytes), {"input '': expected at most 16 fields, found 5000"});
+}
+
+TEST(PlanFile, InputDataFieldsRoundTrip) {
+  Plan plan = SmallPlan();
+  plan.inputs[0].fields = {"tactile", "positions"};
+  auto read = DeserializePlan(SerializePlan(plan), "fields.taxelplan");
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  EXPECT_EQ(read->inputs[0].fields, (std::vector<std::string>{"tactile", "positions"}));
 }
 
 TEST(PlanFileRejects, AbsurdLengthsAreTruncationNotAllocation) {
