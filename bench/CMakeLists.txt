@@ -1,6 +1,7 @@
 find_package(benchmark REQUIRED)
 find_package(GTest REQUIRED)  # golden_case.h uses gtest's EXPECT macros
 
-add_executable(taxel_bench kernels_bench.cc models_bench.cc train_bench.cc static_bench.cc)
+add_executable(taxel_bench kernels_bench.cc models_bench.cc train_bench.cc static_bench.cc
+            static_train_bench.cc)
 target_link_libraries(taxel_bench PRIVATE taxel_compiler taxel_executor taxel_train taxel_test_support
                       benchmark::benchmark benchmark::benchmark_main GTest::gtest Eigen3::Eigen)

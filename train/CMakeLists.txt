@@ -26,3 +26,6 @@ target_compile_options(taxel_train PRIVATE -ffp-contract=fast)
 # Except the LIF update, which keeps the reference's float order ((v * decay) * (1 - s)) + I so
 # that the training forward spikes where PyTorch does.
 set_source_files_properties(lif_layer.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# Adam's square roots are of non-negative moments: without errno they vectorize (the same
+# correctly rounded results, lane by lane).
+set_source_files_properties(adam.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)

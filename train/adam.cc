@@ -3,6 +3,39 @@
 #include <cmath>
 
 namespace taxel::train {
+namespace {
+
+struct AdamConstants {
+  float b1, b2, step_size, inv_sqrt_correction2, eps;
+};
+
+// Separate functions with restrict pointers, so that both loops vectorize.
+void UpdateAmsgrad(const AdamConstants& c, float* __restrict value, float* __restrict grad, float* __restrict m,
+                   float* __restrict v, float* __restrict v_max, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    const float g = grad[i];
+    m[i] = c.b1 * m[i] + (1.f - c.b1) * g;
+    v[i] = c.b2 * v[i] + (1.f - c.b2) * (g * g);
+    v_max[i] = v[i] > v_max[i] ? v[i] : v_max[i];
+    const float denom = std::sqrt(v_max[i]) * c.inv_sqrt_correction2 + c.eps;
+    value[i] -= c.step_size * (m[i] / denom);
+    grad[i] = 0.f;  // ready for the next step's accumulation
+  }
+}
+
+void UpdateAdam(const AdamConstants& c, float* __restrict value, float* __restrict grad, float* __restrict m,
+                float* __restrict v, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    const float g = grad[i];
+    m[i] = c.b1 * m[i] + (1.f - c.b1) * g;
+    v[i] = c.b2 * v[i] + (1.f - c.b2) * (g * g);
+    const float denom = std::sqrt(v[i]) * c.inv_sqrt_correction2 + c.eps;
+    value[i] -= c.step_size * (m[i] / denom);
+    grad[i] = 0.f;
+  }
+}
+
+}  // namespace
 
 Adam::Adam(std::vector<Parameter*> parameters, const AdamOptions& options, WorkerPool* pool)
     : parameters_(std::move(parameters)), options_(options), pool_(pool) {
@@ -24,20 +57,15 @@ void Adam::Step(double learning_rate) {
   for (size_t k = 0; k < parameters_.size(); ++k) {
     Parameter& p = *parameters_[k];
     Moments& s = moments_[k];
-    float* value = p.value.data();
-    float* grad = p.grad.data();
-    float* m = s.m.data();
-    float* v = s.v.data();
-    float* v_max = options_.amsgrad ? s.v_max.data() : s.v.data();
+    const AdamConstants c{b1, b2, step_size, inv_sqrt_correction2, eps};
+    const bool amsgrad = options_.amsgrad;
     ParallelFor(pool_, p.value.size(), [&](size_t begin, size_t end) {
-      for (size_t i = begin; i < end; ++i) {
-        const float g = grad[i];
-        m[i] = b1 * m[i] + (1.f - b1) * g;
-        v[i] = b2 * v[i] + (1.f - b2) * (g * g);
-        v_max[i] = v[i] > v_max[i] ? v[i] : v_max[i];
-        const float denom = std::sqrt(v_max[i]) * inv_sqrt_correction2 + eps;
-        value[i] -= step_size * (m[i] / denom);
-        grad[i] = 0.f;  // ready for the next step's accumulation
+      if (amsgrad) {
+        UpdateAmsgrad(c, p.value.data() + begin, p.grad.data() + begin, s.m.data() + begin, s.v.data() + begin,
+                      s.v_max.data() + begin, end - begin);
+      } else {
+        UpdateAdam(c, p.value.data() + begin, p.grad.data() + begin, s.m.data() + begin, s.v.data() + begin,
+                   end - begin);
       }
     }, 4096);
   }

@@ -94,6 +94,10 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   }
   if (!any_parameters) return Status::Error(where + ": cannot be trained: no layer has parameters");
   net->values_.resize(inputs + net->nodes_.size());
+  net->consumers_.assign(net->values_.size(), 0);
+  for (const Node& node : net->nodes_) {
+    for (size_t v : node.operands) ++net->consumers_[v];
+  }
   net->grads_.resize(net->values_.size());
   net->output_value_ = value_of_layer[analysis->output];
   net->output_is_sigmoid_ = std::holds_alternative<ir::Sigmoid>(graph.layers[analysis->output].kind);
@@ -142,25 +146,33 @@ const Activation* StaticNetwork::logits() const {
 
 void StaticNetwork::BackwardNode(const Node& node) {
   const std::vector<float>& grad_out = grads_[node.value];
-  // Every operand's gradient is added, since a value may feed several layers.
-  auto add_into = [&](size_t v, const float* from) {
+  // A value read by one node takes its gradient as written; one read by several sums them.
+  auto receive = [&](size_t v, const float* from) {
     std::vector<float>& g = grads_[v];
-    for (size_t i = 0; i < g.size(); ++i) g[i] += from[i];
+    if (consumers_[v] == 1) {
+      std::copy_n(from, g.size(), g.begin());
+    } else {
+      for (size_t i = 0; i < g.size(); ++i) g[i] += from[i];
+    }
   };
   switch (node.kind) {
     case NodeKind::kLayer: {
       const size_t v = node.operands[0];
       float* grad_in = nullptr;
       if (needs_gradient_[v]) {
-        scratch_.resize(values_[v].values.size());
-        grad_in = scratch_.data();
+        if (consumers_[v] == 1) {
+          grad_in = grads_[v].data();
+        } else {
+          scratch_.resize(values_[v].values.size());
+          grad_in = scratch_.data();
+        }
       }
       node.layer->Backward(values_[v], values_[node.value], grad_out.data(), grad_in, nullptr);
-      if (grad_in != nullptr) add_into(v, grad_in);
+      if (grad_in != nullptr && consumers_[v] != 1) receive(v, grad_in);
       break;
     }
     case NodeKind::kCopy:
-      if (needs_gradient_[node.operands[0]]) add_into(node.operands[0], grad_out.data());
+      if (needs_gradient_[node.operands[0]]) receive(node.operands[0], grad_out.data());
       break;
     case NodeKind::kConcat: {
       const uint32_t batch = values_[node.value].batch, width = values_[node.value].width;
@@ -171,7 +183,11 @@ void StaticNetwork::BackwardNode(const Node& node) {
           for (uint32_t b = 0; b < batch; ++b) {
             const float* from = grad_out.data() + size_t{b} * width + offset;
             float* to = grads_[v].data() + size_t{b} * w;
-            for (uint32_t i = 0; i < w; ++i) to[i] += from[i];
+            if (consumers_[v] == 1) {
+              std::copy_n(from, w, to);
+            } else {
+              for (uint32_t i = 0; i < w; ++i) to[i] += from[i];
+            }
           }
         }
         offset += w;
@@ -183,7 +199,13 @@ void StaticNetwork::BackwardNode(const Node& node) {
 
 void StaticNetwork::Backward(const float* grad, bool grad_is_for_logits) {
   for (size_t v = 0; v < values_.size(); ++v) {
-    if (needs_gradient_[v]) grads_[v].assign(values_[v].values.size(), 0.f);
+    if (!needs_gradient_[v]) continue;
+    // Sums start from zero; a single reader's gradient is written whole.
+    if (consumers_[v] > 1) {
+      grads_[v].assign(values_[v].values.size(), 0.f);
+    } else {
+      grads_[v].resize(values_[v].values.size());
+    }
   }
   size_t last = nodes_.size();
   if (grad_is_for_logits) {

@@ -72,6 +72,7 @@ class StaticNetwork {
   std::vector<Activation> values_;         // model inputs first, then one per node
   std::vector<std::vector<float>> grads_;  // same shapes as values_, where needed
   std::vector<bool> needs_gradient_;       // by value
+  std::vector<uint32_t> consumers_;        // by value: how many nodes read it
   std::vector<float> scratch_;             // one operand's gradient before it is added
   std::vector<uint32_t> input_widths_;
   StaticNetworkOptions options_;
