@@ -212,23 +212,27 @@ def gcn_matrix(src, dst, n=NUM_NODES):
     return d_isqrt[:, None] * a * d_isqrt[None, :]
 
 
-def f32(a):
-    return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+def f32(a, dtype=torch.float32):
+    """A float64 numpy operator as a torch tensor, rounded once to dtype (float32 by default)."""
+    return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float64)).to(dtype)
 
 
-def propagation(form, g=None, left=None, right=None, gcn_edges=None):
-    """A function [N, K] -> [N, K] applying the operator in the requested form."""
+def propagation(form, g=None, left=None, right=None, gcn_edges=None, dtype=torch.float32):
+    """A function [N, K] -> [N, K] applying the operator in the requested form, its operator
+    tensors in dtype (float32; float64 for bench/pytorch_hgcn_gradients.py). Every form is
+    differentiable with respect to its dense argument (bench/pytorch_hgcn_training.py)."""
+    t = lambda a: f32(a, dtype)
     if form == "dense":
-        gd = f32(g)
+        gd = t(g)
         return lambda z: torch.mm(gd, z)
     if form == "sparse":
-        gs = f32(g).to_sparse().coalesce()
+        gs = t(g).to_sparse().coalesce()
         return lambda z: torch.sparse.mm(gs, z)
     if form == "csr":
-        gc = f32(g).to_sparse_csr()
+        gc = t(g).to_sparse_csr()
         return lambda z: torch.sparse.mm(gc, z)
     if form == "factored":
-        ls, rs = f32(left).to_sparse().coalesce(), f32(right).to_sparse().coalesce()
+        ls, rs = t(left).to_sparse().coalesce(), t(right).to_sparse().coalesce()
         return lambda z: torch.sparse.mm(ls, torch.sparse.mm(rs, z))
     if form == "scatter":
         # PyG appends one self loop per node after the edges and weighs each message by
@@ -239,7 +243,7 @@ def propagation(form, g=None, left=None, right=None, gcn_edges=None):
         deg = np.bincount(dst, minlength=NUM_NODES).astype(np.float64)
         norm = 1.0 / np.sqrt(deg[src] * deg[dst])
         si, di = torch.tensor(src), torch.tensor(dst)
-        wn = f32(norm)[:, None]
+        wn = t(norm)[:, None]
         return lambda z: torch.zeros_like(z).index_add_(0, di, z[si] * wn)
     raise ValueError(form)
 
@@ -266,17 +270,24 @@ class GraphNet(torch.nn.Module):
         self.fcs = torch.nn.ModuleList(torch.nn.Linear(fc_in[i], s) for i, s in enumerate(FC_SIZES))
         self.out = torch.nn.Linear(fc_in[-1], NUM_OUT)
 
-    def forward(self, x, joints):  # x [B, N, C], joints [B, 16]
+    def forward(self, x, joints, trace=None):  # x [B, N, C], joints [B, 16]
+        """trace, if a list, receives (layer name, pre-activation, pool ratio) of every layer
+        followed by relu and a pool (the conv ones node-major [N, B, C]), for diagnostics."""
         b, n = x.shape[0], x.shape[1]
         h = x.transpose(0, 1)  # node-major [N, B, C]
-        for conv, k in zip(self.convs, CONV_POOLS):
+        for i, (conv, k) in enumerate(zip(self.convs, CONV_POOLS), 1):
             z = F.linear(h, conv.weight)  # the bias comes after propagation
             z = self.propagate(z.reshape(n, -1)).view(n, b, -1) + conv.bias
+            if trace is not None:
+                trace.append((f"conv{i}", z, k))
             h = pool_features(torch.relu(z), k)
         # Node-major flatten: feature index = node * 7 + f.
         h = torch.cat([h.transpose(0, 1).reshape(b, -1), joints], 1)
-        for fc in self.fcs:
-            h = pool_features(torch.relu(fc(h)), 2)
+        for i, fc in enumerate(self.fcs, 1):
+            z = fc(h)
+            if trace is not None:
+                trace.append((f"fc{i}", z, 2))
+            h = pool_features(torch.relu(z), 2)
         return torch.sigmoid(self.out(h))
 
 
@@ -296,9 +307,11 @@ class FNN(torch.nn.Module):
         return torch.sigmoid(self.out(h))
 
 
-def build(name, in_channels):
-    """name: hgcn_<form>_<config>, gcn_<form> or fnn -> (model, graph description, source)."""
-    model, graph, source = _build(name, in_channels)
+def build(name, in_channels, dtype=torch.float32):
+    """name: hgcn_<form>_<config>, gcn_<form> or fnn -> (model, graph description, source).
+    Parameters and operators in dtype, parameters with PyTorch's default init (the caller seeds)."""
+    model, graph, source = _build(name, in_channels, dtype)
+    model.to(dtype)
     parts = name.split("_")
     expected = linear_shapes_from_module(parts[0], in_channels, parts[2] if parts[0] == "hgcn" else None)
     if expected is not None:
@@ -308,7 +321,7 @@ def build(name, in_channels):
     return model, graph, source
 
 
-def _build(name, in_channels):
+def _build(name, in_channels, dtype):
     parts = name.split("_")
     if parts[0] == "fnn":
         return FNN(in_channels), "-", "-"
@@ -317,14 +330,14 @@ def _build(name, in_channels):
         hyperedges, weights, source = load_hypergraph(config)
         left, right = hypergraph_factors(hyperedges, weights)
         g = left @ right
-        prop = propagation(form, g=g, left=left, right=right)
+        prop = propagation(form, g=g, left=left, right=right, dtype=dtype)
         desc = (f"hypergraph {config}, {len(hyperedges)} hyperedges, nnz G {np.count_nonzero(g)}, "
                 f"nnz L+R {np.count_nonzero(left) + np.count_nonzero(right)}")
         return GraphNet(prop, in_channels), desc, source
     if parts[0] == "gcn":
         src, dst, source = load_gcn_edges()
         g = gcn_matrix(src, dst)
-        prop = propagation(parts[1], g=g, gcn_edges=(src, dst))
+        prop = propagation(parts[1], g=g, gcn_edges=(src, dst), dtype=dtype)
         desc = f"GCN graph, {len(src)} directed edges, nnz G {np.count_nonzero(g)}"
         return GraphNet(prop, in_channels), desc, source
     raise ValueError(name)
@@ -412,8 +425,11 @@ def load_golden_weights(model, w, conv_key):
             fc.bias.copy_(w[f"fc{i}.bias"])
 
 
-def check_case(case_dir, atol=1e-5):
-    """[(case, form, max abs diff, within atol)] for every form of the case's network."""
+def golden_case(case_dir, forms=None, dtype=torch.float32):
+    """One golden case (hgcn_22patches or gcn_allegro_patchgrid) as a dict: cfg, weights (the
+    file's tensors, float32), x, joints, expected (float32, as stored), conv_key (weights-file
+    key of conv i's 'weight' / 'bias'), graph (a description) and models {form: GraphNet in dtype
+    with the golden weights loaded, eval mode}; forms default to all of the case's forms."""
     cfg = json.load(open(os.path.join(case_dir, "config.json")))
     w = load_safetensors_gz(os.path.join(case_dir, "weights.safetensors.gz"))
     x = torch.from_numpy(np.load(os.path.join(case_dir, "input_x.npy")))
@@ -428,7 +444,10 @@ def check_case(case_dir, atol=1e-5):
         for e, nodes in enumerate(edges):
             h[nodes, e] = 1
         assert np.array_equal(h, w["H"].numpy()), "config ranges disagree with stored H"
-        props = {f: propagation(f, g=left @ right, left=left, right=right) for f in HGCN_FORMS}
+        props = {f: propagation(f, g=left @ right, left=left, right=right, dtype=dtype)
+                 for f in forms or HGCN_FORMS}
+        graph = (f"hypergraph, {len(edges)} hyperedges from config ranges (== stored H), weights "
+                 f"{sorted(set(weights.tolist()))}, G = Dv^-1/2 H W Be^-1 H^T Dv^-1/2")
         mod, _ = import_model_script()
         if mod is not None and hasattr(mod, "hyperedge_lists"):
             same = [sorted(e) for e in mod.hyperedge_lists("A")] == edges
@@ -436,7 +455,10 @@ def check_case(case_dir, atol=1e-5):
         conv_key = lambda i, p: f"hconv{i}.{p}"
     else:
         src, dst = cfg["graph"]["edge_index"]
-        props = {f: propagation(f, g=gcn_matrix(src, dst), gcn_edges=(src, dst)) for f in GCN_FORMS}
+        props = {f: propagation(f, g=gcn_matrix(src, dst), gcn_edges=(src, dst), dtype=dtype)
+                 for f in forms or GCN_FORMS}
+        graph = (f"GCN graph, {len(src)} directed edges from config edge_index, "
+                 f"G = D^-1/2 (A + I) D^-1/2 (PyG gcn_norm, self loops added)")
         mod, _ = import_model_script()
         if mod is not None and hasattr(mod, "gcn_edges"):
             msrc, mdst = mod.gcn_edges()
@@ -445,13 +467,23 @@ def check_case(case_dir, atol=1e-5):
             print(f"  make_allegro_models GCN graph: {len(msrc)} edges, its first {n} "
                   f"{'==' if same else '!='} the golden grid")
         conv_key = lambda i, p: f"gconv{i}.lin.weight" if p == "weight" else f"gconv{i}.bias"
-    results = []
+    models = {}
     for form, prop in props.items():
-        model = GraphNet(prop, x.shape[2]).eval()
+        model = GraphNet(prop, x.shape[2]).to(dtype).eval()
         load_golden_weights(model, w, conv_key)
+        models[form] = model
+    return {"cfg": cfg, "weights": w, "x": x, "joints": joints, "expected": expected,
+            "conv_key": conv_key, "graph": graph, "models": models}
+
+
+def check_case(case_dir, atol=1e-5):
+    """[(case, form, max abs diff, within atol)] for every form of the case's network."""
+    case = golden_case(case_dir)
+    results = []
+    for form, model in case["models"].items():
         with torch.no_grad():
-            diff = (model(x, joints) - expected).abs().max().item()
-        results.append((cfg["case"], form, diff, diff <= atol))
+            diff = (model(case["x"], case["joints"]) - case["expected"]).abs().max().item()
+        results.append((case["cfg"]["case"], form, diff, diff <= atol))
     return results
 
 
