@@ -37,6 +37,7 @@ add_subdirectory(plan)
 add_subdirectory(compiler)
 add_subdirectory(executor)
 add_subdirectory(train)
+add_subdirectory(sim)
 add_subdirectory(cli)
 add_subdirectory(examples)
 

@@ -20,6 +20,7 @@ void AddBenchCommand(CLI::App& app, int& exit_code);
 void AddTrainCommand(CLI::App& app, int& exit_code);
 void AddSweepCommand(CLI::App& app, int& exit_code);
 void AddInitCommand(CLI::App& app, int& exit_code);
+void AddSimulateCommand(CLI::App& app, int& exit_code);
 
 // A plan file (.plan), or a model file compiled in memory with the default passes.
 Expected<executor::Executor> LoadExecutor(const std::string& path, const std::string& weights_override);

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   taxel::cli::AddTrainCommand(app, exit_code);
   taxel::cli::AddSweepCommand(app, exit_code);
   taxel::cli::AddInitCommand(app, exit_code);
+  taxel::cli::AddSimulateCommand(app, exit_code);
   CLI11_PARSE(app, argc, argv);
   return exit_code;
 }

@@ -193,7 +193,7 @@ void AddRunCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("model", args->model, "Plan file (.plan) or model file (.pbtxt, compiled in memory)")->required();
   cmd->add_option("inputs", args->inputs,
                   "Spiking: a .npy sample [taxels, channels, T] or batch [B, taxels, channels, T], or a directory "
-                  "of sample_<i>_label_<c>.npy files. Static: one .npy per model input, in the model's order "
+                  "of sample_<i>_label_<c>.npy files. Static: a frames folder (e.g. DATA/test), or one .npy per model input, in the model's order "
                   "(e.g. features [B, taxels, channels] and joints [B, 16])")->required();
   cmd->add_option("--labels", args->labels, "Static models: .npy of 0/1 labels [B, outputs], for accuracy");
   cmd->add_option("--weights", args->weights, "Safetensors file replacing a model file's weights_file");

@@ -1,8 +1,13 @@
+#include <sys/resource.h>
+
 #include <cstdio>
 #include <filesystem>
 
 #include "cli/commands.h"
+#include "cli/frame_binding.h"
+#include "cli/static_training_run.h"
 #include "cli/training_run.h"
+#include "ir/validate.h"
 #include "ir/model_import.h"
 #include "train/init.h"
 
@@ -15,19 +20,103 @@ struct TrainArgs {
   std::string out;
   TrainCommonArgs common;
   bool restart = false;
+  std::string loss = "bce";
+  bool batch_size_given = false;
 };
 
-int RunTrain(const TrainArgs& args) {
-  auto data = LoadTrainingData(args.data);
+Expected<uint32_t> StaticOutputCount(const ir::Model& model) {
+  auto analysis = ir::ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+  return static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
+}
+
+std::string DefaultOutDir(const TrainArgs& args) {
+  return "runs/" + std::filesystem::path(args.model).stem().string() + "-seed" + std::to_string(args.common.seed);
+}
+
+// Static models train on a frames folder (taxel simulate's layout): multi-label BCE or MSE,
+// shuffled mini-batches (32 unless --batch-size says otherwise).
+int RunStaticTrain(const TrainArgs& args, ir::Model model) {
+  auto data = LoadFrameDataset(args.data);
   if (!data.ok()) return ReportError(data.status());
+  const std::vector<InputBinding> bindings = BindingsOf(model.inputs);
+  auto analysis = StaticOutputCount(model);
+  if (!analysis.ok()) return ReportError(analysis.status());
+  auto train_frames = BindFrames(data->train, bindings, *analysis);
+  if (!train_frames.ok()) return ReportError(train_frames.status());
+  auto test_frames = BindFrames(data->test, bindings, *analysis);
+  if (!test_frames.ok()) return ReportError(test_frames.status());
+
+  StaticTrainingRun run;
+  run.model = std::move(model);
+  const train::TrainOptions common = TrainOptionsFrom(args.common);
+  run.options.epochs = common.epochs;
+  run.options.batch_size = args.batch_size_given ? common.batch_size : 32;
+  run.options.learning_rate = common.learning_rate;
+  run.options.lr_step_epochs = common.lr_step_epochs;
+  run.options.lr_step_factor = common.lr_step_factor;
+  run.options.seed = common.seed;
+  run.options.shuffle = true;
+  run.options.threads = args.common.threads;
+  run.options.loss = args.loss == "mse" ? train::StaticLoss::kMeanSquaredError : train::StaticLoss::kBinaryCrossEntropy;
+  run.property_names = data->property_names;
+  run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
+  TrainCommonArgs identity = args.common;
+  identity.batch_size = run.options.batch_size;
+  run.config = RunConfigJson(args.model, args.data, identity) + "loss " + args.loss + "\n";
+  run.restart = args.restart;
+  run.verbose = true;
+  run.label = run.model.name;
+  if (data->simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
+  auto summary = RunStaticTraining(run, *train_frames, *test_frames);
+  if (!summary.ok()) return ReportError(summary.status());
+  const train::StaticEpochMetrics& last = summary->final_epoch;
+  // What the comparison tables read: the final epoch (a fixed epoch count, not chosen on the
+  // test split), the test-chosen best beside it, the time per epoch and the peak memory.
+  auto metrics_json = [&](const train::MultiLabelMetrics& m) {
+    nlohmann::json properties;
+    for (size_t j = 0; j < m.property_accuracy.size() && j < run.property_names.size(); ++j) {
+      properties[run.property_names[j]] = m.property_accuracy[j];
+    }
+    return nlohmann::json{{"loss", m.loss}, {"exact_match", m.exact_match}, {"detection_rate", m.detection_rate},
+                          {"mean_accuracy", m.mean_accuracy}, {"property_accuracy", properties}};
+  };
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  const nlohmann::json report = {
+      {"model", run.model.name}, {"data", AbsolutePath(args.data)}, {"simulated", data->simulated.value_or(false)},
+      {"epochs", summary->epochs}, {"batch_size", run.options.batch_size}, {"threads", run.options.threads},
+      {"train_frames", train_frames->count}, {"test_frames", test_frames->count},
+      {"final_epoch", {{"epoch", last.epoch}, {"test", metrics_json(last.test)}, {"train", metrics_json(last.train)}}},
+      {"best_test_epoch", {{"epoch", summary->best_epoch.epoch}, {"test", metrics_json(summary->best_epoch.test)}}},
+      {"mean_train_seconds_per_epoch", summary->mean_train_seconds},
+      {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024.0}};
+  if (Status s = WriteFileAtomically((std::filesystem::path(run.out_dir) / "summary.json").string(), JsonText(report) + "\n");
+      !s.ok()) {
+    return ReportError(s);
+  }
+  std::printf("final epoch %u: test exact-match %.2f%%, detection rate %.2f%%, mean per-property accuracy %.2f%%\n",
+              last.epoch, 100 * last.test.exact_match, 100 * last.test.detection_rate, 100 * last.test.mean_accuracy);
+  std::printf("best test epoch (chosen on the test split) %u: exact-match %.2f%%; %.2f s per training epoch\n",
+              summary->best_epoch.epoch, 100 * summary->best_epoch.test.exact_match, summary->mean_train_seconds);
+  std::printf("wrote %s/{best,final}.pbtxt (+ .safetensors), metrics.csv, curves.svg, summary.json\n",
+              run.out_dir.c_str());
+  return 0;
+}
+
+int RunTrain(const TrainArgs& args) {
   auto model = LoadModelForTraining(args.model, args.common);
   if (!model.ok()) return ReportError(model.status());
+  if (model->is_static()) return RunStaticTrain(args, std::move(model).value());
+  if (args.loss != "bce") {
+    return ReportError(Status::Error(args.model + ": --loss is for static models; spiking models train with MSE on rates"));
+  }
+  auto data = LoadTrainingData(args.data);
+  if (!data.ok()) return ReportError(data.status());
   TrainingRun run;
   run.model = std::move(model).value();
   run.options = TrainOptionsFrom(args.common);
-  run.out_dir = args.out.empty() ? "runs/" + std::filesystem::path(args.model).stem().string() + "-seed" +
-                                       std::to_string(args.common.seed)
-                                 : args.out;
+  run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
   run.config = RunConfigJson(args.model, args.data, args.common);
   run.restart = args.restart;
   run.verbose = true;
@@ -97,14 +186,21 @@ void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args) {
 
 void AddTrainCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<TrainArgs>();
-  CLI::App* cmd = app.add_subcommand("train", "Train a model's weights on EvTouch-style data (BPTT, MSE on rates, AMSGrad)");
+  CLI::App* cmd = app.add_subcommand("train", "Train a model's weights: spiking models on EvTouch-style data (BPTT, MSE on rates, "
+                                         "AMSGrad), static models on a frames folder (BCE or MSE, Adam)");
   cmd->add_option("model", args->model, "Model file (.pbtxt); its architecture is trained")->required();
-  cmd->add_option("--data", args->data, "Folder with train/ and test/ sample folders (an unpacked EvTouch zip)")
+  cmd->add_option("--data", args->data, "Folder with train/ and test/: sample folders (an unpacked EvTouch zip) for spiking models, "
+                  "frame files (taxel simulate's layout) for static models")
       ->required();
   cmd->add_option("-o,--out", args->out, "Output folder (default: runs/<model>-seed<S>); an unfinished run there resumes");
   AddTrainOptions(*cmd, args->common);
   cmd->add_flag("--restart", args->restart, "Start over even if the output folder holds a resumable state");
-  cmd->callback([args, &exit_code] { exit_code = RunTrain(*args); });
+  cmd->add_option("--loss", args->loss, "Static models: bce (binary cross-entropy on the sigmoid outputs) or mse")
+      ->check(CLI::IsMember({"bce", "mse"}));
+  cmd->callback([args, cmd, &exit_code] {
+    args->batch_size_given = cmd->count("--batch-size") > 0;
+    exit_code = RunTrain(*args);
+  });
 }
 
 }  // namespace taxel::cli

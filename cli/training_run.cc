@@ -23,18 +23,6 @@ std::string MetricsCsv(const std::vector<train::EpochMetrics>& history) {
   return csv;
 }
 
-Status WriteCheckpoint(const train::Trainer& trainer, const std::string& dir, const std::string& stem,
-                       const train::EpochMetrics& metrics) {
-  auto model = trainer.TrainedModel();
-  if (!model.ok()) return model.status();
-  model->producer = "taxel train";
-  char description[160];
-  std::snprintf(description, sizeof description, "%s checkpoint: epoch %u, test accuracy %.2f%%", stem.c_str(),
-                metrics.epoch, 100.0 * metrics.test_accuracy);
-  model->description = description;
-  return ir::ExportModel(*model, (fs::path(dir) / (stem + ".pbtxt")).string(), stem + ".safetensors");
-}
-
 RunSummary Summarize(const std::vector<train::EpochMetrics>& history) {
   RunSummary summary;
   summary.epochs = static_cast<uint32_t>(history.size());
@@ -54,6 +42,36 @@ RunSummary Summarize(const std::vector<train::EpochMetrics>& history) {
 }
 
 }  // namespace
+
+Status WriteCheckpoint(Expected<ir::Model> trained, const std::string& dir, const std::string& stem,
+                       const std::string& what) {
+  if (!trained.ok()) return trained.status();
+  ir::Model& model = *trained;
+  model.producer = "taxel train";
+  model.description = stem + " checkpoint: " + what;
+  return ir::ExportModel(model, (fs::path(dir) / (stem + ".pbtxt")).string(), stem + ".safetensors");
+}
+
+Expected<bool> OpenRunFolder(const std::string& out_dir, const std::string& config, bool restart,
+                             const std::function<Status(const std::string& state_path)>& load_state) {
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) return Status::Error(out_dir + ": cannot create the output folder: " + ec.message());
+  const std::string state_path = (fs::path(out_dir) / "state.safetensors").string();
+  const std::string config_path = (fs::path(out_dir) / "run.json").string();
+  if (!restart && fs::exists(state_path)) {
+    auto saved = ReadFileToString(config_path);
+    if (!saved.ok()) return saved.status().WithContext("resuming " + out_dir);
+    if (*saved != config) {
+      return Status::Error(out_dir + ": holds the state of a different run (" + config_path +
+                           " differs from this command's settings); use --restart or another --out folder");
+    }
+    TAXEL_RETURN_IF_ERROR(load_state(state_path).WithContext("resuming " + out_dir));
+    return true;
+  }
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically(config_path, config));
+  return false;
+}
 
 Expected<TrainingData> LoadTrainingData(const std::string& dir) {
   TrainingData data;
@@ -84,24 +102,11 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& dat
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(train_set, trainer.network(), "training data '" + data.dir + "/train'"));
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(test_set, trainer.network(), "test data '" + data.dir + "/test'"));
 
-  std::error_code ec;
-  fs::create_directories(run.out_dir, ec);
-  if (ec) return Status::Error(run.out_dir + ": cannot create the output folder: " + ec.message());
+  auto resumed = OpenRunFolder(run.out_dir, run.config, run.restart,
+                               [&](const std::string& state) { return trainer.LoadState(state); });
+  if (!resumed.ok()) return resumed.status();
+  const uint32_t resumed_after = *resumed ? trainer.epochs_done() : 0;
   const std::string state_path = (fs::path(run.out_dir) / "state.safetensors").string();
-  const std::string config_path = (fs::path(run.out_dir) / "run.json").string();
-  uint32_t resumed_after = 0;
-  if (!run.restart && fs::exists(state_path)) {
-    auto saved = ReadFileToString(config_path);
-    if (!saved.ok()) return saved.status().WithContext("resuming " + run.out_dir);
-    if (*saved != run.config) {
-      return Status::Error(run.out_dir + ": holds the state of a different run (" + config_path +
-                           " differs from this command's settings); use --restart or another --out folder");
-    }
-    TAXEL_RETURN_IF_ERROR(trainer.LoadState(state_path).WithContext("resuming " + run.out_dir));
-    resumed_after = trainer.epochs_done();
-  } else {
-    TAXEL_RETURN_IF_ERROR(WriteFileAtomically(config_path, run.config));
-  }
   if (run.verbose && resumed_after > 0) {
     std::printf("%s: resuming after epoch %u of %u\n", run.label.c_str(), resumed_after, run.options.epochs);
   }
@@ -120,8 +125,10 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& dat
     const fs::path dir(run.out_dir);
     TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "metrics.csv").string(), MetricsCsv(trainer.history())));
     TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "curves.svg").string(), CurvesSvg(trainer.history(), run.label)));
-    TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer, run.out_dir, "final", metrics));
-    if (so_far.best_epoch == epoch) TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer, run.out_dir, "best", metrics));
+    char what[96];
+    std::snprintf(what, sizeof what, "epoch %u, test accuracy %.2f%%", metrics.epoch, 100.0 * metrics.test_accuracy);
+    TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "final", what));
+    if (so_far.best_epoch == epoch) TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "best", what));
     TAXEL_RETURN_IF_ERROR(trainer.SaveState(state_path));
     if (run.verbose) {
       std::printf("%s epoch %3u  lr %.0e  train loss %.4f acc %6.2f%%  test loss %.4f acc %6.2f%%  (best %.2f%% @%u)  %.2fs\n",

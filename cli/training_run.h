@@ -4,6 +4,7 @@
 // resumable state (state.safetensors). A folder holding the state of the same run resumes it.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "cli/dataset.h"
@@ -45,5 +46,13 @@ struct RunSummary {
 };
 
 Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& data);
+
+// Creates out_dir; if it holds the state of the same run (run.json equals `config`) and not
+// `restart`, calls load_state on it and returns true; otherwise writes run.json, returns false.
+Expected<bool> OpenRunFolder(const std::string& out_dir, const std::string& config, bool restart,
+                             const std::function<Status(const std::string& state_path)>& load_state);
+// <dir>/<stem>.pbtxt + .safetensors, described as "<stem> checkpoint: <what>".
+Status WriteCheckpoint(Expected<ir::Model> trained, const std::string& dir, const std::string& stem,
+                       const std::string& what);
 
 }  // namespace taxel::cli

@@ -206,8 +206,20 @@ bool IsValidUtf8(const std::string& text) {
   return true;
 }
 
-Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>& tensors) {
+Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>& tensors,
+                                        const std::map<std::string, std::string>& metadata) {
   nlohmann::json header = nlohmann::json::object();
+  if (!metadata.empty()) {
+    nlohmann::json strings = nlohmann::json::object();
+    for (const auto& [key, value] : metadata) {
+      if (!IsValidUtf8(key)) return Status::Error("metadata key '" + key + "' is not valid UTF-8");
+      if (!IsValidUtf8(value)) {
+        return Status::Error("metadata value of '" + key + "' is not valid UTF-8");
+      }
+      strings[key] = value;
+    }
+    header[kMetadataKey] = std::move(strings);
+  }
   uint64_t offset = 0;
   // std::map iterates in name order, which gives the sorted, contiguous layout.
   for (const auto& [name, tensor] : tensors) {
@@ -298,7 +310,14 @@ Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
 
   const uint64_t data_size = bytes.size() - file.data_offset_;
   for (auto it = header->begin(); it != header->end(); ++it) {
-    if (it.key() == kMetadataKey) continue;
+    if (it.key() == kMetadataKey) {
+      if (it.value().is_object()) {
+        for (auto m = it.value().begin(); m != it.value().end(); ++m) {
+          if (m.value().is_string()) file.metadata_[m.key()] = m.value().get<std::string>();
+        }
+      }
+      continue;
+    }
     Expected<SafetensorsEntry> parsed = ParseSafetensorsEntry(it.value(), data_size);
     if (!parsed.ok()) {
       return parsed.status().WithContext(name_for_errors + ": tensor '" + it.key() + "'");
@@ -357,7 +376,12 @@ Expected<FloatTensor> SafetensorsFile::Get(const std::string& name) const {
 
 Status WriteSafetensors(const std::string& path,
                         const std::map<std::string, FloatTensor>& tensors) {
-  Expected<std::string> bytes = EncodeSafetensors(tensors);
+  return WriteSafetensors(path, tensors, {});
+}
+
+Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors,
+                        const std::map<std::string, std::string>& metadata) {
+  Expected<std::string> bytes = EncodeSafetensors(tensors, metadata);
   if (!bytes.ok()) return bytes.status().WithContext(path);
   return WriteFileAtomically(path, *bytes);
 }

@@ -49,6 +49,8 @@ class SafetensorsFile {
   bool contains(const std::string& name) const;
   Expected<FloatTensor> Get(const std::string& name) const;
   const std::string& path() const { return path_; }
+  // The header's optional "__metadata__" object: its string values (others are ignored).
+  const std::map<std::string, std::string>& metadata() const { return metadata_; }
 
  private:
   struct Entry {
@@ -60,8 +62,12 @@ class SafetensorsFile {
   std::string bytes_;
   uint64_t data_offset_ = 0;
   std::map<std::string, Entry> entries_;
+  std::map<std::string, std::string> metadata_;
 };
 
 Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors);
+// Same, with a "__metadata__" object of strings in the header (keys and values must be UTF-8).
+Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors,
+                        const std::map<std::string, std::string>& metadata);
 
 }  // namespace taxel

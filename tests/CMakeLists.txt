@@ -26,7 +26,7 @@ taxel_test(compiler_tests
   LIBS taxel_compiler taxel_executor taxel_train)
 taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc executor/static_kernels_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
-taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
+taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc cli/static_train_cli_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
 # Its own binary: it replaces the global operator new.
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)
@@ -39,3 +39,12 @@ taxel_test(train_tests
     train/static_training_test.cc
     train/static_golden_gradients_test.cc
   LIBS taxel_train taxel_compiler taxel_executor nlohmann_json::nlohmann_json)
+
+taxel_test(taxel_sim_test
+  SOURCES
+    sim/hand_kinematics_test.cc
+    sim/grasp_objects_test.cc
+    sim/grasp_simulator_test.cc
+    sim/frame_dataset_test.cc
+  LIBS taxel_sim taxel_cli_lib nlohmann_json::nlohmann_json)
+add_dependencies(taxel_sim_test taxel)

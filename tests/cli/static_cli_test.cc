@@ -267,7 +267,7 @@ TEST_F(StaticCliTest, GoldenHgcnCompileInspectRunMatchesTheReference) {
   const Outcome i = Taxel("inspect " + Q(plan) + " --json");
   ASSERT_EQ(i.exit_code, 0) << i.output;
   const nlohmann::json j = nlohmann::json::parse(i.output);
-  EXPECT_EQ(j["version"], 2);
+  EXPECT_EQ(j["version"], 3);
   EXPECT_EQ(j["model"], "hgcn_A_tacpos");
   ASSERT_EQ(j["steps"].size(), 10u) << j.dump(1);
   for (size_t s = 0; s < 5; ++s) {
@@ -425,9 +425,9 @@ TEST_F(StaticCliTest, BadInputsAreRefusedWithoutWritingPredictions) {
   refused("run " + Q(plan) + " " + Q(x) + " " + Q(x),
           {x + ": input 'joints': expected shape [batch, 16] (batch, features), found [2, 384, 6]"});
   // Wrong number of inputs.
-  refused("run " + Q(plan) + " " + Q(x), {"expected 2 .npy files ('x', 'joints', in that order), found 1"});
+  refused("run " + Q(plan) + " " + Q(x), {"expected 2 .npy files ('x', 'joints', in that order) or one frames folder, found 1"});
   refused("run " + Q(plan) + " " + Q(x) + " " + Q(joints) + " " + Q(joints),
-          {"expected 2 .npy files ('x', 'joints', in that order), found 3"});
+          {"expected 2 .npy files ('x', 'joints', in that order) or one frames folder, found 3"});
 
   // Labels of the wrong shape: 4 outputs instead of 5, or 3 samples instead of 2.
   ASSERT_TRUE(WriteNpy(Path("labels4.npy"), FloatTensor{{2, 4}, std::vector<float>(8, 1.f)}).ok());

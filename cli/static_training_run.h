@@ -1,0 +1,42 @@
+// One training run of a static model in an output folder, as RunTraining does for spiking ones:
+// after each epoch it rewrites metrics.csv, curves.svg, the final checkpoint, the best one (by
+// test exact-match accuracy: a test-chosen epoch, reported as such) and the resumable state.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "cli/frame_binding.h"
+#include "ir/model.h"
+#include "support/status.h"
+#include "train/static_trainer.h"
+
+namespace taxel::cli {
+
+struct StaticTrainingRun {
+  ir::Model model;  // every tensor present
+  train::StaticTrainOptions options;
+  std::vector<std::string> property_names;  // one per output, for metrics.csv
+  std::string out_dir;
+  std::string config;  // what identifies the run, compared on resume (JSON text)
+  bool restart = false;
+  bool verbose = false;
+  std::string label;
+};
+
+struct StaticRunSummary {
+  uint32_t epochs = 0;
+  train::StaticEpochMetrics final_epoch;
+  train::StaticEpochMetrics best_epoch;  // the first with the best test exact-match accuracy
+  double mean_train_seconds = 0;
+  uint32_t resumed_after = 0;
+};
+
+Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const BoundFrames& train,
+                                             const BoundFrames& test);
+
+// metrics.csv of a static run: one row per epoch.
+std::string StaticMetricsCsv(const std::vector<train::StaticEpochMetrics>& history,
+                             const std::vector<std::string>& property_names);
+
+}  // namespace taxel::cli

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Reproduces the HGCN paper's comparisons on SIMULATED grasp data (taxel simulate): Table III
+# (HGCN with hypergraphs A-E, Tac+Pos), Table IV (HGCN A, GCN and FNN with Tac, Pos and Tac+Pos)
+# and Table V (time per epoch and peak memory of each model, beside the PyTorch reference when
+# python3-torch is installed). Every configuration trains with 3 seeds, two runs at a time (one
+# per core); each run resumes where it stopped, so the script can be interrupted and started
+# again. Writes runs/hgcn_tables/results.md.
+#   ./scripts/reproduce_hgcn_tables.sh [epochs=20] [fnn_epochs=4] [seeds=3]
+# Environment: FRAMES (per grasp, default 40), TAXEL_SHARED_DIR (the hand's kinematics).
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+epochs="${1:-20}" fnn_epochs="${2:-4}" seeds="${3:-3}"
+frames="${FRAMES:-40}"
+shared="${TAXEL_SHARED_DIR:-$root/../shared}"
+"$root/scripts/install_deps.sh"
+"$root/scripts/build.sh" > /dev/null
+taxel="$root/build/cli/taxel"
+runs="$root/runs/hgcn_tables"
+data="$runs/data"
+mkdir -p "$runs"
+start=$(date +%s)
+if [ ! -f "$data/dataset.json" ]; then
+  "$taxel" simulate "$data" --seed 0 --frames "$frames" --kinematics "$shared/sensors/allegro_hand_v4_right.json"
+fi
+
+jobs=()
+for s in $(seq 0 $((seeds - 1))); do
+  for model in hgcn_A_tacpos hgcn_B_tacpos hgcn_C_tacpos hgcn_D_tacpos hgcn_E_tacpos hgcn_A_tac hgcn_A_pos \
+               gcn_tac gcn_pos gcn_tacpos; do
+    jobs+=("$taxel train $root/models/$model.pbtxt --data $data --epochs $epochs --seed $s -o $runs/$model/seed$s")
+  done
+done
+printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} sh -c '{} > /dev/null'
+# The FNN (145 M weights, 2.3 GB of training state) one at a time, on both cores, at batch 128:
+# its Adam step moves 4.6 GB, so fewer, larger steps.
+for s in $(seq 0 $((seeds - 1))); do
+  for model in fnn_tac fnn_pos fnn_tacpos; do
+    "$taxel" train "$root/models/$model.pbtxt" --data "$data" --epochs "$fnn_epochs" --seed "$s" --threads 2 \
+      --batch-size 128 -o "$runs/$model/seed$s" > /dev/null
+  done
+done
+taxel_seconds=$(( $(date +%s) - start ))
+
+# PyTorch's time per epoch and peak memory at the same batch size, 1 thread, on the same data.
+torch_dir="$runs/pytorch"
+mkdir -p "$torch_dir"
+if /usr/bin/python3 -c "import torch" 2> /dev/null; then
+  for spec in hgcn_A:tacpos hgcn_B:tacpos hgcn_C:tacpos hgcn_D:tacpos hgcn_E:tacpos hgcn_A:tac hgcn_A:pos \
+              gcn:tac gcn:pos gcn:tacpos; do
+    out="$torch_dir/${spec%%:*}_${spec##*:}.json"
+    [ -s "$out" ] || /usr/bin/python3 "$root/bench/pytorch_hgcn_training.py" --model "${spec%%:*}" \
+      --features "${spec##*:}" --data "$data" --batch 32 --threads 1 --epochs 1 --malloc tuned > "$out"
+  done
+  for features in tac pos tacpos; do
+    out="$torch_dir/fnn_$features.json"
+    [ -s "$out" ] || /usr/bin/python3 "$root/bench/pytorch_hgcn_training.py" --model fnn --features "$features" \
+      --data "$data" --batch 128 --threads 2 --epochs 1 --max-frames 640 --malloc tuned > "$out"
+  done
+fi
+/usr/bin/python3 "$root/scripts/summarize_hgcn_tables.py" "$runs" --taxel-seconds "$taxel_seconds" > "$runs/results.md"
+cat "$runs/results.md"

@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""Writes the HGCN comparison tables (markdown) from a folder of `taxel train` runs.
+
+  scripts/summarize_hgcn_tables.py RUNS [--taxel-seconds S]
+
+RUNS/<model>/seed<S>/summary.json are taxel's runs; RUNS/pytorch/<model>.json the PyTorch
+reference's epoch timings (bench/pytorch_hgcn_training.py), if present. Accuracy is the final
+epoch's (a fixed epoch count, not chosen on the test split); the best test epoch is shown
+beside it, labelled as test-chosen. Mean +- sample standard deviation over seeds.
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+
+
+def mean_std(values):
+    n = len(values)
+    if n == 0:
+        return float("nan"), float("nan")
+    m = sum(values) / n
+    sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1)) if n > 1 else 0.0
+    return m, sd
+
+
+def cell(values, scale=100.0):
+    m, sd = mean_std([scale * v for v in values])
+    return "n/a" if math.isnan(m) else "%.2f +- %.2f" % (m, sd)
+
+
+def load_runs(root, model):
+    runs = []
+    for path in sorted(glob.glob(os.path.join(root, model, "seed*", "summary.json"))):
+        with open(path) as f:
+            runs.append(json.load(f))
+    return runs
+
+
+def accuracy_row(label, runs):
+    final = [r["final_epoch"]["test"] for r in runs]
+    best = [r["best_test_epoch"]["test"]["exact_match"] for r in runs]
+    return "| %s | %d | %s | %s | %s | %s |" % (
+        label, len(runs), cell([t["exact_match"] for t in final]), cell([t["detection_rate"] for t in final]),
+        cell([t["mean_accuracy"] for t in final]), cell(best))
+
+
+ACCURACY_HEADER = ("| model | seeds | exact match (%) | detection rate (%) | mean per-property accuracy (%) | "
+                   "exact match at the best test epoch (%, test-chosen) |\n|---|---|---|---|---|---|")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("runs")
+    parser.add_argument("--taxel-seconds", type=int, default=None)
+    args = parser.parse_args()
+    root = args.runs
+    sample = None
+    for path in glob.glob(os.path.join(root, "*", "seed*", "summary.json")):
+        with open(path) as f:
+            sample = json.load(f)
+        break
+    if sample is None:
+        sys.exit("%s: no runs (expected <model>/seed<S>/summary.json)" % root)
+    out = []
+    out.append("Data: SIMULATED grasps (`taxel simulate`, %s), %d training and %d test frames, split by trial. "
+               "Accuracy at the final epoch (%d epochs; the FNN may have fewer), mean +- std over seeds."
+               % (sample["data"], sample["train_frames"], sample["test_frames"], sample["epochs"]))
+    out.append("")
+    out.append("Table III (HGCN, Tac+Pos, by hypergraph):")
+    out.append("")
+    out.append(ACCURACY_HEADER)
+    for h in "ABCDE":
+        out.append(accuracy_row("HGCN %s" % h, load_runs(root, "hgcn_%s_tacpos" % h)))
+    out.append("")
+    out.append("Table IV (by network and features; HGCN with hypergraph A):")
+    out.append("")
+    out.append(ACCURACY_HEADER)
+    for arch, prefix in (("HGCN", "hgcn_A"), ("GCN", "gcn"), ("FNN", "fnn")):
+        for feature, label in (("tac", "Tac"), ("pos", "Pos"), ("tacpos", "Tac+Pos")):
+            out.append(accuracy_row("%s %s" % (arch, label), load_runs(root, "%s_%s" % (prefix, feature))))
+    out.append("")
+    out.append("Table V (training cost per epoch over the training frames: batch 32 on 1 thread; the FNN at batch "
+               "128 on 2 threads. PyTorch with its tuned allocator, its FNN epoch scaled from 640 frames):")
+    out.append("")
+    out.append("| model | taxel s/epoch | taxel peak RSS (MB) | PyTorch s/epoch | PyTorch peak RSS (MB) | "
+               "PyTorch / taxel time |")
+    out.append("|---|---|---|---|---|---|")
+    for model in ["hgcn_%s_tacpos" % h for h in "ABCDE"] + ["hgcn_A_tac", "hgcn_A_pos", "gcn_tac", "gcn_pos",
+                                                              "gcn_tacpos", "fnn_tac", "fnn_pos", "fnn_tacpos"]:
+        runs = load_runs(root, model)
+        seconds = [r["mean_train_seconds_per_epoch"] for r in runs]
+        rss = [r["peak_rss_mb"] for r in runs]
+        torch_path = os.path.join(root, "pytorch", model + ".json")
+        t_sec = t_rss = None
+        if os.path.exists(torch_path) and os.path.getsize(torch_path) > 0:
+            with open(torch_path) as f:
+                lines = [l for l in f.read().splitlines() if l.strip().startswith("{")]
+            if lines:
+                record = json.loads(lines[-1])
+                t_sec = record.get("seconds_per_epoch")
+                t_rss = record.get("peak_rss_mb")
+        ts = mean_std(seconds)[0] if seconds else float("nan")
+        out.append("| %s | %s | %s | %s | %s | %s |" % (
+            model, "%.2f" % ts if seconds else "n/a", "%.0f" % max(rss) if rss else "n/a",
+            "%.2f" % t_sec if t_sec else "n/a", "%.0f" % t_rss if t_rss else "n/a",
+            "%.1fx" % (t_sec / ts) if t_sec and seconds else "n/a"))
+    if args.taxel_seconds is not None:
+        out.append("")
+        out.append("taxel's training runs took %d s (%.1f min) of wall time in all." %
+                   (args.taxel_seconds, args.taxel_seconds / 60.0))
+    print("\n".join(out))
+
+
+if __name__ == "__main__":
+    main()

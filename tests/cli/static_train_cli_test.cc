@@ -1,0 +1,185 @@
+// `taxel train` and `taxel run` on a static model and a frames folder (the layout `taxel
+// simulate` writes), with a tiny hand (8 taxels, 2 patches) written by the test: training
+// writes metrics, checkpoints and a summary, resumes bit-identically, does not depend on the
+// thread count, and the compiled checkpoint scores the test split as the trainer did. Frames
+// that do not fit the model are refused before anything is written.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "support/tensor_io.h"
+#include "tests/cli/run_taxel.h"
+#include "tests/temp_dir.h"
+
+namespace taxel {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::Outcome;
+using testing::Taxel;
+
+const char* kModel = R"(ir_version: 2
+name: "tiny_hand"
+execution: STATIC
+weights_file: "tiny_hand.safetensors"
+sensor { name: "tiny" num_taxels: 8
+  hypergraphs { name: "H" hyperedges { taxels: [0, 1, 2, 3] } hyperedges { taxels: [4, 5, 6, 7] }
+                hyperedges { taxels: [2, 3, 4, 5] } } }
+inputs { name: "x" taxels: 8 channels: 2 kind: REAL_VALUES fields: "tactile" }
+inputs { name: "joints" features: 3 kind: REAL_VALUES }
+layers { name: "h1" input: "x" hypergraph_conv { hypergraph: "H" in_channels: 2 out_channels: 4 normalization: SYMMETRIC
+  weight { external { key: "h1.weight" } } bias { external { key: "h1.bias" } } } }
+layers { name: "r1" input: "h1" relu {} }
+layers { name: "flat" input: "r1" flatten {} }
+layers { name: "cat" inputs: ["flat", "joints"] concat {} }
+layers { name: "fc" input: "cat" linear { in_features: 35 out_features: 2
+  weight { external { key: "fc.weight" } } bias { external { key: "fc.bias" } } } }
+layers { name: "out" input: "fc" sigmoid {} }
+output: "out"
+)";
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+struct FrameShapes {
+  int64_t taxels = 8, channels = 2, joints = 3, labels = 2;
+  float bad_label = -1;  // >= 0: written into the first label
+};
+
+// One trial file of `frames` frames: label 0 = the first patch presses harder, label 1 = joint 0 > 0.
+void WriteTrial(const std::string& path, int64_t frames, uint32_t seed, const FrameShapes& s, bool with_joints = true) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  FloatTensor tactile{{frames, s.taxels, s.channels}, {}}, joints{{frames, s.joints}, {}}, labels{{frames, s.labels}, {}};
+  for (int64_t f = 0; f < frames; ++f) {
+    float first = 0, second = 0;
+    for (int64_t t = 0; t < s.taxels; ++t) {
+      for (int64_t c = 0; c < s.channels; ++c) {
+        const float v = u(rng);
+        tactile.data.push_back(v);
+        if (c == 0) (t < 4 ? first : second) += v;
+      }
+    }
+    for (int64_t j = 0; j < s.joints; ++j) joints.data.push_back(u(rng));
+    for (int64_t l = 0; l < s.labels; ++l) {
+      labels.data.push_back(l == 0 ? (first > second ? 1.f : 0.f) : (joints.data[f * s.joints] > 0 ? 1.f : 0.f));
+    }
+  }
+  if (s.bad_label >= 0) labels.data[0] = s.bad_label;
+  std::map<std::string, FloatTensor> tensors{{"tactile", tactile}, {"labels", labels}};
+  if (with_joints) tensors["joints"] = joints;
+  ASSERT_TRUE(WriteSafetensors(path, tensors).ok()) << path;
+}
+
+void WriteFolder(const std::string& dir, const FrameShapes& s = {}, bool with_joints = true) {
+  for (const char* split : {"train", "test"}) fs::create_directories(fs::path(dir) / split);
+  for (uint32_t t = 0; t < 6; ++t) WriteTrial(dir + "/train/t" + std::to_string(t) + ".safetensors", 40, t, s, with_joints);
+  for (uint32_t t = 0; t < 2; ++t) WriteTrial(dir + "/test/t" + std::to_string(t) + ".safetensors", 40, 100 + t, s, with_joints);
+}
+
+class StaticTrainCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    model_ = (dir_.path() / "tiny_hand.pbtxt").string();
+    std::ofstream(model_) << kModel;
+    data_ = (dir_.path() / "frames").string();
+    WriteFolder(data_);
+  }
+  std::string Train(const std::string& out, const std::string& extra) {
+    return model_ + " --data " + data_ + " --seed 4 --lr 0.01 --batch-size 8 -o " + out + " " + extra;
+  }
+  testing::TempDir dir_;
+  std::string model_, data_;
+};
+
+TEST_F(StaticTrainCli, TrainsResumesAndDoesNotDependOnThreads) {
+  const std::string a = (dir_.path() / "a").string(), b = (dir_.path() / "b").string();
+  Outcome first = Taxel("train " + Train(a, "--epochs 2"));
+  ASSERT_EQ(first.exit_code, 0) << first.output;
+  EXPECT_NE(first.output.find("final epoch 2: test exact-match"), std::string::npos) << first.output;
+  const std::string header = Read(a + "/metrics.csv").substr(0, 200);
+  EXPECT_EQ(header.rfind("epoch,learning_rate,train_loss,train_exact_match,", 0), 0u) << header;
+  Outcome resumed = Taxel("train " + Train(a, "--epochs 12"));
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("resuming after epoch 2 of 12"), std::string::npos) << resumed.output;
+  Outcome straight = Taxel("train " + Train(b, "--epochs 12 --threads 2"));
+  ASSERT_EQ(straight.exit_code, 0) << straight.output;
+  EXPECT_EQ(Read(a + "/final.safetensors"), Read(b + "/final.safetensors"))
+      << "resumed on 1 thread and straight on 2 threads differ";
+  EXPECT_EQ(Read(a + "/metrics.csv").size(), Read(b + "/metrics.csv").size());
+
+  const nlohmann::json summary = nlohmann::json::parse(Read(a + "/summary.json"));
+  EXPECT_EQ(summary["epochs"], 12);
+  EXPECT_EQ(summary["train_frames"], 240);
+  EXPECT_EQ(summary["test_frames"], 80);
+  const double exact = summary["final_epoch"]["test"]["exact_match"];
+  EXPECT_GT(exact, 0.6) << "the tiny task is learnable";
+  EXPECT_GT(summary["peak_rss_mb"].get<double>(), 0.0);
+
+  // The compiled checkpoint, run by the executor on the test split, scores what the trainer did.
+  const std::string plan = (dir_.path() / "final.plan").string();
+  Outcome compiled = Taxel("compile " + a + "/final.pbtxt -o " + plan);
+  ASSERT_EQ(compiled.exit_code, 0) << compiled.output;
+  Outcome run = Taxel("run " + plan + " " + data_ + "/test --json");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json report = nlohmann::json::parse(run.output.substr(run.output.find('{')));
+  EXPECT_EQ(report["samples"], 80);
+  EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), 100 * exact, 1e-9);
+}
+
+struct BadFrames {
+  const char* name;
+  FrameShapes shapes;
+  bool with_joints;
+  const char* expected;
+};
+void PrintTo(const BadFrames& c, std::ostream* os) { *os << c.name; }
+
+class StaticTrainCliRejects : public StaticTrainCli, public ::testing::WithParamInterface<BadFrames> {};
+
+TEST_P(StaticTrainCliRejects, BeforeWritingAnything) {
+  const BadFrames& c = GetParam();
+  const std::string bad = (dir_.path() / "bad").string();
+  WriteFolder(bad, c.shapes, c.with_joints);
+  const std::string out = (dir_.path() / "out").string();
+  Outcome o = Taxel("train " + model_ + " --data " + bad + " --epochs 1 -o " + out);
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find(c.expected), std::string::npos) << o.output;
+  EXPECT_FALSE(fs::exists(out)) << "wrote " << out << " for data that cannot train";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Frames, StaticTrainCliRejects,
+    ::testing::Values(
+        BadFrames{"taxel_count", {9, 2, 3, 2, -1}, true,
+                  "model input 'x': field 'tactile' has frames of shape [9, 2], expected [8, channels]"},
+        BadFrames{"channel_count", {8, 1, 3, 2, -1}, true, "model input 'x': fields give 1 channels per taxel, the input has 2"},
+        BadFrames{"joint_count", {8, 2, 4, 2, -1}, true, "model input 'joints': field 'joints' has frames of shape [4]"},
+        BadFrames{"missing_field", {8, 2, 3, 2, -1}, false, "model input 'joints': expected a data field 'joints'"},
+        BadFrames{"label_count", {8, 2, 3, 3, -1}, true, "labels have 3 values per frame, the model has 2 outputs"},
+        BadFrames{"label_not_binary", {8, 2, 3, 2, 0.5f}, true, "field 'labels'"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST_F(StaticTrainCli, RefusesAnEmptySplit) {
+  const std::string empty = (dir_.path() / "empty").string();
+  WriteFolder(empty);
+  for (const auto& entry : fs::directory_iterator(empty + "/test")) fs::remove(entry.path());
+  const std::string out = (dir_.path() / "out").string();
+  Outcome o = Taxel("train " + model_ + " --data " + empty + " --epochs 1 -o " + out);
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("expected at least one .safetensors frame file, found none"), std::string::npos) << o.output;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+}  // namespace
+}  // namespace taxel
