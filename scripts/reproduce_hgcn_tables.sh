@@ -6,11 +6,13 @@
 # per core); each run resumes where it stopped, so the script can be interrupted and started
 # again. Writes runs/hgcn_tables/results.md.
 #   ./scripts/reproduce_hgcn_tables.sh [epochs=20] [fnn_epochs=4] [seeds=3]
-# Environment: FRAMES (per grasp, default 40), TAXEL_SHARED_DIR (the hand's kinematics).
+# Environment: TRIALS (grasps per object, default 20) and FRAMES (per grasp, default 20: frames of
+# one grasp are nearly the same, so more grasps of fewer frames), TAXEL_SHARED_DIR (the hand's
+# kinematics).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 epochs="${1:-20}" fnn_epochs="${2:-4}" seeds="${3:-3}"
-frames="${FRAMES:-40}"
+trials="${TRIALS:-20}" frames="${FRAMES:-20}"
 shared="${TAXEL_SHARED_DIR:-$root/../shared}"
 "$root/scripts/install_deps.sh"
 "$root/scripts/build.sh" > /dev/null
@@ -20,7 +22,8 @@ data="$runs/data"
 mkdir -p "$runs"
 start=$(date +%s)
 if [ ! -f "$data/dataset.json" ]; then
-  "$taxel" simulate "$data" --seed 0 --frames "$frames" --kinematics "$shared/sensors/allegro_hand_v4_right.json"
+  "$taxel" simulate "$data" --seed 0 --trials-per-object "$trials" --frames "$frames" \
+    --kinematics "$shared/sensors/allegro_hand_v4_right.json"
 fi
 
 jobs=()
