@@ -93,9 +93,10 @@ std::map<std::string, FloatTensor> TrialTensors(const TrialResult& r, const std:
   labels.shape = {f, kNumProperties};
   for (int frame : which) {
     const size_t per = static_cast<size_t>(n) * 3;
-    tactile.data.insert(tactile.data.end(), r.tactile.begin() + frame * per, r.tactile.begin() + (frame + 1) * per);
-    positions.data.insert(positions.data.end(), r.positions.begin() + frame * per,
-                          r.positions.begin() + (frame + 1) * per);
+    for (size_t i = frame * per; i < (frame + 1) * per; ++i) {
+      tactile.data.push_back(static_cast<float>(r.tactile[i] / kReadingUnitNewtons));
+      positions.data.push_back(static_cast<float>(r.positions[i] / kPositionUnitMetres));
+    }
     joints.data.insert(joints.data.end(), r.joints.begin() + frame * 16, r.joints.begin() + (frame + 1) * 16);
     for (int label : r.labels) labels.data.push_back(static_cast<float>(label));
   }
@@ -150,11 +151,11 @@ json GeneratorJson(const DatasetOptions& o, const std::vector<std::string>& obje
 
 json FieldsJson(int taxels) {
   return {
-      {"tactile", {{"shape", {taxels, 3}}, {"units", "N (simulated)"},
+      {"tactile", {{"shape", {taxels, 3}}, {"units", "0.1 N (simulated sensor units: a reading of 1 is 0.1 N)"},
                    {"what", "per taxel [shear_u, shear_v, normal]: the force the object applies, in "
                             "the taxel's frame (n outward normal, u along the patch rows, v = n x u), "
                             "normal positive when pressed; plus offsets, drift and noise"}}},
-      {"positions", {{"shape", {taxels, 3}}, {"units", "m"},
+      {"positions", {{"shape", {taxels, 3}}, {"units", "0.1 m (a position of 1 is 10 cm)"},
                      {"what", "every taxel's position in the palm frame, by forward kinematics of the "
                               "recorded joint angles"}}},
       {"joints", {{"shape", {16}}, {"units", "rad"},

@@ -21,6 +21,12 @@ namespace taxel::sim {
 
 enum class SplitMode { kTrial, kFrame };
 
+// The units of the written readings and positions: chosen so that the values a network sees are
+// of order 1 (contact readings 1-10, positions about 1), as the features of a tared, scaled
+// sensor would be, since the models take them without normalization.
+inline constexpr double kReadingUnitNewtons = 0.1;  // a tactile reading of 1 is 0.1 N
+inline constexpr double kPositionUnitMetres = 0.1;  // a position of 1 is 10 cm
+
 struct DatasetOptions {
   SimOptions sim;
   int trials_per_object = 10;

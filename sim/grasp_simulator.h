@@ -40,9 +40,10 @@ namespace taxel::sim {
 
 struct NoiseOptions {
   double noise_n = 0.02;         // per-frame Gaussian noise per taxel and axis (sigma, N)
-  double patch_offset_n = 0.05;  // per-trial constant offset per patch and axis (sigma, N)
-  double taxel_offset_n = 0.03;  // per-trial constant offset per taxel and axis (sigma, N)
-  double drift_n = 0.002;        // per-patch random walk: step per frame per axis (sigma, N)
+  // What remains of the offsets after the skin is tared before each grasp, as uSkin users do.
+  double patch_offset_n = 0.005;  // per-trial constant offset per patch and axis (sigma, N)
+  double taxel_offset_n = 0.005;  // per-trial constant offset per taxel and axis (sigma, N)
+  double drift_n = 0.0005;        // per-patch random walk: step per frame per axis (sigma, N)
   double joint_noise_rad = 0.005;  // per-frame Gaussian noise on the joint angles (sigma)
 };
 

@@ -100,7 +100,10 @@ TEST(DatasetWriterTest, RoundTripThroughTheReader) {
   auto simulator = sim::GraspSimulator::Create(hand->hand, hand->skin, o);
   auto trial = simulator->Run(sim::StandardObjects()[sim::FindObject(meta.at("object"))], std::stoi(meta.at("trial")));
   ASSERT_TRUE(trial.ok());
-  for (size_t i = 0; i < trial->tactile.size(); ++i) ASSERT_EQ(train.fields.at("tactile").values[i], trial->tactile[i]);
+  for (size_t i = 0; i < trial->tactile.size(); ++i) {
+    ASSERT_EQ(train.fields.at("tactile").values[i], static_cast<float>(trial->tactile[i] / sim::kReadingUnitNewtons));
+    ASSERT_EQ(train.fields.at("positions").values[i], static_cast<float>(trial->positions[i] / sim::kPositionUnitMetres));
+  }
 
   const nlohmann::json manifest = nlohmann::json::parse(Bytes(out / "dataset.json"));
   EXPECT_EQ(manifest["format"], "taxel-frames/1");
