@@ -17,16 +17,28 @@ for pair in tactile_sgnet_objects:Ev-Objects sgcn_nobn_objects:Ev-Objects sgcn_o
   "$taxel" run "$root/build/$model.plan" "$data/$set/test" -p "$root/build/$model.predictions.csv"
 done
 
-# The hand models (static: one tactile frame of 384 taxels plus 16 joint angles per sample).
-# They are untrained: seeded weights from `taxel init`, kept out of git (the FNN's are 581 MB).
+# The hand models (static: one tactile frame of 384 taxels plus 16 joint angles per sample),
+# trained by taxel train on SIMULATED grasps (scripts/reproduce_hgcn_tables.sh): the same data
+# set is simulated again (seeded, a few seconds) and its test split run through each model.
 shared="${TAXEL_SHARED_DIR:-$root/../shared}"
-for model in hgcn_A_tacpos hgcn_D_tacpos gcn_tacpos; do
-  echo "== $model (seeded weights, untrained)"
-  "$taxel" init "$root/models/$model.pbtxt" --seed 0 -o "$root/build/$model.safetensors" --force
-  "$taxel" compile "$root/models/$model.pbtxt" --weights "$root/build/$model.safetensors" -o "$root/build/$model.plan" -v
-  "$taxel" bench "$root/build/$model.plan" -b 1 -n 200
-  "$taxel" bench "$root/build/$model.plan" -b 16 -n 50
-done
+kinematics="$shared/sensors/allegro_hand_v4_right.json"
+if [ -f "$kinematics" ]; then
+  "$taxel" simulate "$root/build/grasps" --seed 0 --trials-per-object 20 --frames 20 --kinematics "$kinematics" --force
+  for model in hgcn_A_tacpos_sim gcn_tacpos_sim; do
+    echo "== $model on the simulated test grasps"
+    "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v
+    "$taxel" run "$root/build/$model.plan" "$root/build/grasps/test" -p "$root/build/$model.predictions.csv"
+    "$taxel" bench "$root/build/$model.plan" -b 1 -n 200
+  done
+else
+  echo "== skipping the hand models: $kinematics not found (set TAXEL_SHARED_DIR)"
+fi
+# Seeded, untrained weights (taxel init) for another hypergraph configuration, timed at batch 16.
+echo "== hgcn_D_tacpos (seeded weights, untrained)"
+"$taxel" init "$root/models/hgcn_D_tacpos.pbtxt" --seed 0 -o "$root/build/hgcn_D_tacpos.safetensors" --force
+"$taxel" compile "$root/models/hgcn_D_tacpos.pbtxt" --weights "$root/build/hgcn_D_tacpos.safetensors" \
+  -o "$root/build/hgcn_D_tacpos.plan" -v
+"$taxel" bench "$root/build/hgcn_D_tacpos.plan" -b 16 -n 50
 golden="$shared/golden/hgcn_22patches"
 if [ -f "$golden/weights.safetensors.gz" ]; then
   echo "== HGCN with the PyTorch reference's weights and inputs ($golden)"

@@ -3,8 +3,8 @@
 # (HGCN with hypergraphs A-E, Tac+Pos), Table IV (HGCN A, GCN and FNN with Tac, Pos and Tac+Pos)
 # and Table V (time per epoch and peak memory of each model, beside the PyTorch reference when
 # python3-torch is installed). Every configuration trains with 3 seeds, two runs at a time (one
-# per core); each run resumes where it stopped, so the script can be interrupted and started
-# again. Writes runs/hgcn_tables/results.md.
+# per core); Table V is measured afterwards, one run at a time. Every run resumes where it
+# stopped, so the script can be interrupted and started again. Writes runs/hgcn_tables/results.md.
 #   ./scripts/reproduce_hgcn_tables.sh [epochs=20] [fnn_epochs=4] [seeds=3]
 # Environment: TRIALS (grasps per object, default 20) and FRAMES (per grasp, default 20: frames of
 # one grasp are nearly the same, so more grasps of fewer frames), TAXEL_SHARED_DIR (the hand's
@@ -44,21 +44,25 @@ for s in $(seq 0 $((seeds - 1))); do
 done
 taxel_seconds=$(( $(date +%s) - start ))
 
-# PyTorch's time per epoch and peak memory at the same batch size, 1 thread, on the same data.
+# Table V: time per epoch and peak memory, measured one run at a time (nothing else running)
+# for 2 epochs of seed 0, in taxel and then in the PyTorch reference (when python3-torch is
+# installed), at the same batch size and thread count, on the same data.
+cost="$runs/cost"
 torch_dir="$runs/pytorch"
-mkdir -p "$torch_dir"
-if /usr/bin/python3 -c "import torch" 2> /dev/null; then
-  for spec in hgcn_A:tacpos hgcn_B:tacpos hgcn_C:tacpos hgcn_D:tacpos hgcn_E:tacpos hgcn_A:tac hgcn_A:pos \
-              gcn:tac gcn:pos gcn:tacpos; do
-    out="$torch_dir/${spec%%:*}_${spec##*:}.json"
-    [ -s "$out" ] || /usr/bin/python3 "$root/bench/pytorch_hgcn_training.py" --model "${spec%%:*}" \
-      --features "${spec##*:}" --data "$data" --batch 32 --threads 1 --epochs 1 --malloc tuned > "$out"
-  done
-  for features in tac pos tacpos; do
-    out="$torch_dir/fnn_$features.json"
-    [ -s "$out" ] || /usr/bin/python3 "$root/bench/pytorch_hgcn_training.py" --model fnn --features "$features" \
-      --data "$data" --batch 128 --threads 2 --epochs 1 --max-frames 640 --malloc tuned > "$out"
-  done
-fi
+mkdir -p "$cost" "$torch_dir"
+have_torch=0
+/usr/bin/python3 -c "import torch" 2> /dev/null && have_torch=1
+for spec in hgcn_A:tacpos hgcn_B:tacpos hgcn_C:tacpos hgcn_D:tacpos hgcn_E:tacpos hgcn_A:tac hgcn_A:pos \
+            gcn:tac gcn:pos gcn:tacpos fnn:tac fnn:pos fnn:tacpos; do
+  net="${spec%%:*}" features="${spec##*:}" model="${spec%%:*}_${spec##*:}"
+  batch=32 threads=1 partial=()
+  if [ "$net" = fnn ]; then batch=128 threads=2 partial=(--max-frames 640); fi
+  [ -s "$cost/$model/summary.json" ] || "$taxel" train "$root/models/$model.pbtxt" --data "$data" --epochs 2 \
+    --seed 0 --batch-size "$batch" --threads "$threads" -o "$cost/$model" --restart > /dev/null
+  if [ "$have_torch" = 1 ] && [ ! -s "$torch_dir/$model.json" ]; then
+    /usr/bin/python3 "$root/bench/pytorch_hgcn_training.py" --model "$net" --features "$features" --data "$data" \
+      --batch "$batch" --threads "$threads" --epochs 1 "${partial[@]}" --malloc tuned > "$torch_dir/$model.json"
+  fi
+done
 /usr/bin/python3 "$root/scripts/summarize_hgcn_tables.py" "$runs" --taxel-seconds "$taxel_seconds" > "$runs/results.md"
 cat "$runs/results.md"

@@ -3,8 +3,9 @@
 
   scripts/summarize_hgcn_tables.py RUNS [--taxel-seconds S]
 
-RUNS/<model>/seed<S>/summary.json are taxel's runs; RUNS/pytorch/<model>.json the PyTorch
-reference's epoch timings (bench/pytorch_hgcn_training.py), if present. Accuracy is the final
+RUNS/<model>/seed<S>/summary.json are taxel's runs; RUNS/cost/<model>/summary.json taxel's
+cost runs (2 epochs, one at a time) and RUNS/pytorch/<model>.json the PyTorch reference's
+(bench/pytorch_hgcn_training.py), if present. Accuracy is the final
 epoch's (a fixed epoch count, not chosen on the test split); the best test epoch is shown
 beside it, labelled as test-chosen. Mean +- sample standard deviation over seeds.
 """
@@ -41,13 +42,14 @@ def load_runs(root, model):
 def accuracy_row(label, runs):
     final = [r["final_epoch"]["test"] for r in runs]
     best = [r["best_test_epoch"]["test"]["exact_match"] for r in runs]
-    return "| %s | %d | %s | %s | %s | %s |" % (
-        label, len(runs), cell([t["exact_match"] for t in final]), cell([t["detection_rate"] for t in final]),
-        cell([t["mean_accuracy"] for t in final]), cell(best))
+    epochs = sorted({r["epochs"] for r in runs})
+    return "| %s | %s | %d | %s | %s | %s | %s |" % (
+        label, ",".join(str(e) for e in epochs), len(runs), cell([t["exact_match"] for t in final]),
+        cell([t["detection_rate"] for t in final]), cell([t["mean_accuracy"] for t in final]), cell(best))
 
 
-ACCURACY_HEADER = ("| model | seeds | exact match (%) | detection rate (%) | mean per-property accuracy (%) | "
-                   "exact match at the best test epoch (%, test-chosen) |\n|---|---|---|---|---|---|")
+ACCURACY_HEADER = ("| model | epochs | seeds | exact match (%) | detection rate (%) | mean per-property accuracy (%) | "
+                   "exact match at the best test epoch (%, test-chosen) |\n|---|---|---|---|---|---|---|")
 
 
 def main():
@@ -57,15 +59,19 @@ def main():
     args = parser.parse_args()
     root = args.runs
     sample = None
-    for path in glob.glob(os.path.join(root, "*", "seed*", "summary.json")):
+    for path in sorted(glob.glob(os.path.join(root, "*", "seed*", "summary.json"))):
         with open(path) as f:
-            sample = json.load(f)
-        break
+            record = json.load(f)
+        # The graph networks' epoch count (the FNN trains fewer, given in its rows).
+        if sample is None or not record["model"].startswith("fnn"):
+            sample = record
+        if not record["model"].startswith("fnn"):
+            break
     if sample is None:
         sys.exit("%s: no runs (expected <model>/seed<S>/summary.json)" % root)
     out = []
     out.append("Data: SIMULATED grasps (`taxel simulate`, %s), %d training and %d test frames, split by trial. "
-               "Accuracy at the final epoch (%d epochs; the FNN may have fewer), mean +- std over seeds."
+               "Accuracy at the final epoch (%d epochs; the FNN's in its rows), mean +- std over seeds."
                % (sample["data"], sample["train_frames"], sample["test_frames"], sample["epochs"]))
     out.append("")
     out.append("Table III (HGCN, Tac+Pos, by hypergraph):")
@@ -81,15 +87,20 @@ def main():
         for feature, label in (("tac", "Tac"), ("pos", "Pos"), ("tacpos", "Tac+Pos")):
             out.append(accuracy_row("%s %s" % (arch, label), load_runs(root, "%s_%s" % (prefix, feature))))
     out.append("")
-    out.append("Table V (training cost per epoch over the training frames: batch 32 on 1 thread; the FNN at batch "
-               "128 on 2 threads. PyTorch with its tuned allocator, its FNN epoch scaled from 640 frames):")
+    out.append("Table V (training cost per epoch over the training frames, one run at a time: batch 32 on 1 "
+               "thread; the FNN at batch 128 on 2 threads. taxel: the mean of 2 epochs; PyTorch: 1 epoch after a "
+               "warm-up one, with its tuned allocator, its FNN epoch scaled from 640 frames):")
     out.append("")
     out.append("| model | taxel s/epoch | taxel peak RSS (MB) | PyTorch s/epoch | PyTorch peak RSS (MB) | "
                "PyTorch / taxel time |")
     out.append("|---|---|---|---|---|---|")
     for model in ["hgcn_%s_tacpos" % h for h in "ABCDE"] + ["hgcn_A_tac", "hgcn_A_pos", "gcn_tac", "gcn_pos",
                                                               "gcn_tacpos", "fnn_tac", "fnn_pos", "fnn_tacpos"]:
-        runs = load_runs(root, model)
+        cost_path = os.path.join(root, "cost", model, "summary.json")
+        runs = []
+        if os.path.exists(cost_path):
+            with open(cost_path) as f:
+                runs = [json.load(f)]
         seconds = [r["mean_train_seconds_per_epoch"] for r in runs]
         rss = [r["peak_rss_mb"] for r in runs]
         torch_path = os.path.join(root, "pytorch", model + ".json")
@@ -108,7 +119,8 @@ def main():
             "%.1fx" % (t_sec / ts) if t_sec and seconds else "n/a"))
     if args.taxel_seconds is not None:
         out.append("")
-        out.append("taxel's training runs took %d s (%.1f min) of wall time in all." %
+        out.append("taxel's training runs took %d s (%.1f min) of wall time in this invocation (runs found done "
+                   "are only resumed, so a second invocation counts little)." %
                    (args.taxel_seconds, args.taxel_seconds / 60.0))
     print("\n".join(out))
 

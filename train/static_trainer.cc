@@ -183,14 +183,15 @@ StaticEpochMetrics StaticTrainer::RunEpoch(const LabeledFrames& train, const Lab
 }
 
 MultiLabelMetrics StaticTrainer::Evaluate(const LabeledFrames& frames, std::vector<float>* probabilities) {
-  constexpr size_t kEvaluationBatch = 256;
+  // The training batch: evaluation keeps no more activations than a training step.
+  const size_t evaluation_batch = options_.batch_size;
   const uint32_t outputs = network_->outputs();
   MultiLabelTally tally(outputs);
   std::vector<uint32_t> order(frames.count);
   for (size_t i = 0; i < frames.count; ++i) order[i] = static_cast<uint32_t>(i);
   if (probabilities) probabilities->resize(frames.count * outputs);
-  for (size_t first = 0; first < frames.count; first += kEvaluationBatch) {
-    const size_t count = std::min(kEvaluationBatch, frames.count - first);
+  for (size_t first = 0; first < frames.count; first += evaluation_batch) {
+    const size_t count = std::min(evaluation_batch, frames.count - first);
     Gather(frames, order, first, count);
     std::vector<const float*> inputs;
     for (const auto& input : batch_inputs_) inputs.push_back(input.data());

@@ -16,6 +16,7 @@
 #include "support/tensor_io.h"
 #include "tests/cli/run_taxel.h"
 #include "tests/temp_dir.h"
+#include "tests/test_paths.h"
 
 namespace taxel {
 namespace {
@@ -179,6 +180,33 @@ TEST_F(StaticTrainCli, RefusesAnEmptySplit) {
   EXPECT_EQ(o.exit_code, 1) << o.output;
   EXPECT_NE(o.output.find("expected at least one .safetensors frame file, found none"), std::string::npos) << o.output;
   EXPECT_FALSE(fs::exists(out));
+}
+
+// The trained hand models in models/ score, on the simulated data they were trained on (simulated
+// again here from its seed), the test exact match their description records.
+TEST(ShippedHandModels, ScoreWhatTheirDescriptionsRecord) {
+  const std::string kinematics = testing::SharedDir() + "/sensors/allegro_hand_v4_right.json";
+  TAXEL_SKIP_UNLESS_EXISTS(kinematics);
+  testing::TempDir dir;
+  const std::string data = (dir.path() / "grasps").string();
+  Outcome simulated = Taxel("simulate " + data + " --seed 0 --trials-per-object 20 --frames 20 --kinematics " + kinematics +
+                            " --sensor " + testing::ModelPath("allegro_hand_uskin.sensor.pbtxt"));
+  ASSERT_EQ(simulated.exit_code, 0) << simulated.output;
+  for (const char* name : {"hgcn_A_tacpos_sim", "gcn_tacpos_sim"}) {
+    const std::string model = testing::ModelPath(std::string(name) + ".pbtxt");
+    const std::string text = Read(model);
+    const size_t at = text.find("test exact-match ");
+    ASSERT_NE(at, std::string::npos) << model << " records no test exact match";
+    const double recorded = std::stod(text.substr(at + 17));
+    const std::string plan = (dir.path() / (std::string(name) + ".plan")).string();
+    Outcome compiled = Taxel("compile " + model + " -o " + plan);
+    ASSERT_EQ(compiled.exit_code, 0) << compiled.output;
+    Outcome run = Taxel("run " + plan + " " + data + "/test --json");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+    const nlohmann::json report = nlohmann::json::parse(run.output.substr(run.output.find('{')));
+    // One frame of 640 may fall on the other side of 0.5 between the trainer and the executor.
+    EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), recorded, 0.16) << name;
+  }
 }
 
 }  // namespace
