@@ -18,16 +18,16 @@ for pair in tactile_sgnet_objects:Ev-Objects sgcn_nobn_objects:Ev-Objects sgcn_o
 done
 
 # The hand models (static: one tactile frame of 384 taxels plus 16 joint angles per sample),
-# trained by taxel train on SIMULATED grasps (scripts/reproduce_hgcn_tables.sh): the same data
-# set is simulated again (seeded, a few seconds) and its test split run through each model.
+# trained by taxel train on SIMULATED grasps (about 2 minutes; their weights are not committed),
+# then run over the simulated test grasps.
 shared="${TAXEL_SHARED_DIR:-$root/../shared}"
 kinematics="$shared/sensors/allegro_hand_v4_right.json"
 if [ -f "$kinematics" ]; then
-  "$taxel" simulate "$root/build/grasps" --seed 0 --trials-per-object 20 --frames 20 --kinematics "$kinematics" --force
+  "$root/scripts/train_hand_models.sh"
   for model in hgcn_A_tacpos_sim gcn_tacpos_sim; do
     echo "== $model on the simulated test grasps"
     "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v
-    "$taxel" run "$root/build/$model.plan" "$root/build/grasps/test" -p "$root/build/$model.predictions.csv"
+    "$taxel" run "$root/build/$model.plan" "$root/runs/hgcn_tables/data/test" -p "$root/build/$model.predictions.csv"
     "$taxel" bench "$root/build/$model.plan" -b 1 -n 200
   done
 else

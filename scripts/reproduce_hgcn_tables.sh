@@ -12,8 +12,6 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 epochs="${1:-20}" fnn_epochs="${2:-4}" seeds="${3:-3}"
-trials="${TRIALS:-20}" frames="${FRAMES:-20}"
-shared="${TAXEL_SHARED_DIR:-$root/../shared}"
 "$root/scripts/install_deps.sh"
 "$root/scripts/build.sh" > /dev/null
 taxel="$root/build/cli/taxel"
@@ -21,10 +19,8 @@ runs="$root/runs/hgcn_tables"
 data="$runs/data"
 mkdir -p "$runs"
 start=$(date +%s)
-if [ ! -f "$data/dataset.json" ]; then
-  "$taxel" simulate "$data" --seed 0 --trials-per-object "$trials" --frames "$frames" \
-    --kinematics "$shared/sensors/allegro_hand_v4_right.json"
-fi
+# The data set, and the two shipped models' runs (seed 0), as the main job makes them.
+"$root/scripts/train_hand_models.sh"
 
 jobs=()
 for s in $(seq 0 $((seeds - 1))); do

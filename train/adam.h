@@ -29,6 +29,7 @@ class Adam {
     std::vector<float> m, v, v_max;
   };
   std::vector<Moments>& moments() { return moments_; }
+  const std::vector<Moments>& moments() const { return moments_; }
   uint64_t steps() const { return steps_; }
   void set_steps(uint64_t steps) { steps_ = steps; }
 

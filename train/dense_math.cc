@@ -7,42 +7,42 @@ namespace {
 
 uint32_t Tiles(uint32_t n) { return (n + kProductTile - 1) / kProductTile; }
 
-}  // namespace
-
-void ProductABt(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t m, uint32_t k, uint32_t n,
-                bool accumulate) {
+// C[:, tile] (+)= A * op(B)[:, tile], one Eigen product per tile of columns.
+template <bool kTransposedB>
+void TiledProduct(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t m, uint32_t k, uint32_t n,
+                  bool accumulate) {
   ConstMatrixMap am(a, m, k);
   ParallelFor(pool, Tiles(n), [&](size_t first, size_t last) {
     for (size_t t = first; t < last; ++t) {
       const uint32_t begin = static_cast<uint32_t>(t) * kProductTile;
       const uint32_t width = std::min(kProductTile, n - begin);
-      ConstMatrixMap bm(b + size_t{begin} * k, width, k);
       StridedMap cm(c + begin, m, width, Eigen::OuterStride<>(n));
-      if (accumulate) {
-        cm.noalias() += am * bm.transpose();
+      auto assign = [&](const auto& bm) {
+        if (accumulate) {
+          cm.noalias() += am * bm;
+        } else {
+          cm.noalias() = am * bm;
+        }
+      };
+      if constexpr (kTransposedB) {
+        assign(ConstMatrixMap(b + size_t{begin} * k, width, k).transpose());
       } else {
-        cm.noalias() = am * bm.transpose();
+        assign(ConstStridedMap(b + begin, k, width, Eigen::OuterStride<>(n)));
       }
     }
   });
 }
 
+}  // namespace
+
+void ProductABt(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t m, uint32_t k, uint32_t n,
+                bool accumulate) {
+  TiledProduct<true>(pool, a, b, c, m, k, n, accumulate);
+}
+
 void ProductAB(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t m, uint32_t k, uint32_t n,
                bool accumulate) {
-  ConstMatrixMap am(a, m, k);
-  ParallelFor(pool, Tiles(n), [&](size_t first, size_t last) {
-    for (size_t t = first; t < last; ++t) {
-      const uint32_t begin = static_cast<uint32_t>(t) * kProductTile;
-      const uint32_t width = std::min(kProductTile, n - begin);
-      ConstStridedMap bm(b + begin, k, width, Eigen::OuterStride<>(n));
-      StridedMap cm(c + begin, m, width, Eigen::OuterStride<>(n));
-      if (accumulate) {
-        cm.noalias() += am * bm;
-      } else {
-        cm.noalias() = am * bm;
-      }
-    }
-  });
+  TiledProduct<false>(pool, a, b, c, m, k, n, accumulate);
 }
 
 void AccumulateAtB(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t k, uint32_t m, uint32_t n) {

@@ -1,11 +1,13 @@
 // Helpers for the resumable training states (safetensors of named float vectors).
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
 #include "support/status.h"
 #include "support/tensor_io.h"
+#include "train/adam.h"
 
 namespace taxel::train {
 
@@ -34,6 +36,44 @@ inline Expected<uint32_t> CountFromFloat(const SafetensorsFile& file, const std:
                          std::to_string(limit));
   }
   return static_cast<uint32_t>(value);
+}
+
+// What both trainers save: every parameter and its Adam moments ("param/<name>", "adam.m/...",
+// "adam.v/...", and "adam.v_max/..." when the optimizer keeps it) and the epoch and step counts
+// ("progress"; counts stay below 2^24, so float holds them exactly).
+inline void AddOptimizerState(const std::vector<Parameter*>& parameters, const Adam& optimizer, uint32_t epochs,
+                              std::map<std::string, FloatTensor>& tensors) {
+  for (size_t k = 0; k < parameters.size(); ++k) {
+    const std::string& name = parameters[k]->name;
+    const Adam::Moments& moments = optimizer.moments()[k];
+    tensors["param/" + name] = VectorTensor(parameters[k]->value);
+    tensors["adam.m/" + name] = VectorTensor(moments.m);
+    tensors["adam.v/" + name] = VectorTensor(moments.v);
+    if (!moments.v_max.empty()) tensors["adam.v_max/" + name] = VectorTensor(moments.v_max);
+  }
+  tensors["progress"] = FloatTensor{{2}, {static_cast<float>(epochs), static_cast<float>(optimizer.steps())}};
+}
+
+// Restores what AddOptimizerState saved, into the parameters and the optimizer; returns the epoch
+// count. A count that is not a whole number in range is a damaged file.
+inline Expected<uint32_t> RestoreOptimizerState(const SafetensorsFile& file, const std::vector<Parameter*>& parameters,
+                                                Adam& optimizer) {
+  for (size_t k = 0; k < parameters.size(); ++k) {
+    const std::string& name = parameters[k]->name;
+    Adam::Moments& moments = optimizer.moments()[k];
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "param/" + name, parameters[k]->value));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "adam.m/" + name, moments.m));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "adam.v/" + name, moments.v));
+    if (!moments.v_max.empty()) TAXEL_RETURN_IF_ERROR(RestoreVector(file, "adam.v_max/" + name, moments.v_max));
+  }
+  std::vector<float> progress(2);
+  TAXEL_RETURN_IF_ERROR(RestoreVector(file, "progress", progress));
+  auto epochs = CountFromFloat(file, "the epoch count (progress[0])", progress[0], 1u << 24);
+  if (!epochs.ok()) return epochs.status();
+  auto steps = CountFromFloat(file, "the optimizer step count (progress[1])", progress[1], 1u << 24);
+  if (!steps.ok()) return steps.status();
+  optimizer.set_steps(*steps);
+  return *epochs;
 }
 
 }  // namespace taxel::train

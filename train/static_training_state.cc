@@ -28,17 +28,7 @@ MultiLabelMetrics MetricsFrom(const float* r, uint32_t properties) {
 
 Status StaticTrainer::SaveState(const std::string& path) const {
   std::map<std::string, FloatTensor> tensors;
-  std::vector<Parameter*> parameters = network_->parameters();
-  for (size_t k = 0; k < parameters.size(); ++k) {
-    const std::string& name = parameters[k]->name;
-    const Adam::Moments& moments = optimizer_->moments()[k];
-    tensors["param/" + name] = VectorTensor(parameters[k]->value);
-    tensors["adam.m/" + name] = VectorTensor(moments.m);
-    tensors["adam.v/" + name] = VectorTensor(moments.v);
-    if (options_.amsgrad) tensors["adam.v_max/" + name] = VectorTensor(moments.v_max);
-  }
-  // Counts stay below 2^24, so float holds them exactly.
-  tensors["progress"] = FloatTensor{{2}, {static_cast<float>(epochs_done_), static_cast<float>(optimizer_->steps())}};
+  AddOptimizerState(network_->parameters(), *optimizer_, epochs_done_, tensors);
   const uint32_t properties = network_->outputs();
   FloatTensor history{{static_cast<int64_t>(history_.size()), static_cast<int64_t>(HistoryColumns(properties))}, {}};
   for (const StaticEpochMetrics& m : history_) {
@@ -55,21 +45,8 @@ Status StaticTrainer::SaveState(const std::string& path) const {
 Status StaticTrainer::LoadState(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   if (!file.ok()) return file.status();
-  std::vector<Parameter*> parameters = network_->parameters();
-  for (size_t k = 0; k < parameters.size(); ++k) {
-    const std::string& name = parameters[k]->name;
-    Adam::Moments& moments = optimizer_->moments()[k];
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "param/" + name, parameters[k]->value));
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.m/" + name, moments.m));
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v/" + name, moments.v));
-    if (options_.amsgrad) TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v_max/" + name, moments.v_max));
-  }
-  std::vector<float> progress(2);
-  TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "progress", progress));
-  auto epochs = CountFromFloat(*file, "the epoch count (progress[0])", progress[0], 1u << 24);
+  auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
   if (!epochs.ok()) return epochs.status();
-  auto steps = CountFromFloat(*file, "the optimizer step count (progress[1])", progress[1], 1u << 24);
-  if (!steps.ok()) return steps.status();
   const uint32_t properties = network_->outputs();
   const size_t columns = HistoryColumns(properties);
   std::vector<StaticEpochMetrics> history;
@@ -88,7 +65,6 @@ Status StaticTrainer::LoadState(const std::string& path) {
     }
   }
   epochs_done_ = *epochs;
-  optimizer_->set_steps(*steps);
   history_ = std::move(history);
   return Status::Ok();
 }

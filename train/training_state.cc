@@ -14,18 +14,8 @@ constexpr int kHistoryColumns = 7;
 
 Status Trainer::SaveState(const std::string& path) const {
   std::map<std::string, FloatTensor> tensors;
-  std::vector<Parameter*> parameters = network_->parameters();
-  for (size_t k = 0; k < parameters.size(); ++k) {
-    const std::string& name = parameters[k]->name;
-    const Adam::Moments& moments = optimizer_->moments()[k];
-    tensors["param/" + name] = VectorTensor(parameters[k]->value);
-    tensors["adam.m/" + name] = VectorTensor(moments.m);
-    tensors["adam.v/" + name] = VectorTensor(moments.v);
-    tensors["adam.v_max/" + name] = VectorTensor(moments.v_max);
-  }
+  AddOptimizerState(network_->parameters(), *optimizer_, epochs_done_, tensors);
   for (Parameter* buffer : network_->buffers()) tensors["buffer/" + buffer->name] = VectorTensor(buffer->value);
-  // Counts stay below 2^24, so float holds them exactly.
-  tensors["progress"] = FloatTensor{{2}, {static_cast<float>(epochs_done_), static_cast<float>(optimizer_->steps())}};
   FloatTensor history{{static_cast<int64_t>(history_.size()), kHistoryColumns}, {}};
   for (const EpochMetrics& m : history_) {
     for (double v : {static_cast<double>(m.epoch), m.learning_rate, m.train_loss, m.train_accuracy, m.test_loss,
@@ -40,26 +30,12 @@ Status Trainer::SaveState(const std::string& path) const {
 Status Trainer::LoadState(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   if (!file.ok()) return file.status();
-  std::vector<Parameter*> parameters = network_->parameters();
-  for (size_t k = 0; k < parameters.size(); ++k) {
-    const std::string& name = parameters[k]->name;
-    Adam::Moments& moments = optimizer_->moments()[k];
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "param/" + name, parameters[k]->value));
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.m/" + name, moments.m));
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v/" + name, moments.v));
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "adam.v_max/" + name, moments.v_max));
-  }
+  auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
+  if (!epochs.ok()) return epochs.status();
   for (Parameter* buffer : network_->buffers()) {
     TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "buffer/" + buffer->name, buffer->value));
   }
-  std::vector<float> progress(2);
-  TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "progress", progress));
-  auto epochs = CountFromFloat(*file, "the epoch count (progress[0])", progress[0], 1u << 24);
-  if (!epochs.ok()) return epochs.status();
-  auto steps = CountFromFloat(*file, "the optimizer step count (progress[1])", progress[1], 1u << 24);
-  if (!steps.ok()) return steps.status();
   epochs_done_ = *epochs;
-  optimizer_->set_steps(*steps);
   history_.clear();
   if (epochs_done_ > 0) {
     std::vector<float> rows(size_t{epochs_done_} * kHistoryColumns);

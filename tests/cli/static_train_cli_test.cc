@@ -182,26 +182,24 @@ TEST_F(StaticTrainCli, RefusesAnEmptySplit) {
   EXPECT_FALSE(fs::exists(out));
 }
 
-// The trained hand models in models/ score, on the simulated data they were trained on (simulated
-// again here from its seed), the test exact match their description records.
-TEST(ShippedHandModels, ScoreWhatTheirDescriptionsRecord) {
-  const std::string kinematics = testing::SharedDir() + "/sensors/allegro_hand_v4_right.json";
-  TAXEL_SKIP_UNLESS_EXISTS(kinematics);
+// The trained hand models in models/, compiled and run by the executor over the simulated test
+// grasps, score the test exact match their training run recorded (scripts/train_hand_models.sh
+// makes the weights and the runs; without them there is nothing to check).
+TEST(ShippedHandModels, ScoreWhatTheirTrainingRunRecorded) {
+  const std::string runs = testing::SourceDir() + "/runs/hgcn_tables";
   testing::TempDir dir;
-  const std::string data = (dir.path() / "grasps").string();
-  Outcome simulated = Taxel("simulate " + data + " --seed 0 --trials-per-object 20 --frames 20 --kinematics " + kinematics +
-                            " --sensor " + testing::ModelPath("allegro_hand_uskin.sensor.pbtxt"));
-  ASSERT_EQ(simulated.exit_code, 0) << simulated.output;
-  for (const char* name : {"hgcn_A_tacpos_sim", "gcn_tacpos_sim"}) {
-    const std::string model = testing::ModelPath(std::string(name) + ".pbtxt");
-    const std::string text = Read(model);
-    const size_t at = text.find("test exact-match ");
-    ASSERT_NE(at, std::string::npos) << model << " records no test exact match";
-    const double recorded = std::stod(text.substr(at + 17));
+  for (const char* name : {"hgcn_A_tacpos", "gcn_tacpos"}) {
+    const std::string weights = testing::ModelPath(std::string(name) + "_sim.safetensors");
+    const std::string summary_path = runs + "/" + name + "/seed0/summary.json";
+    if (!fs::exists(weights) || !fs::exists(summary_path)) {
+      GTEST_SKIP() << "no " << weights << " or " << summary_path << ": run scripts/train_hand_models.sh";
+    }
+    const nlohmann::json summary = nlohmann::json::parse(Read(summary_path));
+    const double recorded = 100 * summary["final_epoch"]["test"]["exact_match"].get<double>();
     const std::string plan = (dir.path() / (std::string(name) + ".plan")).string();
-    Outcome compiled = Taxel("compile " + model + " -o " + plan);
+    Outcome compiled = Taxel("compile " + testing::ModelPath(std::string(name) + "_sim.pbtxt") + " -o " + plan);
     ASSERT_EQ(compiled.exit_code, 0) << compiled.output;
-    Outcome run = Taxel("run " + plan + " " + data + "/test --json");
+    Outcome run = Taxel("run " + plan + " " + runs + "/data/test --json");
     ASSERT_EQ(run.exit_code, 0) << run.output;
     const nlohmann::json report = nlohmann::json::parse(run.output.substr(run.output.find('{')));
     // One frame of 640 may fall on the other side of 0.5 between the trainer and the executor.
