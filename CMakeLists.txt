@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.18)
-project(taxel VERSION 0.1.0 LANGUAGES CXX)
+project(taxel VERSION 0.2.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -11,6 +11,7 @@ endif()
 option(TAXEL_NATIVE "Tune for the building machine's CPU (-march=native)" ON)
 option(TAXEL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TAXEL_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(TAXEL_INSTALL "Install rules and a CMake package (find_package(taxel)) with a pkg-config file" ON)
 set(TAXEL_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
     "Reference data folder (golden cases, EvTouch zips); TAXEL_SHARED_DIR in the environment overrides it at run time")
 
@@ -20,6 +21,13 @@ add_compile_options(-Wall -Wextra -ffp-contract=off)
 if(TAXEL_NATIVE)
   add_compile_options(-march=native)
 endif()
+
+include(GNUInstallDirs)
+# The libraries are static; position-independent code lets them go into the Python module (and
+# into a user's shared library). Without semantic interposition, calls inside a library still
+# inline as they do without -fPIC.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+add_compile_options(-fno-semantic-interposition)
 
 find_package(Protobuf REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -41,6 +49,30 @@ add_subdirectory(sim)
 add_subdirectory(cli)
 add_subdirectory(examples)
 
+if(TAXEL_BUILD_TESTS)
+  enable_testing()
+endif()
+# The Python module (taxel); on when pybind11 and the Python headers are found.
+# Debian's pybind11, numpy and pytest are installed for the system interpreter; an interpreter
+# earlier on PATH (pyenv, conda) would lack them. -DPython3_EXECUTABLE=... picks another.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG QUIET)
+if(Python3_FOUND AND pybind11_FOUND)
+  set(TAXEL_PYTHON_DEFAULT ON)
+else()
+  set(TAXEL_PYTHON_DEFAULT OFF)
+endif()
+option(TAXEL_PYTHON "Build the Python module (pybind11, numpy)" ${TAXEL_PYTHON_DEFAULT})
+if(TAXEL_PYTHON)
+  add_subdirectory(python)
+endif()
+if(TAXEL_INSTALL)
+  include(cmake/taxel_install.cmake)
+endif()
+
 if(TAXEL_BUILD_TESTS OR TAXEL_BUILD_BENCH)
   # Shared by tests and benchmarks: where the reference material is, and real EvTouch samples.
   add_library(taxel_test_support tests/evtouch_data.cc)
@@ -51,7 +83,6 @@ if(TAXEL_BUILD_TESTS OR TAXEL_BUILD_BENCH)
     TAXEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
 endif()
 if(TAXEL_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()
 if(TAXEL_BUILD_BENCH)

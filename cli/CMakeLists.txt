@@ -4,7 +4,7 @@ add_library(taxel_cli_lib dataset.cc progress.cc load.cc compile_command.cc run_
             simulate_command.cc frame_dataset.cc frame_binding.cc
             static_training_run.cc)
 target_link_libraries(taxel_cli_lib PUBLIC taxel_compiler taxel_executor taxel_train taxel_sim CLI11::CLI11
-                      PRIVATE nlohmann_json::nlohmann_json)
+                      nlohmann_json::nlohmann_json)
 
 add_executable(taxel main.cc)
 target_link_libraries(taxel PRIVATE taxel_cli_lib)

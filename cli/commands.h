@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -43,6 +44,9 @@ struct StaticBenchArgs {
 };
 int BenchStaticPlan(const executor::Executor& exec, const StaticBenchArgs& args);
 
+// What `taxel inspect --json` prints for a model or plan file.
+Expected<nlohmann::json> InspectJson(const std::string& path);
+
 // Prints "taxel: error: ..." to stderr and returns 1.
 int ReportError(const Status& status);
 
@@ -69,6 +73,23 @@ void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args);
 train::TrainOptions TrainOptionsFrom(const TrainCommonArgs& args);
 // The model's architecture with fresh weights from args.seed (or its own, --init-from-model).
 Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainCommonArgs& args);
+// `taxel train` as a library call (the CLI and the Python module use it): trains the model's
+// architecture on `data`, writes the run folder `out` (resuming a run found there), and returns
+// what its summary.json holds.
+struct TrainRequest {
+  std::string model;
+  std::string data;
+  std::string out;  // default: runs/<model>-seed<S>
+  TrainCommonArgs common;
+  bool restart = false;
+  std::string loss = "bce";       // static models: bce or mse
+  bool batch_size_given = false;  // static models train at batch 32 unless given
+  bool verbose = true;            // progress bars and one line per epoch on stdout
+  // After each epoch, with its metrics; an error stops the run and is returned.
+  std::function<Status(const nlohmann::json& epoch)> on_epoch;
+};
+Expected<nlohmann::json> TrainModel(const TrainRequest& request);
+
 // What identifies a run for resuming (JSON text).
 std::string RunConfigJson(const std::string& model, const std::string& data, const TrainCommonArgs& args);
 

@@ -60,11 +60,12 @@ Expected<SampleSet> LoadDirectory(const std::string& dir) {
 
 }  // namespace
 
-Expected<SampleSet> LoadSamples(const std::string& path) {
+Expected<SampleSet> LoadSamples(const std::string& path, const ShapeCheck& check_shape) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) return LoadDirectory(path);
   auto tensor = ReadNpy(path);
   if (!tensor.ok()) return tensor.status();
+  if (check_shape) TAXEL_RETURN_IF_ERROR(check_shape(tensor->shape).WithContext(path));
   SampleSet set;
   std::vector<int64_t> shape = tensor->shape;
   if (shape.size() == 3) shape.insert(shape.begin(), 1);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,9 @@ struct SampleSet {
 
 // A directory: every sample_<i>_label_<c>.npy in it, ordered by i; all must share one shape.
 // A .npy file: [taxels, channels, T] (one sample) or [batch, taxels, channels, T].
-Expected<SampleSet> LoadSamples(const std::string& path);
+// `check_shape`, when given, judges a single file's shape first (the executor's own check, so
+// that the CLI and the Python module refuse a bad array with the same message).
+using ShapeCheck = std::function<Status(const std::vector<int64_t>& shape)>;
+Expected<SampleSet> LoadSamples(const std::string& path, const ShapeCheck& check_shape = {});
 
 }  // namespace taxel::cli

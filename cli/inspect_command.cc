@@ -75,42 +75,66 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
   return f;
 }
 
-int InspectModel(const std::string& path, bool json) {
-  auto model = ir::ImportModelFile(path);
-  if (!model.ok()) return ReportError(model.status());
-  auto analysis = ir::ValidateModel(*model);
-  if (!analysis.ok()) return ReportError(analysis.status());
+struct ModelReport {
+  ir::Model model;
+  ir::ModelAnalysis analysis;
   std::vector<LayerFacts> layers;
-  std::map<std::string, ir::ValueShape> shape_of;
-  for (size_t i = 0; i < model->inputs.size(); ++i) shape_of[model->inputs[i].name] = analysis->input_shapes[i];
   uint64_t parameters = 0;
   double ops = 0;
-  for (size_t index : analysis->order) {
-    const ir::Layer& layer = model->layers[index];
-    layers.push_back(DescribeLayer(*model, layer, shape_of[layer.inputs[0]], analysis->shapes[index]));
-    shape_of[layer.name] = analysis->shapes[index];
-    parameters += layers.back().parameters;
-    ops += layers.back().ops_per_step * layers.back().steps;
-  }
   size_t edges = 0;
-  if (const auto* e = std::get_if<ir::EdgeList>(&model->sensor.graph)) edges = e->source.size();
+};
+
+Expected<ModelReport> AnalyzeModelFile(const std::string& path) {
+  auto model = ir::ImportModelFile(path);
+  if (!model.ok()) return model.status();
+  auto analysis = ir::ValidateModel(*model);
+  if (!analysis.ok()) return analysis.status();
+  ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0};
+  std::map<std::string, ir::ValueShape> shape_of;
+  for (size_t i = 0; i < report.model.inputs.size(); ++i) {
+    shape_of[report.model.inputs[i].name] = report.analysis.input_shapes[i];
+  }
+  for (size_t index : report.analysis.order) {
+    const ir::Layer& layer = report.model.layers[index];
+    report.layers.push_back(DescribeLayer(report.model, layer, shape_of[layer.inputs[0]], report.analysis.shapes[index]));
+    shape_of[layer.name] = report.analysis.shapes[index];
+    report.parameters += report.layers.back().parameters;
+    report.ops += report.layers.back().ops_per_step * report.layers.back().steps;
+  }
+  if (const auto* e = std::get_if<ir::EdgeList>(&report.model.sensor.graph)) report.edges = e->source.size();
+  return report;
+}
+
+nlohmann::json ModelReportJson(const std::string& path, const ModelReport& r) {
+  nlohmann::json j = {{"file", path}, {"name", r.model.name}, {"ir_version", r.model.ir_version},
+                      {"producer", r.model.producer}, {"taxels", r.model.sensor.num_taxels},
+                      {"directed_edges", r.edges}, {"input", r.analysis.input_shape.ToString()},
+                      {"execution", r.model.is_static() ? "static" : "spiking"},
+                      {"parameters", r.parameters}, {"parameter_bytes", r.parameters * 4},
+                      {"dense_ops_per_sample", r.ops}};
+  for (size_t i = 0; i < r.model.inputs.size(); ++i) {
+    j["inputs"].push_back({{"name", r.model.inputs[i].name}, {"shape", r.analysis.input_shapes[i].ToString()}});
+  }
+  for (const LayerFacts& f : r.layers) {
+    j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
+                           {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});
+  }
+  return j;
+}
+
+int InspectModel(const std::string& path, bool json) {
+  auto report = AnalyzeModelFile(path);
+  if (!report.ok()) return ReportError(report.status());
   if (json) {
-    nlohmann::json j = {{"file", path}, {"name", model->name}, {"ir_version", model->ir_version},
-                        {"producer", model->producer}, {"taxels", model->sensor.num_taxels},
-                        {"directed_edges", edges}, {"input", analysis->input_shape.ToString()},
-                        {"execution", model->is_static() ? "static" : "spiking"},
-                        {"parameters", parameters}, {"parameter_bytes", parameters * 4},
-                        {"dense_ops_per_sample", ops}};
-    for (size_t i = 0; i < model->inputs.size(); ++i) {
-      j["inputs"].push_back({{"name", model->inputs[i].name}, {"shape", analysis->input_shapes[i].ToString()}});
-    }
-    for (const LayerFacts& f : layers) {
-      j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
-                             {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});
-    }
-    std::printf("%s\n", JsonText(j).c_str());
+    std::printf("%s\n", JsonText(ModelReportJson(path, *report)).c_str());
     return 0;
   }
+  const ir::Model* model = &report->model;
+  const ir::ModelAnalysis* analysis = &report->analysis;
+  const std::vector<LayerFacts>& layers = report->layers;
+  const uint64_t parameters = report->parameters;
+  const double ops = report->ops;
+  const size_t edges = report->edges;
   std::printf("model %s (ir_version %u, producer \"%s\")\n", model->name.c_str(), model->ir_version,
               model->producer.c_str());
   std::printf("%s model; sensor: %u taxels, %s, %zu patches, %zu hypergraphs\n",
@@ -194,32 +218,57 @@ std::string OpDetail(const plan::Op& op) {
   return "";
 }
 
-int InspectPlan(const std::string& path, bool json) {
-  auto loaded = executor::Executor::Load(path);  // reads and checks the plan
-  if (!loaded.ok()) return ReportError(loaded.status());
-  const executor::Executor* exec = &*loaded;
-  const plan::Plan* plan = &exec->plan();
+struct PlanReport {
+  executor::Executor exec;
+  nlohmann::json steps;
   uint64_t floats = 0;
-  nlohmann::json steps = nlohmann::json::array();
-  for (const plan::Step& step : plan->steps) {
-    floats += OpFloats(step.op);
-    steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
-                     {"in_width", step.in_width}, {"out_width", step.out_width},
-                     {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
-  }
   size_t state_bytes = 0;
-  if (plan->is_static) {
-    auto session = exec->NewStaticSession(1);
-    if (session.ok()) state_bytes = session->state_bytes();
-  } else {
-    state_bytes = exec->NewStream().state_bytes();
+};
+
+Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
+  auto loaded = executor::Executor::Load(path);  // reads and checks the plan
+  if (!loaded.ok()) return loaded.status();
+  PlanReport report{std::move(loaded).value(), nlohmann::json::array(), 0, 0};
+  const plan::Plan& plan = report.exec.plan();
+  for (const plan::Step& step : plan.steps) {
+    report.floats += OpFloats(step.op);
+    report.steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
+                            {"in_width", step.in_width}, {"out_width", step.out_width},
+                            {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
   }
+  if (plan.is_static) {
+    auto session = report.exec.NewStaticSession(1);
+    if (session.ok()) report.state_bytes = session->state_bytes();
+  } else {
+    report.state_bytes = report.exec.NewStream().state_bytes();
+  }
+  return report;
+}
+
+nlohmann::json PlanReportJson(const std::string& path, const PlanReport& r) {
+  const plan::Plan& plan = r.exec.plan();
+  nlohmann::json inputs = nlohmann::json::array();
+  for (const plan::InputSpec& in : plan.inputs) {
+    inputs.push_back({{"name", in.name}, {"taxels", in.taxels}, {"channels", in.channels},
+                      {"time_bins", in.time_bins}, {"features", in.features}, {"binary", in.binary}});
+  }
+  return {{"file", path}, {"version", plan.version}, {"model", plan.model_name}, {"producer", plan.producer},
+          {"execution", plan.is_static ? "static" : "spiking"}, {"inputs", inputs},
+          {"outputs", plan.num_outputs()}, {"steps", r.steps}, {"parameter_bytes", r.floats * 4},
+          {"stream_state_bytes", r.state_bytes}};
+}
+
+int InspectPlan(const std::string& path, bool json) {
+  auto report = AnalyzePlanFile(path);
+  if (!report.ok()) return ReportError(report.status());
   if (json) {
-    std::printf("%s\n", JsonText({{"file", path}, {"version", plan->version}, {"model", plan->model_name},
-                                   {"steps", steps}, {"parameter_bytes", floats * 4},
-                                   {"stream_state_bytes", state_bytes}}).c_str());
+    std::printf("%s\n", JsonText(PlanReportJson(path, *report)).c_str());
     return 0;
   }
+  const plan::Plan* plan = &report->exec.plan();
+  const nlohmann::json& steps = report->steps;
+  const uint64_t floats = report->floats;
+  const size_t state_bytes = report->state_bytes;
   std::printf("plan %s (version %u, model %s, %s)\n", path.c_str(), plan->version, plan->model_name.c_str(),
               plan->is_static ? "static" : "spiking");
   for (const plan::InputSpec& in : plan->inputs) {
@@ -253,6 +302,17 @@ int InspectPlan(const std::string& path, bool json) {
 }
 
 }  // namespace
+
+Expected<nlohmann::json> InspectJson(const std::string& path) {
+  if (IsPlanFile(path)) {
+    auto report = AnalyzePlanFile(path);
+    if (!report.ok()) return report.status();
+    return PlanReportJson(path, *report);
+  }
+  auto report = AnalyzeModelFile(path);
+  if (!report.ok()) return report.status();
+  return ModelReportJson(path, *report);
+}
 
 void AddInspectCommand(CLI::App& app, int& exit_code) {
   auto path = std::make_shared<std::string>();

@@ -1,11 +1,18 @@
 #include <CLI/CLI.hpp>
 
+#include <string>
+
 #include "cli/commands.h"
+#include "ir/model.h"
+#include "plan/plan.h"
+#include "support/version.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"taxel: compile and run tactile graph networks (spiking and hypergraph)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "taxel 0.1.0 (model ir_version 2, plan version 2)");
+  app.set_version_flag("--version", std::string("taxel ") + taxel::kVersion + " (model ir_version " +
+                                        std::to_string(taxel::ir::kCurrentIrVersion) + ", plan version " +
+                                        std::to_string(taxel::plan::kPlanVersion) + ")");
   int exit_code = 0;
   taxel::cli::AddCompileCommand(app, exit_code);
   taxel::cli::AddRunCommand(app, exit_code);

@@ -105,25 +105,23 @@ int RunRun(const RunArgs& args) {
                                      std::to_string(args.inputs.size()) + (args.inputs.size() == 1 ? " input" : " inputs") +
                                      (args.labels.empty() ? "" : " and --labels")));
   }
-  auto samples = LoadSamples(args.inputs[0]);
+  auto samples = LoadSamples(args.inputs[0], [&](const std::vector<int64_t>& shape) { return exec->CheckInputShape(shape); });
   if (!samples.ok()) return ReportError(samples.status());
   const uint32_t outputs = exec->plan().num_outputs();
   for (size_t b = 0; b < samples->size(); ++b) {
     if (samples->labels[b] >= static_cast<int32_t>(outputs)) {
-      return ReportError(Status::Error(samples->files[b] + ": label " + std::to_string(samples->labels[b]) +
-                                       " is out of range for a model with " + std::to_string(outputs) + " classes"));
+      return ReportError(Status::Error(samples->files[b] + ": expected a label in 0.." + std::to_string(outputs - 1) +
+                                       " (the model has " + std::to_string(outputs) + " classes), found " +
+                                       std::to_string(samples->labels[b])));
     }
   }
   auto outcome = args.mode == "stream" ? RunStreaming(*exec, *samples) : RunBatches(*exec, *samples, args.threads);
   if (!outcome.ok()) return ReportError(outcome.status());
 
   size_t labelled = 0, correct = 0;
-  // Rows and columns up to the largest label or prediction seen, not the model's output count.
-  uint32_t classes = 0;
-  for (size_t b = 0; b < samples->size(); ++b) {
-    if (samples->labels[b] < 0) continue;
-    classes = std::max({classes, static_cast<uint32_t>(samples->labels[b]) + 1, outcome->predictions[b] + 1});
-  }
+  // One row and one column per class of the model, whatever labels the samples happen to carry
+  // (labels were checked against it above; predictions are always below it).
+  const uint32_t classes = outputs;
   std::vector<std::vector<uint32_t>> confusion(classes, std::vector<uint32_t>(classes, 0));
   for (size_t b = 0; b < samples->size(); ++b) {
     if (samples->labels[b] < 0) continue;

@@ -58,6 +58,20 @@ std::string StaticMetricsCsv(const std::vector<train::StaticEpochMetrics>& histo
   return csv;
 }
 
+nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::vector<std::string>& property_names) {
+  auto metrics = [&](const train::MultiLabelMetrics& split) {
+    nlohmann::json properties = nlohmann::json::object();
+    for (size_t j = 0; j < split.property_accuracy.size(); ++j) {
+      properties[j < property_names.size() ? property_names[j] : "output" + std::to_string(j)] = split.property_accuracy[j];
+    }
+    return nlohmann::json{{"loss", split.loss}, {"exact_match", split.exact_match},
+                          {"detection_rate", split.detection_rate}, {"mean_accuracy", split.mean_accuracy},
+                          {"property_accuracy", properties}};
+  };
+  return {{"epoch", m.epoch}, {"learning_rate", m.learning_rate}, {"train", metrics(m.train)},
+          {"test", metrics(m.test)}, {"train_seconds", m.train_seconds}};
+}
+
 Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const BoundFrames& train_frames,
                                              const BoundFrames& test_frames) {
   auto created = train::StaticTrainer::Create(run.model, run.options);
@@ -110,6 +124,7 @@ Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const
                   100 * m.test.exact_match, 100 * m.test.detection_rate, 100 * m.test.mean_accuracy, m.train_seconds);
       std::fflush(stdout);
     }
+    if (run.on_epoch) TAXEL_RETURN_IF_ERROR(run.on_epoch(StaticEpochJson(m, run.property_names)));
   }
   summary.epochs = trainer.epochs_done();
   summary.final_epoch = trainer.history().back();

@@ -3,6 +3,8 @@
 // test exact-match accuracy: a test-chosen epoch, reported as such) and the resumable state.
 #pragma once
 
+#include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,8 @@ struct StaticTrainingRun {
   bool restart = false;
   bool verbose = false;
   std::string label;
+  // As TrainingRun::on_epoch: after each epoch's files, with its metrics.
+  std::function<Status(const nlohmann::json& epoch)> on_epoch;
 };
 
 struct StaticRunSummary {
@@ -34,6 +38,9 @@ struct StaticRunSummary {
 
 Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const BoundFrames& train,
                                              const BoundFrames& test);
+
+// One epoch's metrics as JSON (what on_epoch receives; per-property accuracies by name).
+nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::vector<std::string>& property_names);
 
 // metrics.csv of a static run: one row per epoch.
 std::string StaticMetricsCsv(const std::vector<train::StaticEpochMetrics>& history,

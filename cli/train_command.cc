@@ -1,5 +1,6 @@
 #include <sys/resource.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -14,38 +15,28 @@
 namespace taxel::cli {
 namespace {
 
-struct TrainArgs {
-  std::string model;
-  std::string data;
-  std::string out;
-  TrainCommonArgs common;
-  bool restart = false;
-  std::string loss = "bce";
-  bool batch_size_given = false;
-};
-
 Expected<uint32_t> StaticOutputCount(const ir::Model& model) {
   auto analysis = ir::ValidateModel(model);
   if (!analysis.ok()) return analysis.status();
   return static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
 }
 
-std::string DefaultOutDir(const TrainArgs& args) {
+std::string DefaultOutDir(const TrainRequest& args) {
   return "runs/" + std::filesystem::path(args.model).stem().string() + "-seed" + std::to_string(args.common.seed);
 }
 
 // Static models train on a frames folder (taxel simulate's layout): multi-label BCE or MSE,
 // shuffled mini-batches (32 unless --batch-size says otherwise).
-int RunStaticTrain(const TrainArgs& args, ir::Model model) {
+Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) {
   auto data = LoadFrameDataset(args.data);
-  if (!data.ok()) return ReportError(data.status());
+  if (!data.ok()) return data.status();
   const std::vector<InputBinding> bindings = BindingsOf(model.inputs);
   auto analysis = StaticOutputCount(model);
-  if (!analysis.ok()) return ReportError(analysis.status());
+  if (!analysis.ok()) return analysis.status();
   auto train_frames = BindFrames(data->train, bindings, *analysis);
-  if (!train_frames.ok()) return ReportError(train_frames.status());
+  if (!train_frames.ok()) return train_frames.status();
   auto test_frames = BindFrames(data->test, bindings, *analysis);
-  if (!test_frames.ok()) return ReportError(test_frames.status());
+  if (!test_frames.ok()) return test_frames.status();
 
   StaticTrainingRun run;
   run.model = std::move(model);
@@ -65,11 +56,12 @@ int RunStaticTrain(const TrainArgs& args, ir::Model model) {
   identity.batch_size = run.options.batch_size;
   run.config = RunConfigJson(args.model, args.data, identity) + "loss " + args.loss + "\n";
   run.restart = args.restart;
-  run.verbose = true;
+  run.verbose = args.verbose;
+  run.on_epoch = args.on_epoch;
   run.label = run.model.name;
-  if (data->simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
+  if (args.verbose && data->simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
   auto summary = RunStaticTraining(run, *train_frames, *test_frames);
-  if (!summary.ok()) return ReportError(summary.status());
+  if (!summary.ok()) return summary.status();
   const train::StaticEpochMetrics& last = summary->final_epoch;
   // What the comparison tables read: the final epoch (a fixed epoch count, not chosen on the
   // test split), the test-chosen best beside it, the time per epoch and the peak memory.
@@ -93,44 +85,82 @@ int RunStaticTrain(const TrainArgs& args, ir::Model model) {
       {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024.0}};
   if (Status s = WriteFileAtomically((std::filesystem::path(run.out_dir) / "summary.json").string(), JsonText(report) + "\n");
       !s.ok()) {
-    return ReportError(s);
+    return s;
   }
+  if (!args.verbose) return report;
   std::printf("final epoch %u: test exact-match %.2f%%, detection rate %.2f%%, mean per-property accuracy %.2f%%\n",
               last.epoch, 100 * last.test.exact_match, 100 * last.test.detection_rate, 100 * last.test.mean_accuracy);
   std::printf("best test epoch (chosen on the test split) %u: exact-match %.2f%%; %.2f s per training epoch\n",
               summary->best_epoch.epoch, 100 * summary->best_epoch.test.exact_match, summary->mean_train_seconds);
   std::printf("wrote %s/{best,final}.pbtxt (+ .safetensors), metrics.csv, curves.svg, summary.json\n",
               run.out_dir.c_str());
-  return 0;
+  return report;
 }
 
-int RunTrain(const TrainArgs& args) {
-  auto model = LoadModelForTraining(args.model, args.common);
-  if (!model.ok()) return ReportError(model.status());
-  if (model->is_static()) return RunStaticTrain(args, std::move(model).value());
+Expected<nlohmann::json> TrainSpiking(const TrainRequest& args, ir::Model model) {
   if (args.loss != "bce") {
-    return ReportError(Status::Error(args.model + ": --loss is for static models; spiking models train with MSE on rates"));
+    return Status::Error(args.model + ": --loss is for static models; spiking models train with MSE on rates");
   }
   auto data = LoadTrainingData(args.data);
-  if (!data.ok()) return ReportError(data.status());
+  if (!data.ok()) return data.status();
   TrainingRun run;
-  run.model = std::move(model).value();
+  run.model = std::move(model);
   run.options = TrainOptionsFrom(args.common);
   run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
   run.config = RunConfigJson(args.model, args.data, args.common);
   run.restart = args.restart;
-  run.verbose = true;
+  run.verbose = args.verbose;
+  run.on_epoch = args.on_epoch;
   run.label = run.model.name;
   auto summary = RunTraining(run, *data);
-  if (!summary.ok()) return ReportError(summary.status());
-  std::printf("best test accuracy %.2f%% at epoch %u of %u; final %.2f%%; %.2f s per training epoch\n",
+  if (!summary.ok()) return summary.status();
+  const nlohmann::json report = {
+      {"model", run.model.name}, {"data", AbsolutePath(args.data)}, {"epochs", summary->epochs},
+      {"batch_size", run.options.batch_size}, {"threads", run.options.network.threads},
+      {"train_samples", data->train.size()}, {"test_samples", data->test.size()},
+      {"final_epoch", {{"epoch", summary->epochs}, {"test_accuracy", summary->final_accuracy}}},
+      {"best_test_epoch", {{"epoch", summary->best_epoch}, {"test_accuracy", summary->best_accuracy}}},
+      {"mean_train_seconds_per_epoch", summary->mean_train_seconds}};
+  if (Status s = WriteFileAtomically((std::filesystem::path(run.out_dir) / "summary.json").string(), JsonText(report) + "\n");
+      !s.ok()) {
+    return s;
+  }
+  if (!args.verbose) return report;
+  std::printf("best test accuracy (chosen on the test split) %.2f%% at epoch %u of %u; final %.2f%%; %.2f s per training epoch\n",
               100 * summary->best_accuracy, summary->best_epoch, summary->epochs, 100 * summary->final_accuracy,
               summary->mean_train_seconds);
-  std::printf("wrote %s/{best,final}.pbtxt (+ .safetensors), metrics.csv, curves.svg\n", run.out_dir.c_str());
-  return 0;
+  std::printf("wrote %s/{best,final}.pbtxt (+ .safetensors), metrics.csv, curves.svg, summary.json\n", run.out_dir.c_str());
+  return report;
+}
+
+int RunTrain(const TrainRequest& args) {
+  auto summary = TrainModel(args);
+  return summary.ok() ? 0 : ReportError(summary.status());
 }
 
 }  // namespace
+
+Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
+  // The checks the CLI's options make, for callers that do not come through it.
+  const TrainCommonArgs& c = request.common;
+  auto out_of_range = [](const std::string& what, const std::string& expected, const std::string& found) {
+    return Status::Error(what + ": expected " + expected + ", found " + found);
+  };
+  if (c.epochs < 1 || c.epochs > 100000) return out_of_range("epochs", "1..100000", std::to_string(c.epochs));
+  if (c.batch_size < 1 || c.batch_size > 4096) return out_of_range("batch size", "1..4096", std::to_string(c.batch_size));
+  if (c.threads < 1 || c.threads > 256) return out_of_range("threads", "1..256", std::to_string(c.threads));
+  if (!(c.learning_rate > 0) || !std::isfinite(c.learning_rate)) {
+    return out_of_range("learning rate", "a positive number", std::to_string(c.learning_rate));
+  }
+  if (!(c.lr_step_factor >= 0 && c.lr_step_factor <= 1)) {
+    return out_of_range("learning-rate factor", "0..1", std::to_string(c.lr_step_factor));
+  }
+  if (request.loss != "bce" && request.loss != "mse") return out_of_range("loss", "bce or mse", "'" + request.loss + "'");
+  auto model = LoadModelForTraining(request.model, request.common);
+  if (!model.ok()) return model.status();
+  if (model->is_static()) return TrainStatic(request, std::move(model).value());
+  return TrainSpiking(request, std::move(model).value());
+}
 
 Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainCommonArgs& args) {
   ir::ImportOptions options;
@@ -185,7 +215,7 @@ void AddTrainOptions(CLI::App& cmd, TrainCommonArgs& args) {
 }
 
 void AddTrainCommand(CLI::App& app, int& exit_code) {
-  auto args = std::make_shared<TrainArgs>();
+  auto args = std::make_shared<TrainRequest>();
   CLI::App* cmd = app.add_subcommand("train", "Train a model's weights: spiking models on EvTouch-style data (BPTT, MSE on rates, "
                                          "AMSGrad), static models on a frames folder (BCE or MSE, Adam)");
   cmd->add_option("model", args->model, "Model file (.pbtxt); its architecture is trained")->required();

@@ -137,6 +137,12 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& dat
                   metrics.train_seconds);
       std::fflush(stdout);
     }
+    if (run.on_epoch) {
+      TAXEL_RETURN_IF_ERROR(run.on_epoch({{"epoch", metrics.epoch}, {"learning_rate", metrics.learning_rate},
+                                          {"train_loss", metrics.train_loss}, {"train_accuracy", metrics.train_accuracy},
+                                          {"test_loss", metrics.test_loss}, {"test_accuracy", metrics.test_accuracy},
+                                          {"train_seconds", metrics.train_seconds}}));
+    }
   }
   RunSummary summary = Summarize(trainer.history());
   summary.resumed_after = resumed_after;

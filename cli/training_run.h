@@ -5,6 +5,7 @@
 #pragma once
 
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "cli/dataset.h"
@@ -34,6 +35,9 @@ struct TrainingRun {
   bool restart = false;   // ignore a state in out_dir
   bool verbose = false;   // progress bar and one line per epoch
   std::string label;      // names the run in progress lines
+  // Called after each epoch, once its files are written, with its metrics.csv row; an error
+  // stops the run (the folder then resumes from this epoch) and is returned.
+  std::function<Status(const nlohmann::json& epoch)> on_epoch;
 };
 
 struct RunSummary {

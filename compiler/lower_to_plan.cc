@@ -5,6 +5,7 @@
 #include <map>
 
 #include "ir/validate.h"
+#include "support/version.h"
 
 namespace taxel::compiler {
 namespace {
@@ -206,7 +207,9 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
   if (!analysis.ok()) return analysis.status();
   plan::Plan plan;
   plan.model_name = model.name;
-  plan.producer = model.producer;
+  // Which compiler made the plan, and who wrote the model it came from.
+  plan.producer = std::string("taxel compile ") + kVersion +
+                  (model.producer.empty() ? std::string() : " (model by " + model.producer + ")");
   plan.is_static = model.is_static();
   // Values by IR name: the plan's inputs, then each step's result (a flatten aliases its input).
   std::map<std::string, uint32_t> value_of;

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The main job: set up, build, compile the models in models/ and run them over the EvTouch
-# test split, printing accuracy and throughput.
+# The main job: set up, build, unpack both EvTouch data sets, compile the six spiking models in
+# models/ and run each over its data set's test split (accuracy, throughput, confusion matrix);
+# then train the hand models on simulated grasps and run and time them, time an untrained HGCN at
+# batch 16 and check the HGCN plan against the PyTorch golden case (the README's Quick start).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/scripts/install_deps.sh"

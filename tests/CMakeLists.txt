@@ -48,3 +48,11 @@ taxel_test(taxel_sim_test
     sim/frame_dataset_test.cc
   LIBS taxel_sim taxel_cli_lib nlohmann_json::nlohmann_json)
 add_dependencies(taxel_sim_test taxel)
+
+# Installs into a fresh prefix and builds examples/ against it as an outside project.
+if(TAXEL_INSTALL AND TAXEL_PYTHON)
+  add_test(NAME install_outside_project
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/outside_project_test.sh ${PROJECT_BINARY_DIR}
+                   ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
+  set_tests_properties(install_outside_project PROPERTIES TIMEOUT 600)
+endif()

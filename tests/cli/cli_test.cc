@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <sys/wait.h>
 
 #include "support/tensor_io.h"
@@ -189,7 +190,7 @@ TEST_F(CliTest, BadSamplesAreRefusedWithoutTouchingOutputs) {
   Outcome o = Taxel("run " + plan + " " + Path("short.npy") + " -p " + Path("p.csv"));
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.output.find("expected shape [batch, 39, 2, 250]"), std::string::npos) << o.output;
-  EXPECT_NE(o.output.find("[1, 39, 2, 100]"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("found [39, 2, 100]"), std::string::npos) << o.output;
   std::ifstream kept(Path("p.csv"));
   std::string content((std::istreambuf_iterator<char>(kept)), {});
   EXPECT_EQ(content, "previous");
@@ -220,6 +221,81 @@ TEST_F(CliTest, BadSamplesAreRefusedWithoutTouchingOutputs) {
   EXPECT_EQ(Taxel("compile " + Path("bad.pbtxt") + " -o " + plan).exit_code, 1);
   EXPECT_EQ(fs::file_size(plan), before);
   EXPECT_EQ(Taxel("compile " + Model() + " --weights " + GoldenWeights() + " -o " + Path("no/such/dir/x.plan")).exit_code, 1);
+}
+
+// The model's class count, read from its model file (`num_classes: N`), independently of taxel.
+size_t NumClassesInModelFile(const std::string& path) {
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("num_classes:", 0) == 0) return std::stoul(line.substr(line.find(':') + 1));
+  }
+  ADD_FAILURE() << "no num_classes in " << path;
+  return 0;
+}
+
+// A single sample's confusion matrix has one row and one column per class of the model, not up
+// to the largest label seen; a label outside the model's classes is refused, naming the file.
+// Uses the trained SGCN in models/ and an all-zero sample, so it needs no reference material.
+TEST_F(CliTest, OneSampleConfusionMatrixHasTheModelsClasses) {
+  const std::string model = testing::ModelPath("sgcn_objects.pbtxt");
+  const size_t classes = NumClassesInModelFile(model);
+  ASSERT_EQ(classes, 36u);  // EvTouch-Objects
+  const std::string plan = Path("sgcn.plan");
+  Outcome o = Taxel("compile " + model + " -o " + plan);
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  const FloatTensor zeros{{39, 2, 250}, std::vector<float>(39 * 2 * 250, 0.f)};
+  const std::string sample = Path("sample_0_label_20.npy");
+  ASSERT_TRUE(WriteNpy(sample, zeros).ok());
+
+  o = Taxel("run " + plan + " " + sample + " --json");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  const nlohmann::json report = nlohmann::json::parse(o.output);
+  ASSERT_EQ(report["confusion"].size(), classes);
+  for (const auto& row : report["confusion"]) EXPECT_EQ(row.size(), classes);
+  uint32_t total = 0, in_row_20 = 0;
+  for (size_t r = 0; r < classes; ++r) {
+    for (uint32_t v : report["confusion"][r].get<std::vector<uint32_t>>()) {
+      total += v;
+      if (r == 20) in_row_20 += v;
+    }
+  }
+  EXPECT_EQ(total, 1u);
+  EXPECT_EQ(in_row_20, 1u);  // the one sample, in its label's row
+
+  // The printed matrix: a header of column numbers 0..N-1, then one row per class.
+  o = Taxel("run " + plan + " " + sample);
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  std::istringstream text(o.output.substr(o.output.find("confusion matrix")));
+  std::string line;
+  std::getline(text, line);  // the title
+  std::getline(text, line);  // the column numbers
+  std::istringstream header(line);
+  std::vector<size_t> columns;
+  for (size_t c; header >> c;) columns.push_back(c);
+  ASSERT_EQ(columns.size(), classes) << o.output;
+  EXPECT_EQ(columns.back(), classes - 1);
+  size_t rows = 0;
+  while (std::getline(text, line)) {
+    std::istringstream row(line);
+    size_t r;
+    if (!(row >> r) || r != rows) break;
+    ++rows;
+  }
+  EXPECT_EQ(rows, classes) << o.output;
+
+  // Label 36 does not exist in a 36-class model: refused, in a file and in a folder, before
+  // anything is written.
+  fs::create_directories(Path("split"));
+  ASSERT_TRUE(WriteNpy(Path("split/sample_0_label_20.npy"), zeros).ok());
+  const std::string bad = Path("split/sample_1_label_36.npy");
+  ASSERT_TRUE(WriteNpy(bad, zeros).ok());
+  for (const std::string& input : {bad, Path("split")}) {
+    o = Taxel("run " + plan + " " + input + " -p " + Path("p.csv"));
+    EXPECT_EQ(o.exit_code, 1) << o.output;
+    EXPECT_NE(o.output.find(bad + ": expected a label in 0..35 (the model has 36 classes), found 36"), std::string::npos)
+        << o.output;
+    EXPECT_FALSE(fs::exists(Path("p.csv")));
+  }
 }
 
 }  // namespace

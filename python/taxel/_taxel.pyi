@@ -1,0 +1,91 @@
+# Type stubs for taxel's compiled module (python/plan_bindings.cc, python/tools_bindings.cc).
+from typing import Any, Callable, Dict, List, Optional
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class Error(RuntimeError):
+    """A file taxel refused (model, plan, weights, data), with taxel's message."""
+
+class Result:
+    @property
+    def scores(self) -> npt.NDArray[np.float32]:
+        """float32 [batch, outputs]: spike rates or votes (spiking), sigmoid scores (static)."""
+    @property
+    def predictions(self) -> npt.NDArray[Any]:
+        """Spiking: uint32 [batch] argmax classes. Static: uint8 [batch, outputs], 1 where score > 0.5."""
+    @property
+    def trace(self) -> List[Dict[str, Any]]:
+        """Per plan step (run(..., trace=True)): name, width, is_lif, first_output, spike_counts, first_membrane."""
+
+class Stream:
+    def push(self, bin: npt.NDArray[np.float32]) -> None:
+        """Feeds one time bin, float32 [taxels, channels]; raises ValueError on a bad bin."""
+    @property
+    def scores(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def predicted_class(self) -> int: ...
+    @property
+    def bins_seen(self) -> int: ...
+    def reset(self) -> None: ...
+
+class Plan:
+    def run(self, *inputs: npt.NDArray[np.float32], threads: int = 1, trace: bool = False) -> Result:
+        """Runs a batch: spiking plans take [batch, taxels, channels, T]; static plans one array per input."""
+    def stream(self) -> Stream:
+        """A new Stream over this (spiking) plan."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def producer(self) -> str: ...
+    @property
+    def version(self) -> int: ...
+    @property
+    def is_static(self) -> bool: ...
+    @property
+    def inputs(self) -> List[Dict[str, Any]]: ...
+    @property
+    def num_outputs(self) -> int: ...
+
+def load(plan_path: str) -> Plan:
+    """Reads and checks a plan file."""
+
+def compile(
+    model_path: str,
+    *,
+    weights: Optional[str] = None,
+    output: Optional[str] = None,
+    fold_batch_norm: bool = True,
+    fuse_pool_into_conv: bool = True,
+    conv_order: str = "auto",
+    propagation: str = "auto",
+    theta: str = "auto",
+    fuse_epilogue: bool = True,
+) -> Plan:
+    """Validates and compiles a model file, as `taxel compile` does."""
+
+def inspect(path: str) -> Dict[str, Any]:
+    """What `taxel inspect --json` prints for a model or plan file."""
+
+def train(
+    model: str,
+    *,
+    data: str,
+    out: Optional[str] = None,
+    epochs: int = 100,
+    seed: int = 0,
+    batch_size: Optional[int] = None,
+    lr: float = 1e-3,
+    lr_step: int = 40,
+    lr_factor: float = 0.1,
+    shuffle: bool = False,
+    threads: int = 1,
+    init_from_model: bool = False,
+    restart: bool = False,
+    loss: str = "bce",
+    verbose: bool = False,
+    on_epoch: Optional[Callable[[Dict[str, Any]], None]] = None,
+) -> Dict[str, Any]:
+    """Trains a model file's architecture as `taxel train` does; returns the run's summary."""
