@@ -17,9 +17,14 @@ list(TRANSFORM taxel_python_files PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/taxel/)
 install(FILES ${taxel_python_files} DESTINATION ${TAXEL_PYTHON_INSTALL_DIR}/taxel COMPONENT python)
 
 if(TAXEL_BUILD_TESTS)
+  # Two entries: the tests on the shipped models, and those against the reference folder's golden
+  # cases, which ctest reports as skipped (with pytest's reason) when that folder is missing.
+  set(pytest ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider)
   add_test(NAME python_tests
-           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider -rs ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  set_tests_properties(python_tests PROPERTIES
+           COMMAND ${pytest} --ignore=${CMAKE_CURRENT_SOURCE_DIR}/tests/test_golden.py ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+  add_test(NAME python_reference_tests COMMAND ${pytest} ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_golden.py)
+  set_tests_properties(python_reference_tests PROPERTIES SKIP_REGULAR_EXPRESSION "[0-9]+ skipped")
+  set_tests_properties(python_tests python_reference_tests PROPERTIES
     TIMEOUT 600
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;TAXEL_CLI=$<TARGET_FILE:taxel>;TAXEL_SOURCE_DIR=${PROJECT_SOURCE_DIR};TAXEL_DEFAULT_SHARED_DIR=${TAXEL_SHARED_DIR}")
 endif()

@@ -47,6 +47,19 @@ def golden(shared_dir):
     return find
 
 
+@pytest.fixture(scope="session")
+def tiny_evtouch(tmp_path_factory):
+    """A 6-sample EvTouch-layout folder (random spikes, 3 of the model's 36 classes)."""
+    root = tmp_path_factory.mktemp("evtouch")
+    rng = np.random.default_rng(11)
+    for split, count in [("train", 4), ("test", 2)]:
+        os.makedirs(root / split)
+        for i in range(count):
+            x = (rng.random((39, 2, 250)) < 0.05).astype(np.float32)
+            np.save(root / split / ("sample_%d_label_%d.npy" % (i, i % 3)), x)
+    return str(root)
+
+
 def run_cli(cli, *args):
     """Runs the taxel CLI; returns (exit code, stdout, stderr)."""
     done = subprocess.run([cli, *args], capture_output=True, text=True, timeout=300)

@@ -60,3 +60,36 @@ def test_hgcn_golden_equals_cli_and_reference(golden, cli, source_dir, tmp_path)
     expected = np.load(os.path.join(folder, "expected_output.npy"))
     np.testing.assert_allclose(result.scores, expected, atol=1e-5)
     assert np.array_equal(result.predictions, (expected > 0.5).astype(np.uint8))
+
+
+def test_static_plan_has_no_stream(source_dir, golden):
+    folder = golden("hgcn_22patches")
+    plan = taxel.compile(os.path.join(source_dir, "models", "hgcn_A_tacpos.pbtxt"),
+                         weights=os.path.join(folder, "weights.safetensors.gz"))
+    with pytest.raises(ValueError, match="static plan"):
+        plan.stream()
+    x = np.load(os.path.join(folder, "input_x.npy"))
+    with pytest.raises(ValueError, match="inputs: expected 2 arrays"):
+        plan.run(x)
+
+
+def test_static_bad_arrays_carry_the_cli_message(source_dir, golden, cli, tmp_path):
+    folder = golden("hgcn_22patches")
+    plan_path = str(tmp_path / "hgcn.plan")
+    plan = taxel.compile(os.path.join(source_dir, "models", "hgcn_A_tacpos.pbtxt"),
+                         weights=os.path.join(folder, "weights.safetensors.gz"), output=plan_path)
+    x = np.load(os.path.join(folder, "input_x.npy"))
+    joints = np.load(os.path.join(folder, "input_joints.npy"))
+    cases = {
+        "joints of another batch": (x, np.ascontiguousarray(joints[:3])),
+        "taxels missing": (np.ascontiguousarray(x[:, :380]), joints),
+        "joints with a feature too many": (x, np.zeros((4, 17), np.float32)),
+    }
+    for kind, (a, b) in cases.items():
+        with pytest.raises(ValueError) as raised:
+            plan.run(a, b)
+        np.save(tmp_path / "a.npy", a)
+        np.save(tmp_path / "b.npy", b)
+        code, _, err = run_cli(cli, "run", plan_path, str(tmp_path / "a.npy"), str(tmp_path / "b.npy"))
+        assert code == 1, kind
+        assert str(raised.value) in err, (kind, err)

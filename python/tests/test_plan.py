@@ -168,17 +168,6 @@ def test_plan_outlives_the_objects_that_made_it(source_dir):
     assert np.array_equal(result.scores, expected)  # results own their memory
 
 
-def test_static_plan_has_no_stream(source_dir, golden):
-    folder = golden("hgcn_22patches")
-    plan = taxel.compile(os.path.join(source_dir, "models", "hgcn_A_tacpos.pbtxt"),
-                         weights=os.path.join(folder, "weights.safetensors.gz"))
-    with pytest.raises(ValueError, match="static plan"):
-        plan.stream()
-    x = np.load(os.path.join(folder, "input_x.npy"))
-    with pytest.raises(ValueError, match="inputs: expected 2 arrays"):
-        plan.run(x)
-
-
 def test_inspect_matches_the_cli(sgcn, cli, source_dir):
     import json
     for path in [sgcn, os.path.join(source_dir, "models", "sgcn_objects.pbtxt")]:
@@ -193,3 +182,19 @@ def test_version_is_the_cli_version(cli):
     assert out.split()[1] == taxel.__version__
     plan_producer = taxel.compile.__doc__  # documented
     assert plan_producer
+
+
+def test_the_python_example_reports_what_the_plan_computes(tiny_evtouch, source_dir):
+    import subprocess
+    import sys
+    model = os.path.join(source_dir, "models", "sgcn_objects.pbtxt")
+    script = os.path.join(source_dir, "examples", "python", "evtouch_accuracy.py")
+    done = subprocess.run([sys.executable, script, model, os.path.join(tiny_evtouch, "train")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    x = np.stack([np.load(os.path.join(tiny_evtouch, "train", "sample_%d_label_%d.npy" % (i, i % 3)))
+                  for i in range(4)])
+    predicted = taxel.compile(model).run(x).predictions
+    correct = int(np.sum(predicted == np.arange(4) % 3))
+    assert "accuracy: %.2f%% (%d/4)" % (100.0 * correct / 4, correct) in done.stdout
+    assert "batch    4:" in done.stdout
