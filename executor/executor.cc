@@ -97,7 +97,7 @@ Status Executor::CheckInputShape(const std::vector<int64_t>& shape) const {
   const bool one_sample = shape == want;
   const bool batch = shape.size() == 4 && shape[0] >= 1 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want;
   if (one_sample || batch) return Status::Ok();
-  if (shape.size() == 4 && shape[0] == 0) {
+  if (shape.size() == 4 && shape[0] == 0 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want) {
     return Status::Error("input: expected at least one sample, found shape " + ShapeToString(shape));
   }
   return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +

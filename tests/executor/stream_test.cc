@@ -172,7 +172,7 @@ TEST(RunBatch, RejectsAWrongShape) {
   const Executor exec = Network();
   const std::vector<float> input = testing::RandomInput(exec.plan().inputs[0], 2, 9);
   for (const std::vector<int64_t>& shape : std::vector<std::vector<int64_t>>{
-           {2, 10, 2, 22}, {2, 9, 2, 23}, {2, 10, 1, 23}, {0, 10, 2, 23}, {10, 2}, {1, 2, 10, 2, 23}}) {
+           {2, 10, 2, 22}, {2, 9, 2, 23}, {2, 10, 1, 23}, {0, 10, 2, 22}, {10, 2}, {1, 2, 10, 2, 23}}) {
     auto result = exec.RunBatch(input.data(), shape);
     ASSERT_FALSE(result.ok()) << ::testing::PrintToString(shape);
     EXPECT_TRUE(Contains(result.status().message(),
@@ -180,6 +180,9 @@ TEST(RunBatch, RejectsAWrongShape) {
         << result.status().message();
   }
   EXPECT_TRUE(Contains(exec.RunBatch(input.data(), {2, 10, 2, 22}).status().message(), "found [2, 10, 2, 22]"));
+  // An empty batch of the right sample shape says so.
+  EXPECT_EQ(exec.RunBatch(input.data(), {0, 10, 2, 23}).status().message(),
+            "input: expected at least one sample, found shape [0, 10, 2, 23]");
   // One sample may be given without the batch axis.
   auto single = exec.RunBatch(input.data(), {10, 2, 23});
   ASSERT_TRUE(single.ok()) << single.status().message();
