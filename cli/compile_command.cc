@@ -23,6 +23,11 @@ struct CompileArgs {
 };
 
 int RunCompile(const CompileArgs& args) {
+  // CLI11's range check lets NaN through (every comparison with it is false).
+  if (!(args.input_density >= 0.0 && args.input_density <= 1.0)) {
+    return ReportError(Status::Error("--input-density: expected a fraction in [0, 1], found " +
+                                     std::to_string(args.input_density)));
+  }
   compiler::CompileOptions options;
   options.fold_batch_norm = !args.no_fold;
   options.fuse_pool_into_conv = !args.no_fuse;
@@ -38,6 +43,7 @@ int RunCompile(const CompileArgs& args) {
   const std::string weights = args.weights.empty() ? "" : AbsolutePath(args.weights);
   auto compiled = compiler::CompileModelFile(args.model, options, weights);
   if (!compiled.ok()) return ReportError(compiled.status());
+  for (const std::string& w : compiled->warnings) std::fprintf(stderr, "taxel: warning: %s\n", w.c_str());
   const std::string output = args.output.empty()
                                  ? std::filesystem::path(args.model).replace_extension(".plan").string()
                                  : args.output;

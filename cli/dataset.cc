@@ -76,6 +76,11 @@ Expected<SampleSet> LoadSamples(const std::string& path, const ShapeCheck& check
   if (shape[0] == 0) {
     return Status::Error(path + ": expected at least one sample, found shape " + ShapeToString(tensor->shape));
   }
+  for (size_t d = 1; d < shape.size(); ++d) {
+    if (shape[d] == 0) {
+      return Status::Error(path + ": expected samples of at least one value, found shape " + ShapeToString(tensor->shape));
+    }
+  }
   set.sample_shape.assign(shape.begin() + 1, shape.end());
   set.data = std::move(tensor->data);
   static const std::regex kName(R"(.*sample_\d+_label_(\d+)\.npy)");

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "support/tensor_io.h"
+#include "support/json_checks.h"
 
 namespace taxel::cli {
 namespace {
@@ -172,25 +173,25 @@ Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadO
   std::error_code ec;
   if (fs::exists(manifest_path, ec)) {
     TAXEL_ASSIGN_OR_RETURN(std::string text, ReadFileToString(manifest_path));
-    const nlohmann::json m = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-    if (m.is_discarded() || !m.is_object()) {
-      return Status::Error(manifest_path + ": expected a JSON object, found invalid JSON");
-    }
+    auto parsed = ParseUntrustedJson(text, 4);
+    if (!parsed.ok()) return parsed.status().WithContext(manifest_path);
+    const nlohmann::json m = std::move(parsed).value();
+    if (!m.is_object()) return Status::Error(manifest_path + ": expected a JSON object, found " + DescribeJsonValue(m));
     data.has_manifest = true;
     if (const auto f = m.find("format"); f != m.end()) {
       if (!f->is_string() || f->get<std::string>() != "taxel-frames/1") {
-        return Status::Error(manifest_path + ": field 'format': expected \"taxel-frames/1\", found " + f->dump());
+        return Status::Error(manifest_path + ": field 'format': expected \"taxel-frames/1\", found " + DescribeJsonValue(*f));
       }
     }
     if (const auto s = m.find("simulated"); s != m.end()) {
-      if (!s->is_boolean()) return Status::Error(manifest_path + ": field 'simulated': expected true or false, found " + s->dump());
+      if (!s->is_boolean()) return Status::Error(manifest_path + ": field 'simulated': expected true or false, found " + DescribeJsonValue(*s));
       data.simulated = s->get<bool>();
     }
     if (const auto s = m.find("split"); s != m.end() && s->is_string()) data.split_kind = s->get<std::string>();
     if (const auto p = m.find("properties"); p != m.end()) {
-      if (!p->is_array()) return Status::Error(manifest_path + ": field 'properties': expected an array of names, found " + p->dump());
+      if (!p->is_array()) return Status::Error(manifest_path + ": field 'properties': expected an array of names, found " + DescribeJsonValue(*p));
       for (const auto& name : *p) {
-        if (!name.is_string()) return Status::Error(manifest_path + ": field 'properties': expected names, found " + name.dump());
+        if (!name.is_string()) return Status::Error(manifest_path + ": field 'properties': expected names, found " + DescribeJsonValue(name));
         data.property_names.push_back(name.get<std::string>());
       }
       if (static_cast<int64_t>(data.property_names.size()) != labels) {

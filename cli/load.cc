@@ -4,6 +4,7 @@
 
 #include "cli/commands.h"
 #include "compiler/pipeline.h"
+#include "support/tensor_io.h"
 
 namespace taxel::cli {
 
@@ -20,6 +21,8 @@ std::string AbsolutePath(const std::string& path) {
 
 bool IsPlanFile(const std::string& path) {
   if (std::filesystem::path(path).extension() == ".plan") return true;
+  // A FIFO or device is not opened here (it could block); loading it reports what it is.
+  if (!CheckRegularFile(path).ok()) return false;
   std::ifstream in(path, std::ios::binary);
   char magic[8] = {};
   return in.read(magic, sizeof magic) && std::string(magic, sizeof magic) == "TAXELPLN";

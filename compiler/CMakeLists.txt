@@ -8,6 +8,7 @@ add_library(taxel_compiler
   build_graph_operators.cc
   choose_propagation.cc
   fuse_epilogue.cc
+  lint_model.cc
   lower_to_plan.cc
   plan_memory.cc
   pipeline.cc)

@@ -25,6 +25,19 @@ ir::EdgeList ToDirected(const std::vector<std::pair<uint32_t, uint32_t>>& pairs)
   return edges;
 }
 
+// The rule builders compare every pair of taxels (O(n^2) time); bounded so that a compile
+// finishes within seconds. An edge list of any size is taken as given.
+constexpr uint32_t kMaxRuleTaxels = 16384;
+// Edges a radius may add to an MST: beyond this the "graph" is nearly complete.
+constexpr size_t kMaxRadiusPairs = size_t{1} << 22;
+
+Status CheckRuleSize(const char* rule, uint32_t n) {
+  if (n <= kMaxRuleTaxels) return Status::Ok();
+  return Status::Error(std::string(rule) + ": expected at most " + std::to_string(kMaxRuleTaxels) +
+                       " taxels for a graph built by rule (the builder compares every pair), found " +
+                       std::to_string(n) + "; give the sensor an edge list instead");
+}
+
 }  // namespace
 
 Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
@@ -32,6 +45,7 @@ Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k) {
   if (k == 0 || k >= n || sensor.positions.size() != n) {
     return Status::Error("knn: expected 1 <= k < " + std::to_string(n) + " and a position per taxel");
   }
+  TAXEL_RETURN_IF_ERROR(CheckRuleSize("knn", n));
   std::set<std::pair<uint32_t, uint32_t>> pairs;
   std::vector<std::pair<double, uint32_t>> by_distance;
   for (uint32_t i = 0; i < n; ++i) {
@@ -59,6 +73,7 @@ Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, do
   if (root >= n || sensor.positions.size() != n) {
     return Status::Error("mst: expected a root below " + std::to_string(n) + " and a position per taxel");
   }
+  TAXEL_RETURN_IF_ERROR(CheckRuleSize("mst", n));
   constexpr uint32_t kNone = UINT32_MAX;
   // For each unvisited taxel: its nearest visited taxel (the earliest visited among equals).
   std::vector<double> best(n, INFINITY);
@@ -92,6 +107,11 @@ Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, do
     for (uint32_t i = 0; i < n; ++i) {
       for (uint32_t j = i + 1; j < n; ++j) {
         if (!in_tree.count({i, j}) && Distance(sensor.positions[i], sensor.positions[j]) <= radius) {
+          if (tree.size() - in_tree.size() == kMaxRadiusPairs) {
+            return Status::Error("mst: radius " + std::to_string(radius) + " joins more than " +
+                                 std::to_string(kMaxRadiusPairs) + " pairs of taxels (the limit); expected a "
+                                 "radius of about the taxel spacing");
+          }
           tree.push_back({i, j});
         }
       }

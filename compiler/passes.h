@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "ir/model.h"
+#include "ir/validate.h"
 #include "support/status.h"
 
 namespace taxel::compiler {
@@ -71,5 +72,10 @@ Status ChoosePropagation(ir::Model& model, const PropagationCostModel& cost_mode
 
 // fuse_epilogue.cc: ReLU / sigmoid and feature max-pool become the producer's epilogue.
 Status FuseEpilogue(ir::Model& model, PassLog& log);
+
+// lint_model.cc: warnings about what is legal but almost surely a mistake (K = 0, a sensor
+// without edges under a graph conv, a pool stride longer than its input), on the validated model
+// with `graph_edges` directed edges once its graph is materialized.
+std::vector<std::string> LintModel(const ir::Model& model, const ir::ModelAnalysis& analysis, size_t graph_edges);
 
 }  // namespace taxel::compiler

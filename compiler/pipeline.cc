@@ -16,6 +16,12 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
   PassLog& log = result.log;
   auto run = [&](Status status) { return status.WithContext(where); };
   TAXEL_RETURN_IF_ERROR(run(MaterializeGraph(model, log)));
+  {
+    const auto* edges = std::get_if<ir::EdgeList>(&model.sensor.graph);
+    for (const std::string& w : LintModel(model, *analysis, edges ? edges->source.size() : 0)) {
+      result.warnings.push_back(where + ": " + w);
+    }
+  }
   TAXEL_RETURN_IF_ERROR(run(MaterializeHypergraphs(model, log)));
   TAXEL_RETURN_IF_ERROR(run(NormalizeGraph(model, log)));
   TAXEL_RETURN_IF_ERROR(run(BuildGraphOperators(model, log)));

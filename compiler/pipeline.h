@@ -28,6 +28,7 @@ struct CompileResult {
   plan::Plan plan;
   ir::Model optimized;  // the IR after every pass, as lowered
   PassLog log;
+  std::vector<std::string> warnings;  // legal but almost surely a mistake (LintModel)
 };
 
 Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& options);

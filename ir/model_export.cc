@@ -208,13 +208,10 @@ Status ExportModel(const Model& model, const std::string& model_path, const std:
   auto text = ModelToText(model, weights_name, &tensors);
   if (!text.ok()) return text.status().WithContext(model_path);
   const auto weights_path = std::filesystem::path(model_path).parent_path() / weights_name;
-  TAXEL_RETURN_IF_ERROR(WriteSafetensors(weights_path.string(), tensors));
-  Status written = WriteFileAtomically(model_path, *text);
-  if (!written.ok()) {
-    std::error_code ignored;  // a failed export leaves no file behind
-    std::filesystem::remove(weights_path, ignored);
-  }
-  return written;
+  auto weights = SerializeSafetensors(tensors);
+  if (!weights.ok()) return weights.status().WithContext(weights_path.string());
+  // Both files are written before either replaces an older one: a failure leaves the old pair.
+  return WriteFilesAtomically({{weights_path.string(), *weights}, {model_path, *text}});
 }
 
 }  // namespace taxel::ir

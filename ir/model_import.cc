@@ -292,6 +292,39 @@ Input ImportInput(const pb::Input& p) {
   return input;
 }
 
+// Proto3 enums are open: a model file may carry any number (`kind: 3`), which would otherwise
+// read as some valid value. Every enum field set anywhere in the message must name a value.
+Status CheckEnumValues(const google::protobuf::Message& message, const std::string& path) {
+  const google::protobuf::Reflection* reflection = message.GetReflection();
+  std::vector<const google::protobuf::FieldDescriptor*> fields;
+  reflection->ListFields(message, &fields);
+  for (const google::protobuf::FieldDescriptor* field : fields) {
+    const std::string name = path.empty() ? field->name() : path + "." + field->name();
+    const int count = field->is_repeated() ? reflection->FieldSize(message, field) : 1;
+    for (int i = 0; i < count; ++i) {
+      const std::string at = field->is_repeated() ? name + "[" + std::to_string(i) + "]" : name;
+      if (field->type() == google::protobuf::FieldDescriptor::TYPE_ENUM) {
+        const int value = field->is_repeated() ? reflection->GetRepeatedEnumValue(message, field, i)
+                                               : reflection->GetEnumValue(message, field);
+        if (field->enum_type()->FindValueByNumber(value) == nullptr) {
+          std::string names;
+          for (int v = 0; v < field->enum_type()->value_count(); ++v) {
+            names += (v ? ", " : "") + field->enum_type()->value(v)->name();
+          }
+          return Status::Error("field '" + at + "': expected one of " + names + ", found enum value " +
+                               std::to_string(value));
+        }
+      } else if (field->type() == google::protobuf::FieldDescriptor::TYPE_MESSAGE) {
+        const google::protobuf::Message& child = field->is_repeated()
+                                                     ? reflection->GetRepeatedMessage(message, field, i)
+                                                     : reflection->GetMessage(message, field);
+        TAXEL_RETURN_IF_ERROR(CheckEnumValues(child, at));
+      }
+    }
+  }
+  return Status::Ok();
+}
+
 // A sensor_file: a text-format Sensor beside the model file.
 Expected<Sensor> ImportSensorFile(const std::string& relative, const std::string& model_path) {
   std::filesystem::path path = relative;
@@ -306,11 +339,13 @@ Expected<Sensor> ImportSensorFile(const std::string& relative, const std::string
     return Status::Error("field 'sensor_file': " + path.string() + ": " +
                          (errors.first().empty() ? "not a taxel sensor" : errors.first()));
   }
+  TAXEL_RETURN_IF_ERROR(CheckEnumValues(proto, "").WithContext("field 'sensor_file': " + path.string()));
   return ImportSensor(proto);
 }
 
 Expected<Model> ImportProto(const pb::Model& proto, const std::string& path,
                             const ImportOptions& options) {
+  TAXEL_RETURN_IF_ERROR(CheckEnumValues(proto, ""));
   if (proto.ir_version() == 0) {
     return Status::Error("field 'ir_version': expected a version (1.." +
                          std::to_string(kCurrentIrVersion) + "), found none");

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,32 @@ constexpr uint64_t kMaxNodes = uint64_t{1} << 20;
 constexpr uint64_t kMaxDenseOperator = uint64_t{1} << 26;
 constexpr uint64_t kMaxBuffers = 4096;
 constexpr uint64_t kMaxBufferFloats = uint64_t{1} << 28;  // per sample, all buffers together
+// What one Stream allocates, all steps together (4-byte units): 1 GiB.
+constexpr uint64_t kMaxStreamFloats = uint64_t{1} << 28;
+
+// Weights and constants must be numbers: a NaN or inf would run and poison every score.
+Status CheckFinite(const std::string& where, const char* what, const std::vector<float>& values) {
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (!std::isfinite(values[i])) {
+      return Status::Error(where + ", " + what + "[" + std::to_string(i) + "]: expected a finite number, found " +
+                           std::to_string(values[i]));
+    }
+  }
+  return Status::Ok();
+}
+
+// Floats one Stream allocates for a step (Stream::Stream's buffers; doubles count twice).
+uint64_t StreamFloats(const Step& step) {
+  uint64_t floats = 2 * uint64_t{step.out_width};  // output and its event list
+  if (std::holds_alternative<LifOp>(step.op)) floats += step.out_width;
+  if (const auto* pool = std::get_if<TemporalMaxPoolOp>(&step.op)) floats += uint64_t{pool->window} * step.in_width;
+  if (const auto* conv = std::get_if<GraphConvOp>(&step.op)) {
+    floats += (uint64_t{conv->pool_window} + 2) * step.in_width +
+              (uint64_t{conv->hops} + 1) * conv->in_channels * conv->padded_nodes() + uint64_t{conv->nodes} * conv->out_channels;
+  }
+  if (std::holds_alternative<SpikeRateOp>(step.op)) floats += 2 * uint64_t{step.out_width};
+  return floats;
+}
 
 // Steps a 1-D max pool of `window` and `stride` emits from `steps` inputs (0 if none).
 uint64_t PooledSteps(uint64_t steps, uint64_t window, uint64_t stride) {
@@ -58,6 +85,20 @@ struct OpChecker {
                            ", found " + std::to_string(n) + " nodes, " + std::to_string(in) + " -> " +
                            std::to_string(out) + " channels, " + std::to_string(op.hops) + " hops");
     }
+    if (op.strategy != ConvStrategy::kHopsOnInputs && op.strategy != ConvStrategy::kHopsOnOutputs &&
+        op.strategy != ConvStrategy::kEventColumns) {
+      return Status::Error(where + ": expected an evaluation order 1..3, found " +
+                           std::to_string(static_cast<uint32_t>(op.strategy)));
+    }
+    if (op.strategy != ConvStrategy::kEventColumns && !op.event_columns.empty()) {
+      return Status::Error(where + ": expected no event columns for the " + ConvStrategyName(op.strategy) +
+                           " order, found " + std::to_string(op.event_columns.size()) + " values");
+    }
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "bias", op.bias));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "value", op.value));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "hop weights", op.hop_weights));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "hop columns", op.hop_columns));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "event columns", op.event_columns));
     if (op.strategy == ConvStrategy::kEventColumns && !step.binary_input) {
       return Status::Error(where + ": the event-columns order needs binary input, found real values");
     }
@@ -90,14 +131,28 @@ struct OpChecker {
     }
     TAXEL_RETURN_IF_ERROR(Size("scale", op.channels, op.scale.size()));
     TAXEL_RETURN_IF_ERROR(Size("shift", op.channels, op.shift.size()));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "scale", op.scale));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "shift", op.shift));
     return Width(step.in_width, step.in_width);
   }
-  Status operator()(const LifOp&) const { return Width(step.in_width, step.in_width); }
+  Status operator()(const LifOp& op) const {
+    // The membrane decays (0 <= decay <= 1) and fires at a positive threshold.
+    if (!(op.decay >= 0.f && op.decay <= 1.f) || !(op.threshold > 0.f) || !std::isfinite(op.threshold)) {
+      return Status::Error(where + ": expected a decay in [0, 1] and a finite threshold > 0, found decay " +
+                           std::to_string(op.decay) + ", threshold " + std::to_string(op.threshold));
+    }
+    if (op.reset != LifReset::kToZero && op.reset != LifReset::kSubtract) {
+      return Status::Error(where + ": expected a reset mode 1..2, found " + std::to_string(static_cast<uint32_t>(op.reset)));
+    }
+    return Width(step.in_width, step.in_width);
+  }
   Status operator()(const LinearOp& op) const {
     TAXEL_RETURN_IF_ERROR(Width(op.in_features, op.out_features));
     TAXEL_RETURN_IF_ERROR(Size("weight", uint64_t{op.in_features} * op.out_features,
                                op.weight_by_input.size()));
-    return Size("bias", op.out_features, op.bias.size());
+    TAXEL_RETURN_IF_ERROR(Size("bias", op.out_features, op.bias.size()));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "weight", op.weight_by_input));
+    return CheckFinite(where, "bias", op.bias);
   }
   Status operator()(const SpikeRateOp&) const { return Width(step.in_width, step.in_width); }
   Status operator()(const VotingOp& op) const {
@@ -105,7 +160,15 @@ struct OpChecker {
     return Width(uint64_t{op.num_classes} * op.group_size, op.num_classes);
   }
 
+  Status CheckActivation(Activation a, bool none_allowed) const {
+    if ((none_allowed && a == Activation::kNone) || a == Activation::kRelu || a == Activation::kSigmoid) {
+      return Status::Ok();
+    }
+    return Status::Error(where + ": expected an activation " + (none_allowed ? "0" : "1") + "..2, found " +
+                         std::to_string(static_cast<uint32_t>(a)));
+  }
   Status CheckEpilogue(const Epilogue& e, uint64_t channels) const {
+    TAXEL_RETURN_IF_ERROR(CheckActivation(e.activation, true));
     if (e.pool_ratio == 0 || channels % e.pool_ratio != 0) {
       return Status::Error(where + ": expected a pool ratio that divides " + std::to_string(channels) +
                            ", found " + std::to_string(e.pool_ratio));
@@ -134,7 +197,7 @@ struct OpChecker {
     for (uint32_t c : m.column) {
       if (c >= m.cols) return Status::Error(at + ": column index " + std::to_string(c) + " out of range");
     }
-    return Status::Ok();
+    return CheckFinite(at, "value", m.value);
   }
   Status operator()(const StaticGraphConvOp& op) const {
     const uint64_t n = op.nodes, in = op.in_channels, out = op.out_channels;
@@ -147,6 +210,9 @@ struct OpChecker {
     TAXEL_RETURN_IF_ERROR(Width(n * in, n * (out / op.epilogue.pool_ratio)));
     TAXEL_RETURN_IF_ERROR(Size("weight", in * out, op.weight.size()));
     TAXEL_RETURN_IF_ERROR(Size("bias", out, op.bias.size()));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "weight", op.weight));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "bias", op.bias));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "dense operator", op.dense_g));
     switch (op.form) {
       case PropagationForm::kFactored:
         TAXEL_RETURN_IF_ERROR(CheckCsr("left factor", op.left, n, 0));
@@ -170,9 +236,14 @@ struct OpChecker {
     TAXEL_RETURN_IF_ERROR(CheckEpilogue(op.epilogue, op.out_features));
     TAXEL_RETURN_IF_ERROR(Width(op.in_features, op.out_features / op.epilogue.pool_ratio));
     TAXEL_RETURN_IF_ERROR(Size("weight", uint64_t{op.in_features} * op.out_features, op.weight.size()));
-    return Size("bias", op.out_features, op.bias.size());
+    TAXEL_RETURN_IF_ERROR(Size("bias", op.out_features, op.bias.size()));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "weight", op.weight));
+    return CheckFinite(where, "bias", op.bias);
   }
-  Status operator()(const ActivationOp&) const { return Width(step.in_width, step.in_width); }
+  Status operator()(const ActivationOp& op) const {
+    TAXEL_RETURN_IF_ERROR(CheckActivation(op.activation, false));
+    return Width(step.in_width, step.in_width);
+  }
   Status operator()(const FeatureMaxPoolOp& op) const {
     if (op.channels == 0 || op.ratio == 0 || op.channels % op.ratio != 0 || step.in_width % op.channels != 0) {
       return Status::Error(where + ": expected a ratio dividing the channels, which divide the width " +
@@ -209,6 +280,7 @@ Status CheckSpikingPlan(const Plan& plan, const std::string& name) {
   }
   uint64_t width = input_width, time_steps = input.time_bins;
   bool binary = input.binary, has_time = true;
+  uint64_t stream_floats = 2 * input_width;
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     const Step& step = plan.steps[i];
     const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
@@ -239,6 +311,12 @@ Status CheckSpikingPlan(const Plan& plan, const std::string& name) {
                            (step.binary_input ? "binary" : "real-valued"));
     }
     TAXEL_RETURN_IF_ERROR(std::visit(OpChecker{step, where, time_steps}, step.op));
+    // Each step is bounded on its own; together they must fit too.
+    stream_floats += StreamFloats(step);
+    if (stream_floats > kMaxStreamFloats) {
+      return Status::Error(where + ": the plan's streaming state passes " + std::to_string(kMaxStreamFloats * 4 >> 20) +
+                           " MiB (the limit) at this step: " + std::to_string(stream_floats * 4 >> 20) + " MiB");
+    }
     uint64_t steps_out = readout ? 0 : time_steps;
     if (const auto* pool = std::get_if<TemporalMaxPoolOp>(&step.op)) {
       steps_out = PooledSteps(time_steps, pool->window, pool->stride);

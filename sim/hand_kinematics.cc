@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "support/json_checks.h"
 #include "support/tensor_io.h"
 
 namespace taxel::sim {
@@ -20,12 +21,12 @@ Expected<Vec3> ReadVec3(const json& object, const char* key, const std::string& 
     return Status::Error(where + ": field '" + key + "': expected [x, y, z], found none");
   }
   if (!it->is_array() || it->size() != 3) {
-    return Status::Error(where + ": field '" + key + "': expected [x, y, z], found " + it->dump());
+    return Status::Error(where + ": field '" + key + "': expected [x, y, z], found " + DescribeJsonValue(*it));
   }
   double v[3];
   for (int i = 0; i < 3; ++i) {
     if (!(*it)[i].is_number()) {
-      return Status::Error(where + ": field '" + key + "': expected numbers, found " + it->dump());
+      return Status::Error(where + ": field '" + key + "': expected numbers, found " + DescribeJsonValue(*it));
     }
     v[i] = (*it)[i].get<double>();
   }
@@ -36,7 +37,7 @@ Expected<std::string> ReadString(const json& object, const char* key, const std:
   const auto it = object.find(key);
   if (it == object.end() || !it->is_string()) {
     return Status::Error(where + ": field '" + key + "': expected a string, found " +
-                         (it == object.end() ? std::string("none") : it->dump()));
+                         (it == object.end() ? std::string("none") : DescribeJsonValue(*it)));
   }
   return it->get<std::string>();
 }
@@ -45,7 +46,7 @@ Expected<double> ReadNumber(const json& object, const char* key, const std::stri
   const auto it = object.find(key);
   if (it == object.end() || !it->is_number()) {
     return Status::Error(where + ": field '" + key + "': expected a number, found " +
-                         (it == object.end() ? std::string("none") : it->dump()));
+                         (it == object.end() ? std::string("none") : DescribeJsonValue(*it)));
   }
   return it->get<double>();
 }
@@ -59,9 +60,11 @@ Expected<HandKinematics> HandKinematics::Load(const std::string& path) {
 
 Expected<HandKinematics> HandKinematics::Parse(const std::string& json_text,
                                                const std::string& name) {
-  const json doc = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
-  if (doc.is_discarded() || !doc.is_object()) {
-    return Status::Error(name + ": expected a JSON object (the hand's kinematics), found invalid JSON");
+  auto parsed = ParseUntrustedJson(json_text, 8);
+  if (!parsed.ok()) return parsed.status().WithContext(name);
+  const json doc = std::move(parsed).value();
+  if (!doc.is_object()) {
+    return Status::Error(name + ": expected a JSON object (the hand's kinematics), found " + DescribeJsonValue(doc));
   }
   HandKinematics hand;
   std::map<std::string, int> index;
@@ -77,12 +80,12 @@ Expected<HandKinematics> HandKinematics::Parse(const std::string& json_text,
     if (list == doc.end() || !list->is_array()) {
       if (!movable) continue;
       return Status::Error(name + ": field 'joints': expected an array of joints, found " +
-                           (list == doc.end() ? std::string("none") : list->dump()));
+                           (list == doc.end() ? std::string("none") : DescribeJsonValue(*list)));
     }
     for (size_t i = 0; i < list->size(); ++i) {
       const json& j = (*list)[i];
       const std::string where = name + ": " + section + "[" + std::to_string(i) + "]";
-      if (!j.is_object()) return Status::Error(where + ": expected a JSON object, found " + j.dump());
+      if (!j.is_object()) return Status::Error(where + ": expected a JSON object, found " + DescribeJsonValue(j));
       TAXEL_ASSIGN_OR_RETURN(std::string joint_name, ReadString(j, "name", where));
       TAXEL_ASSIGN_OR_RETURN(std::string parent, ReadString(j, "parent", where));
       TAXEL_ASSIGN_OR_RETURN(std::string child, ReadString(j, "child", where));

@@ -2,6 +2,7 @@ configure_file(version.h.in ${PROJECT_BINARY_DIR}/support/version.h @ONLY)
 
 add_library(taxel_support
   file_io.cc
+  json_checks.cc
   npy.cc
   safetensors.cc
   tensor_bytes.cc)

@@ -6,6 +6,10 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstring>
+#include <memory>
+#include <utility>
+#include <vector>
 #include <cerrno>
 #include <cstdio>
 #include <string>
@@ -24,13 +28,48 @@ std::string ErrnoText(int error) {
   return std::error_code(error, std::generic_category()).message();
 }
 
-}  // namespace
 
-Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
+// Temporary files being written, for RemoveTemporaryFiles (a signal handler): fixed slots,
+// since a handler may neither allocate nor lock. A slot is free (0), being filled (1) or
+// holds a path (2).
+constexpr int kTemporarySlots = 64;
+constexpr size_t kTemporaryPathBytes = 4096;
+std::atomic<int> g_slot_state[kTemporarySlots];
+char g_slot_path[kTemporarySlots][kTemporaryPathBytes];
+
+class TemporaryRegistration {
+ public:
+  explicit TemporaryRegistration(const std::string& path) {
+    if (path.size() >= kTemporaryPathBytes) return;
+    for (int i = 0; i < kTemporarySlots; ++i) {
+      int expected = 0;
+      if (g_slot_state[i].compare_exchange_strong(expected, 1)) {
+        std::memcpy(g_slot_path[i], path.c_str(), path.size() + 1);
+        g_slot_state[i].store(2);
+        slot_ = i;
+        return;
+      }
+    }
+  }
+  ~TemporaryRegistration() {
+    if (slot_ >= 0) g_slot_state[slot_].store(0);
+  }
+  TemporaryRegistration(const TemporaryRegistration&) = delete;
+  TemporaryRegistration& operator=(const TemporaryRegistration&) = delete;
+
+ private:
+  int slot_ = -1;
+};
+
+const char* FileKind(mode_t mode);
+
+std::string TemporaryPathFor(const std::string& path) {
   static std::atomic<uint64_t> counter{0};
-  const std::string temp_path =
-      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+}
 
+// Writes `bytes` to the new file `temp_path` (beside `path`) and syncs it; on error nothing is left.
+Status WriteTemporary(const std::string& path, const std::string& temp_path, std::string_view bytes) {
   const int fd = ::open(temp_path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
   if (fd < 0) {
     return FileError(path, "cannot create temporary file " + temp_path + ": " + ErrnoText(errno));
@@ -55,41 +94,116 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
   if (::close(fd) != 0 && status.ok()) {
     status = FileError(path, "closing " + temp_path + " failed: " + ErrnoText(errno));
   }
-  if (status.ok() && std::rename(temp_path.c_str(), path.c_str()) != 0) {
-    status = FileError(path, "renaming " + temp_path + " into place failed: " + ErrnoText(errno));
-  }
   if (!status.ok()) ::unlink(temp_path.c_str());
   return status;
 }
 
-Expected<std::string> ReadFileToString(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return FileError(path, "cannot open for reading: " + ErrnoText(errno));
-  std::string bytes;
-  struct stat info;
-  if (::fstat(fd, &info) == 0) {
-    if (S_ISDIR(info.st_mode)) {
-      ::close(fd);
-      return FileError(path, "is a directory, expected a file");
-    }
-    if (S_ISREG(info.st_mode)) bytes.reserve(static_cast<size_t>(info.st_size));
-  }
+}  // namespace
 
-  char buffer[1 << 16];
-  while (true) {
-    const ssize_t n = ::read(fd, buffer, sizeof(buffer));
+void RemoveTemporaryFiles() {
+  for (int i = 0; i < kTemporarySlots; ++i) {
+    if (g_slot_state[i].load() == 2) ::unlink(g_slot_path[i]);
+  }
+}
+
+Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
+  return WriteFilesAtomically({{path, bytes}});
+}
+
+Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::string_view>>& files) {
+  // Every file is written and synced before any is renamed: a failure (or an interruption)
+  // while writing leaves each destination as it was.
+  std::vector<std::string> temporaries;
+  std::vector<std::unique_ptr<TemporaryRegistration>> registrations;
+  auto remove_all = [&] {
+    for (const std::string& t : temporaries) ::unlink(t.c_str());
+  };
+  for (const auto& [path, bytes] : files) {
+    // Registered before the file exists, so that an interruption during the write removes it.
+    temporaries.push_back(TemporaryPathFor(path));
+    registrations.push_back(std::make_unique<TemporaryRegistration>(temporaries.back()));
+    if (Status s = WriteTemporary(path, temporaries.back(), bytes); !s.ok()) {
+      remove_all();
+      return s;
+    }
+  }
+  // A destination that cannot be replaced (a directory, say) fails every rename before the first.
+  for (const auto& file : files) {
+    struct stat info;
+    if (::stat(file.first.c_str(), &info) == 0 && !S_ISREG(info.st_mode)) {
+      remove_all();
+      return FileError(file.first, std::string("cannot be replaced: it is ") + FileKind(info.st_mode));
+    }
+  }
+  for (size_t i = 0; i < files.size(); ++i) {
+    if (std::rename(temporaries[i].c_str(), files[i].first.c_str()) != 0) {
+      const Status error = FileError(files[i].first, "renaming " + temporaries[i] + " into place failed: " + ErrnoText(errno));
+      for (size_t j = i; j < temporaries.size(); ++j) ::unlink(temporaries[j].c_str());
+      return error;
+    }
+  }
+  return Status::Ok();
+}
+
+namespace {
+
+const char* FileKind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+}  // namespace
+
+Expected<std::string> ReadFileToString(const std::string& path) {
+  // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer forever. Only
+  // regular files are read, and only up to their size: /dev/zero or a pipe never ends.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) return FileError(path, "cannot open for reading: " + ErrnoText(errno));
+  struct stat info;
+  if (::fstat(fd, &info) != 0) {
+    const int error = errno;
+    ::close(fd);
+    return FileError(path, "cannot stat: " + ErrnoText(error));
+  }
+  if (!S_ISREG(info.st_mode)) {
+    ::close(fd);
+    return FileError(path, std::string("expected a regular file, found ") + FileKind(info.st_mode));
+  }
+  const uint64_t size = static_cast<uint64_t>(info.st_size);
+  if (size > kMaxFileBytes) {
+    ::close(fd);
+    return FileError(path, "file is " + std::to_string(size) + " bytes, more than the limit of " +
+                               std::to_string(kMaxFileBytes) + " (" + std::to_string(kMaxFileBytes >> 30) + " GiB)");
+  }
+  std::string bytes(static_cast<size_t>(size), '\0');
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::read(fd, bytes.data() + done, bytes.size() - done);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) {
       const int error = errno;
       ::close(fd);
-      return FileError(path, "read failed after " + std::to_string(bytes.size()) +
-                                 " bytes: " + ErrnoText(error));
+      return FileError(path, "read failed after " + std::to_string(done) + " bytes: " + ErrnoText(error));
     }
-    if (n == 0) break;
-    bytes.append(buffer, static_cast<size_t>(n));
+    if (n == 0) break;  // the file shrank while being read: keep what is there
+    done += static_cast<size_t>(n);
   }
   ::close(fd);
+  bytes.resize(done);
   return bytes;
+}
+
+Status CheckRegularFile(const std::string& path) {
+  struct stat info;
+  if (::stat(path.c_str(), &info) != 0) return FileError(path, "cannot open for reading: " + ErrnoText(errno));
+  if (!S_ISREG(info.st_mode)) {
+    return FileError(path, std::string("expected a regular file, found ") + FileKind(info.st_mode));
+  }
+  return Status::Ok();
 }
 
 }  // namespace taxel

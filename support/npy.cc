@@ -102,12 +102,15 @@ class NpyHeaderParser {
       if (!Consume(':')) return Fail("':' after key '" + key + "'");
       SkipSpace();
       if (key == "descr") {
+        if (seen_descr) return Status::Error("header has the key 'descr' twice");
         TAXEL_RETURN_IF_ERROR(ParseString(&header.descr));
         seen_descr = true;
       } else if (key == "fortran_order") {
+        if (seen_fortran) return Status::Error("header has the key 'fortran_order' twice");
         TAXEL_RETURN_IF_ERROR(ParseBool(&header.fortran_order));
         seen_fortran = true;
       } else if (key == "shape") {
+        if (seen_shape) return Status::Error("header has the key 'shape' twice");
         TAXEL_RETURN_IF_ERROR(ParseShape(&header.shape));
         seen_shape = true;
       } else {
@@ -200,6 +203,9 @@ class NpyHeaderParser {
     if (!Consume('(')) return Fail("'(' starting the shape tuple");
     SkipSpace();
     while (!Consume(')')) {
+      if (out->size() == kMaxTensorRank) {
+        return Status::Error("header has a shape of more than " + std::to_string(kMaxTensorRank) + " dimensions");
+      }
       int64_t dim = 0;
       TAXEL_RETURN_IF_ERROR(ParseDimension(&dim));
       out->push_back(dim);

@@ -1,6 +1,7 @@
 // .safetensors reading and writing (SafetensorsFile, WriteSafetensors in support/tensor_io.h).
 #include "support/tensor_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -11,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "support/json_checks.h"
 #include "support/tensor_bytes.h"
 
 namespace taxel {
@@ -54,6 +56,7 @@ float DecodeF16(const char* p) {
 }
 
 constexpr uint64_t kMaxSafetensorsHeaderBytes = uint64_t{100} << 20;
+constexpr int kMaxSafetensorsHeaderDepth = 3;  // header object, entry object, shape array
 constexpr const char* kMetadataKey = "__metadata__";
 
 struct SafetensorsDtype {
@@ -88,7 +91,7 @@ struct SafetensorsEntry {
 // on a type mismatch, and a hostile header must only ever produce a Status.
 Expected<uint64_t> JsonToUnsigned(const nlohmann::json& value, const std::string& what) {
   if (!value.is_number_unsigned()) {
-    return Status::Error(what + " must be a non-negative integer, found " + value.dump());
+    return Status::Error(what + " must be a non-negative integer, found " + DescribeJsonValue(value));
   }
   return value.get<uint64_t>();
 }
@@ -164,10 +167,12 @@ Expected<nlohmann::json> ParseSafetensorsHeader(const std::string& bytes, uint64
                          " is larger than the " + std::to_string(bytes.size() - 8) +
                          " bytes after the length field");
   }
-  const char* header_begin = bytes.data() + 8;
-  nlohmann::json header = nlohmann::json::parse(header_begin, header_begin + header_length, nullptr,
-                                                /*allow_exceptions=*/false);
-  if (header.is_discarded()) return Status::Error("header is not valid JSON");
+  // The header is one object of entries ({"dtype", "shape": [...], "data_offsets": [...]}) and
+  // the string-valued __metadata__: three levels of nesting.
+  Expected<nlohmann::json> parsed =
+      ParseUntrustedJson(std::string_view(bytes.data() + 8, header_length), kMaxSafetensorsHeaderDepth);
+  if (!parsed.ok()) return parsed.status().WithContext("header");
+  nlohmann::json header = std::move(parsed).value();
   if (!header.is_object()) return Status::Error("header is not a JSON object");
   *data_offset = 8 + header_length;
   return header;
@@ -311,10 +316,16 @@ Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
   const uint64_t data_size = bytes.size() - file.data_offset_;
   for (auto it = header->begin(); it != header->end(); ++it) {
     if (it.key() == kMetadataKey) {
-      if (it.value().is_object()) {
-        for (auto m = it.value().begin(); m != it.value().end(); ++m) {
-          if (m.value().is_string()) file.metadata_[m.key()] = m.value().get<std::string>();
+      if (!it.value().is_object()) {
+        return FileError(name_for_errors, "'__metadata__' must be an object of strings, found " +
+                                              DescribeJsonValue(it.value()));
+      }
+      for (auto m = it.value().begin(); m != it.value().end(); ++m) {
+        if (!m.value().is_string()) {
+          return FileError(name_for_errors, "'__metadata__' value of '" + m.key() + "' must be a string, found " +
+                                                DescribeJsonValue(m.value()));
         }
+        file.metadata_[m.key()] = m.value().get<std::string>();
       }
       continue;
     }
@@ -327,6 +338,29 @@ Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
     entry.shape = std::move(parsed->shape);
     entry.begin = parsed->begin;
     entry.end = parsed->end;
+  }
+  // The format's layout: the entries' byte ranges tile the data section exactly, from 0 to its
+  // end, without gaps, overlaps or trailing bytes.
+  std::vector<std::pair<std::pair<uint64_t, uint64_t>, std::string>> ranges;
+  for (const auto& [name, entry] : file.entries_) ranges.push_back({{entry.begin, entry.end}, name});
+  std::sort(ranges.begin(), ranges.end());
+  uint64_t covered = 0;
+  for (size_t i = 0; i < ranges.size(); ++i) {
+    const auto& [range, name] = ranges[i];
+    if (range.first != covered) {
+      return FileError(name_for_errors,
+                       "tensor '" + name + "': data_offsets [" + std::to_string(range.first) + ", " +
+                           std::to_string(range.second) + "] " +
+                           (range.first < covered ? "overlap the previous tensor '" + ranges[i - 1].second + "'"
+                                                  : "leave a gap after byte " + std::to_string(covered)) +
+                           "; the format needs the tensors to tile the data section");
+    }
+    covered = range.second;
+  }
+  if (covered != data_size) {
+    return FileError(name_for_errors, "the data section has " + std::to_string(data_size) + " bytes, the tensors use " +
+                                          std::to_string(covered) + " (" + std::to_string(data_size - covered) +
+                                          " trailing bytes)");
   }
   file.path_ = name_for_errors;
   file.bytes_ = std::move(bytes);
@@ -372,6 +406,10 @@ Expected<FloatTensor> SafetensorsFile::Get(const std::string& name) const {
   tensor.data =
       DecodeElements(bytes_.data() + data_offset_ + entry.begin, count, dtype->size, dtype->decode);
   return tensor;
+}
+
+Expected<std::string> SerializeSafetensors(const std::map<std::string, FloatTensor>& tensors) {
+  return EncodeSafetensors(tensors, {});
 }
 
 Status WriteSafetensors(const std::string& path,

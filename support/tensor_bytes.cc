@@ -1,5 +1,7 @@
 #include "support/tensor_bytes.h"
 
+#include <algorithm>
+
 #include <limits>
 
 namespace taxel {
@@ -35,23 +37,29 @@ std::string ShapeAsProduct(const std::vector<int64_t>& shape) {
 }
 
 Expected<int64_t> CheckedElementCount(const std::vector<int64_t>& shape) {
+  if (shape.size() > kMaxTensorRank) {
+    return Status::Error("shape has " + std::to_string(shape.size()) + " dimensions, more than the limit of " +
+                         std::to_string(kMaxTensorRank));
+  }
   for (int64_t dim : shape) {
     if (dim < 0) {
       return Status::Error("shape " + ShapeToString(shape) + " has a negative dimension");
     }
   }
+  // The extent counts a zero dimension as one: [0, 10^15] holds no element, but whoever reads it
+  // would still loop over 10^15 "samples". Both the extent and the count are bounded.
+  int64_t extent = 1;
+  const bool empty = std::find(shape.begin(), shape.end(), int64_t{0}) != shape.end();
   for (int64_t dim : shape) {
-    if (dim == 0) return int64_t{0};
-  }
-  int64_t count = 1;
-  for (int64_t dim : shape) {
-    if (dim > kMaxTensorElements / count) {
+    const int64_t factor = std::max<int64_t>(dim, 1);
+    if (factor > kMaxTensorElements / extent) {
       return Status::Error("shape " + ShapeToString(shape) + " has more than " +
-                           std::to_string(kMaxTensorElements) + " elements (the limit)");
+                           std::to_string(kMaxTensorElements) + " elements (the limit)" +
+                           (empty ? ", counting each zero dimension as 1" : ""));
     }
-    count *= dim;
+    extent *= factor;
   }
-  return count;
+  return empty ? int64_t{0} : extent;
 }
 
 Status ValidateTensorForWriting(const FloatTensor& tensor) {

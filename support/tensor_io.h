@@ -7,6 +7,7 @@
 #include <map>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "support/status.h"
@@ -26,11 +27,24 @@ std::string ShapeToString(const std::vector<int64_t>& shape);
 
 // Rejects anything above this many elements (absurd sizes in headers must not allocate).
 inline constexpr int64_t kMaxTensorElements = int64_t{1} << 31;
+inline constexpr size_t kMaxTensorRank = 32;
+// Every file taxel reads whole (models, weights, plans, samples, states): 8 GiB.
+inline constexpr uint64_t kMaxFileBytes = uint64_t{8} << 30;  // numpy's own limit up to 1.x
 
 // Writes bytes to `path` through a temporary file in the same directory and a rename, so a
 // reader never sees a half-written file and a failure leaves any previous file untouched.
 Status WriteFileAtomically(const std::string& path, std::string_view bytes);
+// Several files that belong together (a model file and its weights): all are written to
+// temporary files first, then renamed in order, so a failure while writing changes none.
+Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::string_view>>& files);
+// Removes the temporary files of writes in progress; async-signal-safe, for a handler of
+// SIGINT or SIGTERM, so that an interrupted command leaves no <file>.tmp.<pid>.<n> behind.
+void RemoveTemporaryFiles();
+// Reads a whole regular file of at most kMaxFileBytes; anything else (a directory, a FIFO, a
+// device such as /dev/zero) is refused without blocking.
 Expected<std::string> ReadFileToString(const std::string& path);
+// Whether `path` is a regular file (what ReadFileToString would accept), without opening it.
+Status CheckRegularFile(const std::string& path);
 
 // .npy: versions 1.0/2.0/3.0, C order, little-endian; dtypes <f4, <f8, |u1, |b1, <i4, <i8 are
 // converted to float32 (EvTouch samples are float32 0/1).
@@ -66,6 +80,8 @@ class SafetensorsFile {
 };
 
 Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors);
+// The bytes WriteSafetensors would write.
+Expected<std::string> SerializeSafetensors(const std::map<std::string, FloatTensor>& tensors);
 // Same, with a "__metadata__" object of strings in the header (keys and values must be UTF-8).
 Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors,
                         const std::map<std::string, std::string>& metadata);

@@ -40,6 +40,7 @@ class Network {
   std::vector<Parameter*> buffers();
   uint32_t outputs() const { return outputs_; }
   const std::vector<int64_t>& sample_shape() const { return sample_shape_; }
+  bool binary_input() const { return binary_input_; }  // the model takes 0/1 spikes
 
   // Copies every trained tensor and running statistic into `model`, which must be the model the
   // network was built from (or an architecture-identical one).

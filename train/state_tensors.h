@@ -68,7 +68,8 @@ inline Expected<uint32_t> RestoreOptimizerState(const SafetensorsFile& file, con
   }
   std::vector<float> progress(2);
   TAXEL_RETURN_IF_ERROR(RestoreVector(file, "progress", progress));
-  auto epochs = CountFromFloat(file, "the epoch count (progress[0])", progress[0], 1u << 24);
+  // At most what `taxel train --epochs` allows: the history read next has a row per epoch.
+  auto epochs = CountFromFloat(file, "the epoch count (progress[0])", progress[0], 100000);
   if (!epochs.ok()) return epochs.status();
   auto steps = CountFromFloat(file, "the optimizer step count (progress[1])", progress[1], 1u << 24);
   if (!steps.ok()) return steps.status();

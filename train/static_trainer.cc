@@ -87,6 +87,16 @@ Status CheckLabeledFrames(const LabeledFrames& frames, const StaticNetwork& netw
                            " for output " + std::to_string(i % outputs) + ", expected 0 or 1");
     }
   }
+  for (size_t k = 0; k < frames.inputs.size(); ++k) {
+    const size_t values = frames.count * network.input_width(k);
+    for (size_t i = 0; i < values; ++i) {
+      if (!std::isfinite(frames.inputs[k][i])) {
+        return Status::Error(what + ": input " + std::to_string(k) + " of frame " +
+                             std::to_string(i / network.input_width(k)) + " has the value " +
+                             std::to_string(frames.inputs[k][i]) + ", expected a finite number");
+      }
+    }
+  }
   return Status::Ok();
 }
 
@@ -95,6 +105,9 @@ Expected<std::unique_ptr<StaticTrainer>> StaticTrainer::Create(const ir::Model& 
   if (options.batch_size == 0) return Status::Error("batch size must be at least 1, found 0");
   if (!(options.learning_rate > 0) || !std::isfinite(options.learning_rate)) {
     return Status::Error("learning rate must be a positive number, found " + std::to_string(options.learning_rate));
+  }
+  if (!(options.lr_step_factor >= 0 && options.lr_step_factor <= 1)) {
+    return Status::Error("learning-rate factor must be in [0, 1], found " + std::to_string(options.lr_step_factor));
   }
   StaticNetworkOptions network_options;
   network_options.threads = options.threads;

@@ -48,6 +48,17 @@ Status CheckLabeledSamples(const LabeledSamples& samples, const Network& network
                            std::to_string(network.outputs()) + " outputs)");
     }
   }
+  // What `taxel run` refuses must not train either: one NaN turns every weight into NaN.
+  size_t per_sample = 1;
+  for (int64_t d : samples.sample_shape) per_sample *= static_cast<size_t>(d);
+  for (size_t i = 0; i < samples.count * per_sample; ++i) {
+    const float x = samples.data[i];
+    if (network.binary_input() ? (x != 0.f && x != 1.f) : !std::isfinite(x)) {
+      return Status::Error(what + ": sample " + std::to_string(i / per_sample) + " has the value " + std::to_string(x) +
+                           " at element " + std::to_string(i % per_sample) + ", expected " +
+                           (network.binary_input() ? "0 or 1 (the model takes binary spikes)" : "a finite number"));
+    }
+  }
   return Status::Ok();
 }
 
@@ -65,6 +76,9 @@ Expected<std::unique_ptr<Trainer>> Trainer::Create(const ir::Model& model, const
   if (options.batch_size == 0) return Status::Error("batch size must be at least 1, found 0");
   if (!(options.learning_rate > 0) || !std::isfinite(options.learning_rate)) {
     return Status::Error("learning rate must be a positive number, found " + std::to_string(options.learning_rate));
+  }
+  if (!(options.lr_step_factor >= 0 && options.lr_step_factor <= 1)) {
+    return Status::Error("learning-rate factor must be in [0, 1], found " + std::to_string(options.lr_step_factor));
   }
   auto network = Network::Build(model, options.network);
   if (!network.ok()) return network.status();

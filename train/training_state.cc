@@ -42,7 +42,9 @@ Status Trainer::LoadState(const std::string& path) {
     TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "history", rows));
     for (uint32_t e = 0; e < epochs_done_; ++e) {
       const float* r = rows.data() + size_t{e} * kHistoryColumns;
-      history_.push_back(EpochMetrics{static_cast<uint32_t>(r[0]), r[1], r[2], r[3], r[4], r[5], r[6]});
+      auto epoch = CountFromFloat(*file, "history epoch " + std::to_string(e + 1), r[0], epochs_done_);
+      if (!epoch.ok()) return epoch.status();
+      history_.push_back(EpochMetrics{*epoch, r[1], r[2], r[3], r[4], r[5], r[6]});
     }
   }
   return Status::Ok();

@@ -14,8 +14,9 @@ struct Outcome {
   std::string output;  // stdout and stderr
 };
 
-inline Outcome Taxel(const std::string& args) {
-  const std::string cmd = std::string(TAXEL_BINARY_DIR) + "/cli/taxel " + args + " 2>&1";
+// `prefix` goes before the binary in the shell command (e.g. "ulimit -v N; exec timeout 10 ").
+inline Outcome Taxel(const std::string& args, const std::string& prefix = "") {
+  const std::string cmd = prefix + std::string(TAXEL_BINARY_DIR) + "/cli/taxel " + args + " 2>&1";
   Outcome out;
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return out;

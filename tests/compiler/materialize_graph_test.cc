@@ -187,6 +187,32 @@ TEST(Mst, Deterministic) {
 // ---------------------------------------------------------------------------------------------
 // The pass on the IR.
 
+// Bounds on the rule builders, which compare every pair of taxels.
+TEST(GraphRules, SizesThatWouldExhaustTimeOrMemoryAreRefused) {
+  std::vector<double> xs(16385);
+  std::iota(xs.begin(), xs.end(), 0.0);
+  const ir::Sensor large = OnALine(xs);
+  auto knn = compiler::BuildKnnEdges(large, 3);
+  ASSERT_FALSE(knn.ok());
+  EXPECT_EQ(knn.status().message(),
+            "knn: expected at most 16384 taxels for a graph built by rule (the builder compares every pair), found "
+            "16385; give the sensor an edge list instead");
+  auto mst = compiler::BuildMstEdges(large, 0, 0.0);
+  ASSERT_FALSE(mst.ok());
+  EXPECT_NE(mst.status().message().find("mst: expected at most 16384 taxels"), std::string::npos);
+  // A radius that joins (nearly) every pair: 3000 taxels give 4.5 million pairs, past the limit
+  // of 2^22 (a radius of 1e9 on 20,000 taxels once exhausted 4 GB).
+  std::vector<double> some(3000);
+  std::iota(some.begin(), some.end(), 0.0);
+  auto dense = compiler::BuildMstEdges(OnALine(some), 0, 1e9);
+  ASSERT_FALSE(dense.ok());
+  EXPECT_EQ(dense.status().message(),
+            "mst: radius 1000000000.000000 joins more than 4194304 pairs of taxels (the limit); expected a radius of "
+            "about the taxel spacing");
+  // Just inside both limits still builds.
+  EXPECT_TRUE(compiler::BuildMstEdges(OnALine(some), 0, 1.5).ok());
+}
+
 TEST(MaterializeGraphPass, ReplacesAKnnRuleByItsEdgeList) {
   ir::Sensor sensor = OnALine(kLine);
   sensor.graph = ir::KnnRule{2};

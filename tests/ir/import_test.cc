@@ -163,7 +163,15 @@ INSTANTIATE_TEST_SUITE_P(
                    {"layer 0 'conv': field 'bias': external tensor 'conv.bias' names no file and the "
                     "model has no weights_file"}},
         ImportCase{"external_without_key", {{kConvBias, "bias { external { file: \"w.safetensors\" } }"}},
-                   {"layer 0 'conv': field 'bias': external tensor in 'w.safetensors' has an empty key"}}),
+                   {"layer 0 'conv': field 'bias': external tensor in 'w.safetensors' has an empty key"}},
+        // Open proto3 enums take any number; each must name one of the enum's values.
+        ImportCase{"unknown_input_kind", {{"kind: BINARY_SPIKES", "kind: 3"}},
+                   {"field 'input.kind': expected one of KIND_UNSPECIFIED, BINARY_SPIKES, REAL_VALUES, found "
+                    "enum value 3"}},
+        ImportCase{"unknown_normalization", {{"normalization: SYMMETRIC", "normalization: 7"}},
+                   {"field 'layers[0].tag_conv.normalization': expected one of", "found enum value 7"}},
+        ImportCase{"unknown_lif_reset", {{"reset: TO_ZERO", "reset: 9"}},
+                   {"field 'layers[1].lif.reset': expected one of", "TO_ZERO", "found enum value 9"}}),
     [](const auto& info) { return info.param.name; });
 
 TEST(ImportModel, ReadsEveryField) {

@@ -421,7 +421,7 @@ INSTANTIATE_TEST_SUITE_P(
                    {{kInputX, kInputX + "input { name: \"y\" taxels: 4 channels: 3 kind: REAL_VALUES }\n"}},
                    {"fields 'input' and 'inputs': expected one of them, found both"}},
         StaticCase{"unknown_execution", {{"execution: STATIC", "execution: 7"}},
-                   {"field 'execution': expected SPIKING or STATIC, found enum value 7"}}),
+                   {"field 'execution': expected one of EXECUTION_UNSPECIFIED, SPIKING, STATIC, found enum value 7"}}),
     [](const auto& info) { return info.param.name; });
 
 // ---------------------------------------------------------------------------------------------

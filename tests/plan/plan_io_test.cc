@@ -8,6 +8,7 @@
 #include <stdlib.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -492,6 +493,28 @@ std::vector<CheckCase> CheckCases() {
        {"step 9 'vote' (voting): empty voting groups"}},
       {"voting_groups_not_covering_rates", [](Plan& p) { OpAt<VotingOp>(p, 9) = VotingOp{1, 2}; },
        {"step 9 'vote' (voting), input width: expected 2 values, found 4"}},
+      // A hop-order conv carrying event columns would be read by the fan-out count past its end.
+      {"event_columns_on_a_hop_order", [](Plan& p) { OpAt<GraphConvOp>(p, 1).event_columns = {1.f, 2.f}; },
+       {conv1 + ": expected no event columns for the hops-on-inputs order, found 2 values"}},
+      {"lif_nan_threshold", [](Plan& p) { OpAt<LifOp>(p, 3).threshold = std::nanf(""); },
+       {"step 3 'spike1' (lif): expected a decay in [0, 1] and a finite threshold > 0, found decay 0.250000, threshold nan"}},
+      {"lif_infinite_threshold", [](Plan& p) { OpAt<LifOp>(p, 3).threshold = INFINITY; },
+       {"step 3 'spike1' (lif): expected a decay in [0, 1] and a finite threshold > 0", "threshold inf"}},
+      {"lif_negative_threshold", [](Plan& p) { OpAt<LifOp>(p, 3).threshold = -1.f; },
+       {"step 3 'spike1' (lif): expected a decay in [0, 1]", "threshold -1.000000"}},
+      {"lif_decay_above_one", [](Plan& p) { OpAt<LifOp>(p, 5).decay = 1.5f; },
+       {"step 5 'spike2' (lif): expected a decay in [0, 1]", "found decay 1.500000"}},
+      {"lif_nan_decay", [](Plan& p) { OpAt<LifOp>(p, 5).decay = std::nanf(""); }, {"found decay nan"}},
+      {"nan_linear_weight", [](Plan& p) { OpAt<LinearOp>(p, 6).weight_by_input[5] = std::nanf(""); },
+       {"step 6 'fc' (linear), weight[5]: expected a finite number, found nan"}},
+      {"infinite_hop_weight", [](Plan& p) { OpAt<GraphConvOp>(p, 1).hop_weights[0] = -INFINITY; },
+       {conv1 + ", hop weights[0]: expected a finite number, found -inf"}},
+      {"nan_graph_value", [](Plan& p) { OpAt<GraphConvOp>(p, 1).value[2] = std::nanf(""); },
+       {conv1 + ", value[2]: expected a finite number, found nan"}},
+      {"nan_event_column", [](Plan& p) { OpAt<GraphConvOp>(p, 4).event_columns[7] = std::nanf(""); },
+       {"step 4 'conv2' (pool+graph_conv), event columns[7]: expected a finite number"}},
+      {"infinite_affine_shift", [](Plan& p) { OpAt<ChannelAffineOp>(p, 2).shift[1] = INFINITY; },
+       {"step 2 'bn1' (batch_norm), shift[1]: expected a finite number, found inf"}},
   };
 }
 
@@ -508,6 +531,20 @@ TEST_P(CheckPlanRejects, NamesStepAndValues) {
 
 INSTANTIATE_TEST_SUITE_P(Rules, CheckPlanRejects, ::testing::ValuesIn(CheckCases()),
                          [](const auto& info) { return info.param.name; });
+
+// Each step within its own bounds, all of them together beyond what a stream may allocate: a
+// 167 KB plan once asked NewStream for 786 GB.
+TEST(CheckPlan, WholeStreamStateIsBounded) {
+  Plan plan;
+  plan.model_name = "huge";
+  plan.inputs = {InputSpec{"events", 1u << 23, 2, 1u << 20, true}};
+  const uint32_t width = 1u << 24;
+  plan.steps = {Step{"pool", TemporalMaxPoolOp{1024, 1}, width, width, true, (1u << 20) - 1023}};
+  plan.steps[0].operands = {0};
+  plan.output = 1;
+  ExpectMessageHas(CheckPlan(plan, kName).message(),
+                   {"step 0 'pool' (temporal_max_pool): the plan's streaming state passes 1024 MiB (the limit)"});
+}
 
 TEST(CheckPlan, ReadoutWithoutVotingIsComplete) {
   Plan plan = SmallPlan();
@@ -655,6 +692,12 @@ std::vector<CheckCase> StaticCheckCases() {
        {"step 1 'relu' (lif): expected a static-plan op, found a spiking one"}},
       {"time_bins_in_static_input", [](Plan& p) { p.inputs[0].time_bins = 4; },
        {"input 0 'x': expected 1..", "no time bins", "4 bins"}},
+      {"nan_fc_bias", [](Plan& p) { std::get<FullyConnectedOp>(p.steps[4].op).bias[0] = std::nanf(""); },
+       {"step 4 'fc' (fully_connected), bias[0]: expected a finite number, found nan"}},
+      {"infinite_theta", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).weight[3] = INFINITY; },
+       {"step 0 'conv' (static_graph_conv), weight[3]: expected a finite number, found inf"}},
+      {"nan_operator_value", [](Plan& p) { std::get<StaticGraphConvOp>(p.steps[0].op).left.value[0] = std::nanf(""); },
+       {"left factor, value[0]: expected a finite number, found nan"}},
   };
 }
 

@@ -2,6 +2,7 @@
 #include "support/tensor_io.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <stdlib.h>
 
 #include <algorithm>
@@ -159,11 +160,41 @@ TEST_F(FileIoTest, WriteIntoMissingDirectoryFailsWithoutCreatingTheFile) {
 }
 
 TEST_F(FileIoTest, FailedRenameRemovesTheTemporaryFile) {
-  // Renaming a file over a directory fails after the temporary file has been written.
+  // A directory where the file goes is found after the temporary file has been written.
   fs::create_directory(PathFor("target"));
-  ExpectError(WriteFileAtomically(PathFor("target"), "data"), {PathFor("target"), "renaming"});
+  ExpectError(WriteFileAtomically(PathFor("target"), "data"), {PathFor("target"), "cannot be replaced: it is a directory"});
   EXPECT_EQ(DirectoryEntries(), std::vector<std::string>{"target"});
   EXPECT_TRUE(fs::is_directory(PathFor("target")));
+}
+
+// Only regular files are read: a device never ends and a FIFO would block the open forever.
+TEST_F(TempDirTest, SpecialFilesAreRefusedWithoutBlocking) {
+  ExpectError(ReadFileToString("/dev/zero"), {"/dev/zero: expected a regular file, found a character device"});
+  ExpectError(ReadNpy("/dev/zero"), {"/dev/zero: expected a regular file, found a character device"});
+  ExpectError(SafetensorsFile::Open("/dev/null"), {"/dev/null: expected a regular file, found a character device"});
+  const std::string fifo = PathFor("pipe");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  ExpectError(ReadFileToString(fifo), {fifo + ": expected a regular file, found a FIFO (named pipe)"});
+  ExpectError(CheckRegularFile(fifo), {"a FIFO (named pipe)"});
+  ExpectError(ReadFileToString(dir_.string()), {"expected a regular file, found a directory"});
+  EXPECT_TRUE(CheckRegularFile(__FILE__).ok());
+}
+
+// A model and its weights are written together: when one cannot be written, neither replaces
+// the older pair.
+TEST_F(TempDirTest, WriteFilesAtomicallyChangesNoneOnFailure) {
+  const std::string model = PathFor("m.pbtxt"), weights = PathFor("m.safetensors");
+  ASSERT_TRUE(WriteFileAtomically(model, "old model").ok());
+  ASSERT_TRUE(WriteFileAtomically(weights, "old weights").ok());
+  const std::string missing = PathFor("no/such/dir/m.pbtxt");
+  EXPECT_FALSE(WriteFilesAtomically({{weights, "new weights"}, {missing, "new model"}}).ok());
+  EXPECT_EQ(*ReadFileToString(weights), "old weights");
+  EXPECT_EQ(DirectoryEntries(), (std::vector<std::string>{"m.pbtxt", "m.safetensors"}));  // no temporary left
+  ASSERT_TRUE(WriteFilesAtomically({{weights, "new weights"}, {model, "new model"}}).ok());
+  EXPECT_EQ(*ReadFileToString(weights), "new weights");
+  EXPECT_EQ(*ReadFileToString(model), "new model");
+  RemoveTemporaryFiles();  // nothing in flight: removes nothing
+  EXPECT_EQ(DirectoryEntries(), (std::vector<std::string>{"m.pbtxt", "m.safetensors"}));
 }
 
 TEST_F(FileIoTest, ReadMissingFileFails) {
@@ -343,6 +374,34 @@ TEST(NpyRejectTest, AbsurdShapeIsRejectedBeforeAllocating) {
               {"overflow.npy", "more than 2147483648 elements"});
   ExpectError(ParseNpy(Npy(1, NpyHeader("<f4", "(99999999999999999999999,)"), ""), "digits.npy"),
               {"digits.npy", "does not fit in 64 bits"});
+}
+
+TEST(NpyRejectTest, ZeroDimensionDoesNotHideAHugeExtent) {
+  // No element, but 2^40 "samples" to loop over.
+  ExpectError(ParseNpy(Npy(1, NpyHeader("<f4", "(1099511627776, 0)"), ""), "zero.npy"),
+              {"zero.npy", "shape [1099511627776, 0] has more than 2147483648 elements (the limit), counting each zero "
+                           "dimension as 1"});
+  Expected<FloatTensor> empty = ParseNpy(Npy(1, NpyHeader("<f4", "(3, 0)"), ""), "small.npy");
+  ASSERT_TRUE(empty.ok()) << empty.status().message();
+  EXPECT_EQ(empty->shape, (std::vector<int64_t>{3, 0}));
+}
+
+TEST(NpyRejectTest, KeyGivenTwice) {
+  ExpectError(ParseNpy(Npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (2,), 'shape': (1,), }\n",
+                           FloatBytes({1, 2})),
+                       "twice.npy"),
+              {"twice.npy", "header has the key 'shape' twice"});
+  ExpectError(ParseNpy(Npy(1, "{'descr': '<f4', 'descr': '<f4', 'fortran_order': False, 'shape': (2,), }\n",
+                           FloatBytes({1, 2})),
+                       "descr.npy"),
+              {"descr.npy", "header has the key 'descr' twice"});
+}
+
+TEST(NpyRejectTest, TooManyDimensions) {
+  std::string shape = "(";
+  for (int i = 0; i < 33; ++i) shape += "1, ";
+  ExpectError(ParseNpy(Npy(1, NpyHeader("<f4", shape + ")"), FloatBytes({1})), "rank.npy"),
+              {"rank.npy", "header has a shape of more than 32 dimensions"});
 }
 
 TEST(NpyRejectTest, MalformedHeader) {
@@ -589,6 +648,65 @@ TEST(SafetensorsRejectTest, MalformedEntries) {
     ExpectError(SafetensorsFile::Parse(Safetensors(c.header, std::string(8, '\0')), "bad.st"),
                 {"bad.st: tensor 't'", c.expected});
   }
+}
+
+// A header whose shape is an array nested 100,000 deep (200 KB) once overflowed the stack when
+// the error path printed it.
+TEST(SafetensorsRejectTest, DeeplyNestedJsonIsRefusedWithoutRecursion) {
+  const std::string nested = std::string(100000, '[') + std::string(100000, ']');
+  ExpectError(SafetensorsFile::Parse(
+                  Safetensors(R"({"t":{"dtype":"F32","shape":)" + nested + R"(,"data_offsets":[0,4]}})",
+                              std::string(4, '\0')),
+                  "deep.st"),
+              {"deep.st: header: JSON nested deeper than 3 levels at byte 29"});
+  ExpectError(SafetensorsFile::Parse(
+                  Safetensors(R"({"t":{"dtype":"F32","shape":[1],"data_offsets":[[0],4]}})", std::string(4, '\0')),
+                  "offsets.st"),
+              {"offsets.st", "nested deeper than 3 levels"});
+  // One level less is a type error that names the value by its size, never by printing it.
+  ExpectError(SafetensorsFile::Parse(
+                  Safetensors(R"({"t":{"dtype":"F32","shape":["12"],"data_offsets":[0,4]}})", std::string(4, '\0')),
+                  "typed.st"),
+              {"typed.st: tensor 't'", "shape dimension must be a non-negative integer, found the string \"12\""});
+}
+
+// The format forbids each of these: a key twice, data that the tensors do not tile exactly, and
+// bytes other than spaces around the JSON.
+TEST(SafetensorsRejectTest, StrictLayout) {
+  const std::string two = R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},)";
+  ExpectError(SafetensorsFile::Parse(Safetensors(two + R"("a":{"dtype":"F32","shape":[1],"data_offsets":[4,8]}})",
+                                                 std::string(8, '\0')),
+                                     "dup.st"),
+              {"dup.st: header: JSON has the key \"a\" twice in one object"});
+  ExpectError(SafetensorsFile::Parse(
+                  Safetensors(R"({"t":{"dtype":"F32","dtype":"F64","shape":[1],"data_offsets":[0,4]}})",
+                              std::string(4, '\0')),
+                  "dupfield.st"),
+              {"dupfield.st", "the key \"dtype\" twice"});
+  ExpectError(SafetensorsFile::Parse(Safetensors(two + R"("b":{"dtype":"F32","shape":[1],"data_offsets":[2,6]}})",
+                                                 std::string(8, '\0')),
+                                     "overlap.st"),
+              {"overlap.st: tensor 'b': data_offsets [2, 6] overlap the previous tensor 'a'"});
+  ExpectError(SafetensorsFile::Parse(Safetensors(two + R"("b":{"dtype":"F32","shape":[1],"data_offsets":[8,12]}})",
+                                                 std::string(12, '\0')),
+                                     "gap.st"),
+              {"gap.st: tensor 'b': data_offsets [8, 12] leave a gap after byte 4"});
+  ExpectError(SafetensorsFile::Parse(Safetensors(R"({"t":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})",
+                                                 std::string(6, '\0')),
+                                     "trailing.st"),
+              {"trailing.st: the data section has 6 bytes, the tensors use 4 (2 trailing bytes)"});
+  ExpectError(SafetensorsFile::Parse(Safetensors(R"({"t":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})" +
+                                                     std::string(3, '\0'),
+                                                 std::string(4, '\0')),
+                                     "nul.st"),
+              {"nul.st: header: JSON has a NUL byte at byte 54"});
+  ExpectError(SafetensorsFile::Parse(Safetensors(R"({"__metadata__":{"k":5}})", ""), "meta.st"),
+              {"meta.st: '__metadata__' value of 'k' must be a string, found 5"});
+  // Space padding is the format's own.
+  Expected<SafetensorsFile> padded = SafetensorsFile::Parse(
+      Safetensors(R"({"t":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}}   )", FloatBytes({2.5f})), "pad.st");
+  ASSERT_TRUE(padded.ok()) << padded.status().message();
+  EXPECT_EQ(padded->Get("t")->data, std::vector<float>{2.5f});
 }
 
 TEST(SafetensorsRejectTest, GetUnknownTensorName) {

@@ -299,6 +299,14 @@ TEST(StaticTrainerRefuses, BadTargetsInputCountsLossesAndModels) {
   frames.targets[5] = NAN;
   EXPECT_FALSE(train::CheckLabeledFrames(frames.View(), trainer->network(), "training data").ok());
   frames.targets[5] = 1.f;
+  // A NaN feature would make every weight NaN; it is refused as `taxel run` refuses it.
+  train::LabeledFrames nan_input = frames.View();
+  const uint32_t width = trainer->network().input_width(1);
+  std::vector<float> poisoned(nan_input.inputs[1], nan_input.inputs[1] + size_t{4} * width);
+  poisoned[width] = NAN;  // the first value of frame 1
+  nan_input.inputs[1] = poisoned.data();
+  s = train::CheckLabeledFrames(nan_input, trainer->network(), "training data");
+  EXPECT_EQ(s.message(), "training data: input 1 of frame 1 has the value nan, expected a finite number");
   train::LabeledFrames one_input = frames.View();
   one_input.inputs.pop_back();
   s = train::CheckLabeledFrames(one_input, trainer->network(), "training data");

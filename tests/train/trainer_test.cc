@@ -4,6 +4,7 @@
 // Then every refusal: bad data, untrainable models, bad options, foreign state files.
 #include <cmath>
 #include <fstream>
+#include <map>
 
 #include "compiler/pipeline.h"
 #include "executor/executor.h"
@@ -235,6 +236,18 @@ TEST(TrainRejects, DataThatDoesNotFitTheModel) {
   EXPECT_NE(s.message().find("sample 4 has label 3, expected 0..2"), std::string::npos) << s.message();
   data.labels[4] = -1;
   EXPECT_FALSE(train::CheckLabeledSamples(data.view(), trainer->network(), "d").ok());
+  data.labels[4] = 1;
+
+  // What `taxel run` refuses for a binary-spike model is refused for training too: a value of
+  // 0.5, and a NaN (which would turn every weight into NaN).
+  const size_t per_sample = 9 * 2 * 16;
+  data.data[2 * per_sample + 5] = 0.5f;
+  s = train::CheckLabeledSamples(data.view(), trainer->network(), "d");
+  EXPECT_EQ(s.message(), "d: sample 2 has the value 0.500000 at element 5, expected 0 or 1 (the model takes binary spikes)");
+  data.data[2 * per_sample + 5] = std::nanf("");
+  s = train::CheckLabeledSamples(data.view(), trainer->network(), "d");
+  EXPECT_NE(s.message().find("d: sample 2 has the value nan at element 5, expected 0 or 1"), std::string::npos)
+      << s.message();
 }
 
 TEST(TrainRejects, ModelsItCannotTrain) {
@@ -305,6 +318,32 @@ TEST(TrainRejects, StateOfAnotherModelOrATruncatedStateFile) {
   s = trainer->LoadState(dir.file("cut.safetensors"));
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("cut.safetensors"), std::string::npos) << s.message();
+}
+
+// A state whose counts are not whole numbers in range is a damaged file: refused before any
+// float-to-integer cast (undefined for NaN or 2^32) or any allocation sized by them.
+TEST(TrainRejects, StateWithImpossibleCounts) {
+  testing::TempDir dir;
+  auto trainer = Must(train::Trainer::Create(FreshModel(TaskNetwork(), 1), FastOptions()));
+  ASSERT_TRUE(trainer->SaveState(dir.file("state.safetensors")).ok());
+  auto file = Must(SafetensorsFile::Open(dir.file("state.safetensors")));
+  std::map<std::string, FloatTensor> tensors;
+  for (const std::string& name : file.names()) tensors[name] = Must(file.Get(name));
+  for (float bad : {std::nanf(""), -1.f, 4294967296.f, 2.5f, 1e6f}) {
+    SCOPED_TRACE(bad);
+    tensors["progress"].data[0] = bad;
+    ASSERT_TRUE(WriteSafetensors(dir.file("bad.safetensors"), tensors).ok());
+    const Status s = trainer->LoadState(dir.file("bad.safetensors"));
+    EXPECT_NE(s.message().find("the epoch count (progress[0]) is"), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find("expected a whole number in 0..100000"), std::string::npos) << s.message();
+  }
+  // One epoch done, but its history row names epoch NaN.
+  tensors["progress"].data[0] = 1.f;
+  tensors["history"] = FloatTensor{{1, 7}, {std::nanf(""), 0, 0, 0, 0, 0, 0}};
+  ASSERT_TRUE(WriteSafetensors(dir.file("history.safetensors"), tensors).ok());
+  const Status s = trainer->LoadState(dir.file("history.safetensors"));
+  EXPECT_NE(s.message().find("history epoch 1 is nan, expected a whole number in 0..1"), std::string::npos)
+      << s.message();
 }
 
 TEST(ArchitectureOnlyImport, LeavesExternalTensorsForTheTrainer) {
