@@ -11,6 +11,8 @@ endif()
 option(TAXEL_NATIVE "Tune for the building machine's CPU (-march=native)" ON)
 option(TAXEL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TAXEL_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(TAXEL_FUZZ "Build the fuzz targets as libFuzzer binaries (clang; see fuzz/)" OFF)
+set(TAXEL_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (adds float-cast-overflow)")
 option(TAXEL_INSTALL "Install rules and a CMake package (find_package(taxel)) with a pkg-config file" ON)
 set(TAXEL_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
     "Reference data folder (golden cases, EvTouch zips); TAXEL_SHARED_DIR in the environment overrides it at run time")
@@ -20,6 +22,23 @@ set(TAXEL_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
 add_compile_options(-Wall -Wextra -ffp-contract=off)
 if(TAXEL_NATIVE)
   add_compile_options(-march=native)
+endif()
+
+if(TAXEL_SANITIZE)
+  # Undefined behaviour stops the program (and fails the test) instead of printing and going on.
+  set(taxel_sanitizers "${TAXEL_SANITIZE}")
+  if(taxel_sanitizers MATCHES "undefined")
+    string(APPEND taxel_sanitizers ",float-cast-overflow")
+  endif()
+  add_compile_options(-fsanitize=${taxel_sanitizers} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${taxel_sanitizers})
+endif()
+if(TAXEL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TAXEL_FUZZ needs clang (libFuzzer): CXX=clang++ cmake -DTAXEL_FUZZ=ON ...")
+  endif()
+  # Coverage for libFuzzer in every library; the fuzz binaries link the fuzzer itself.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 include(GNUInstallDirs)
@@ -38,6 +57,10 @@ find_package(ZLIB REQUIRED)
 find_library(CXSPARSE_LIBRARY NAMES cxsparse REQUIRED)
 find_path(CXSPARSE_INCLUDE_DIR NAMES cs.h PATH_SUFFIXES suitesparse REQUIRED)
 
+if(TAXEL_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_subdirectory(support)
 add_subdirectory(schemas)
 add_subdirectory(ir)
@@ -48,10 +71,8 @@ add_subdirectory(train)
 add_subdirectory(sim)
 add_subdirectory(cli)
 add_subdirectory(examples)
+add_subdirectory(fuzz)
 
-if(TAXEL_BUILD_TESTS)
-  enable_testing()
-endif()
 # The Python module (taxel); on when pybind11 and the Python headers are found.
 # Debian's pybind11, numpy and pytest are installed for the system interpreter; an interpreter
 # earlier on PATH (pyenv, conda) would lack them. -DPython3_EXECUTABLE=... picks another.

@@ -62,10 +62,10 @@ Expected<ir::GraphOperator> HypergraphOperator(const ir::Hypergraph& graph, uint
   }
   // G has at most sum |e|^2 nonzeros (and never more than n^2); bounded before CXSparse
   // multiplies, since one hyperedge of every taxel would make G dense.
-  constexpr double kMaxOperatorNonzeros = double{uint64_t{1} << 26};
+  constexpr double kMaxOperatorNonzeros = static_cast<double>(uint64_t{1} << 26);
   double bound = 0;
   for (double size : edge_size) bound += size * size;
-  bound = std::min(bound, double{n} * n);
+  bound = std::min(bound, static_cast<double>(n) * n);
   if (bound > kMaxOperatorNonzeros) {
     return Status::Error("hypergraph '" + graph.name + "': its operator G could have " +
                          std::to_string(static_cast<uint64_t>(bound)) + " nonzeros, over the " +

@@ -27,9 +27,9 @@ std::string ShapeToString(const std::vector<int64_t>& shape);
 
 // Rejects anything above this many elements (absurd sizes in headers must not allocate).
 inline constexpr int64_t kMaxTensorElements = int64_t{1} << 31;
-inline constexpr size_t kMaxTensorRank = 32;
-// Every file taxel reads whole (models, weights, plans, samples, states): 8 GiB.
-inline constexpr uint64_t kMaxFileBytes = uint64_t{8} << 30;  // numpy's own limit up to 1.x
+inline constexpr size_t kMaxTensorRank = 32;  // numpy's own limit up to 1.x
+// Every file taxel reads whole (models, weights, samples, states): 8 GiB.
+inline constexpr uint64_t kMaxFileBytes = uint64_t{8} << 30;
 
 // Writes bytes to `path` through a temporary file in the same directory and a rename, so a
 // reader never sees a half-written file and a failure leaves any previous file untouched.

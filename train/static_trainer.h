@@ -11,6 +11,7 @@
 
 #include "ir/model.h"
 #include "support/status.h"
+#include "support/tensor_io.h"
 #include "train/adam.h"
 #include "train/static_network.h"
 #include "train/trainer.h"
@@ -103,6 +104,7 @@ class StaticTrainer {
   // Parameters, optimizer moments and history in one safetensors file, written atomically.
   Status SaveState(const std::string& path) const;
   Status LoadState(const std::string& path);
+  Status LoadState(const SafetensorsFile& state);  // an opened state file (what LoadState(path) reads)
 
  private:
   StaticTrainer() = default;

@@ -45,6 +45,11 @@ Status StaticTrainer::SaveState(const std::string& path) const {
 Status StaticTrainer::LoadState(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   if (!file.ok()) return file.status();
+  return LoadState(*file);
+}
+
+Status StaticTrainer::LoadState(const SafetensorsFile& state) {
+  const SafetensorsFile* file = &state;
   auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
   if (!epochs.ok()) return epochs.status();
   const uint32_t properties = network_->outputs();

@@ -12,6 +12,7 @@
 
 #include "ir/model.h"
 #include "support/status.h"
+#include "support/tensor_io.h"
 #include "train/adam.h"
 #include "train/network.h"
 
@@ -87,6 +88,7 @@ class Trainer {
   // moments, history) in one safetensors file, written atomically.
   Status SaveState(const std::string& path) const;
   Status LoadState(const std::string& path);
+  Status LoadState(const SafetensorsFile& state);  // an opened state file (what LoadState(path) reads)
 
  private:
   Trainer() = default;

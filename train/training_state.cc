@@ -30,6 +30,11 @@ Status Trainer::SaveState(const std::string& path) const {
 Status Trainer::LoadState(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   if (!file.ok()) return file.status();
+  return LoadState(*file);
+}
+
+Status Trainer::LoadState(const SafetensorsFile& state) {
+  const SafetensorsFile* file = &state;
   auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
   if (!epochs.ok()) return epochs.status();
   for (Parameter* buffer : network_->buffers()) {

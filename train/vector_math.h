@@ -11,6 +11,15 @@
 namespace taxel::train {
 
 typedef float Float16 __attribute__((vector_size(64)));
+typedef int Index16 __attribute__((vector_size(64)));
+
+// A lane permutation of (a, b) with constant indices (16+ picks from b): GCC's and clang's
+// spellings of the same exact operation.
+#if defined(__clang__)
+#define TAXEL_SHUFFLE16(a, b, ...) __builtin_shufflevector(a, b, __VA_ARGS__)
+#else
+#define TAXEL_SHUFFLE16(a, b, ...) __builtin_shuffle(a, b, Index16{__VA_ARGS__})
+#endif
 
 inline Float16 Load16(const float* p) {
   Float16 v;
@@ -19,11 +28,10 @@ inline Float16 Load16(const float* p) {
 }
 
 inline float SumLanes(Float16 sum) {
-  typedef int Index16 __attribute__((vector_size(64)));
-  sum += __builtin_shuffle(sum, Index16{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7});
-  sum += __builtin_shuffle(sum, Index16{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3});
-  sum += __builtin_shuffle(sum, Index16{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1});
-  sum += __builtin_shuffle(sum, Index16{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0});
+  sum += TAXEL_SHUFFLE16(sum, sum, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7);
+  sum += TAXEL_SHUFFLE16(sum, sum, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3);
+  sum += TAXEL_SHUFFLE16(sum, sum, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1);
+  sum += TAXEL_SHUFFLE16(sum, sum, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0);
   return sum[0];
 }
 
@@ -49,16 +57,19 @@ inline void Dot4(const float* a, const float* const b[4], uint32_t n, float out[
   }
   // SumLanes' tree for all four at once: the first two levels pair the accumulators up, the last
   // two work inside groups of four lanes, so every sum is the one SumLanes forms.
-  typedef int Index16 __attribute__((vector_size(64)));
-  const Index16 low8 = {0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23};
-  const Index16 high8 = {8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31};
-  const Float16 p01 = __builtin_shuffle(acc0, acc1, low8) + __builtin_shuffle(acc0, acc1, high8);
-  const Float16 p23 = __builtin_shuffle(acc2, acc3, low8) + __builtin_shuffle(acc2, acc3, high8);
-  const Index16 low4 = {0, 1, 2, 3, 8, 9, 10, 11, 16, 17, 18, 19, 24, 25, 26, 27};
-  const Index16 high4 = {4, 5, 6, 7, 12, 13, 14, 15, 20, 21, 22, 23, 28, 29, 30, 31};
-  Float16 q = __builtin_shuffle(p01, p23, low4) + __builtin_shuffle(p01, p23, high4);
-  q += __builtin_shuffle(q, Index16{2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13});
-  q += __builtin_shuffle(q, Index16{1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14});
+#define TAXEL_LOW8 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23
+#define TAXEL_HIGH8 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31
+#define TAXEL_LOW4 0, 1, 2, 3, 8, 9, 10, 11, 16, 17, 18, 19, 24, 25, 26, 27
+#define TAXEL_HIGH4 4, 5, 6, 7, 12, 13, 14, 15, 20, 21, 22, 23, 28, 29, 30, 31
+  const Float16 p01 = TAXEL_SHUFFLE16(acc0, acc1, TAXEL_LOW8) + TAXEL_SHUFFLE16(acc0, acc1, TAXEL_HIGH8);
+  const Float16 p23 = TAXEL_SHUFFLE16(acc2, acc3, TAXEL_LOW8) + TAXEL_SHUFFLE16(acc2, acc3, TAXEL_HIGH8);
+  Float16 q = TAXEL_SHUFFLE16(p01, p23, TAXEL_LOW4) + TAXEL_SHUFFLE16(p01, p23, TAXEL_HIGH4);
+#undef TAXEL_LOW8
+#undef TAXEL_HIGH8
+#undef TAXEL_LOW4
+#undef TAXEL_HIGH4
+  q += TAXEL_SHUFFLE16(q, q, 2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13);
+  q += TAXEL_SHUFFLE16(q, q, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
   out[0] = q[0], out[1] = q[4], out[2] = q[8], out[3] = q[12];
   for (uint32_t k = 0; k < 4; ++k) {
     for (uint32_t j = i; j < n; ++j) out[k] += a[j] * b[k][j];
