@@ -3,7 +3,10 @@
 // machine can afford. Inputs are made here, small as they were found.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <csignal>
 
 #include <filesystem>
 #include <fstream>
@@ -195,6 +198,49 @@ TEST_F(HostileInput, NonBinaryTrainingSamplesForASpikingModel) {
   ExpectRefused("train " + Model() + " --data " + Path("data") + " --epochs 1 -o " + Path("run"),
                 "sample 0 has the value 0.500000 at element 17, expected 0 or 1 (the model takes binary spikes)");
   EXPECT_FALSE(fs::exists(Path("run/final.safetensors")));
+}
+
+// An interrupted write leaves no <file>.tmp.<pid>.<n>: the CLI's SIGTERM handler removes it. A
+// 260 MB weights file from `taxel init` is interrupted while it is being written (the test
+// waits for the temporary file to appear); a kill that lands after the rename is retried.
+TEST_F(HostileInput, InterruptedWriteLeavesNoTemporaryFile) {
+  std::string text = RuleGraphModel(4096, "knn { k: 2 }");
+  text.replace(text.find("out_channels: 1"), 15, "out_channels: 1000");
+  text.replace(text.find("in_features: 4096"), 17, "in_features: 4096000");
+  text.replace(text.find("out_features: 2"), 15, "out_features: 16");
+  text.replace(text.find("num_classes: 2"), 14, "num_classes: 16");
+  Write("big.pbtxt", text);
+  const std::string out = Path("big.safetensors");
+  bool interrupted_mid_write = false;
+  for (int attempt = 0; attempt < 3 && !interrupted_mid_write; ++attempt) {
+    fs::remove(out);
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      const std::string binary = std::string(TAXEL_BINARY_DIR) + "/cli/taxel";
+      const std::string model = Path("big.pbtxt");
+      ::freopen("/dev/null", "w", stdout);
+      ::execl(binary.c_str(), binary.c_str(), "init", model.c_str(), "-o", out.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    // Wait (up to 60 s) for the temporary file, then interrupt.
+    bool seen = false;
+    for (int i = 0; i < 60000 && !seen; ++i) {
+      for (const auto& entry : fs::directory_iterator(dir_)) {
+        if (entry.path().filename().string().rfind("big.safetensors.tmp.", 0) == 0) seen = true;
+      }
+      if (!seen) ::usleep(1000);
+    }
+    ::kill(child, SIGTERM);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    interrupted_mid_write = seen && WIFSIGNALED(status) && !fs::exists(out);
+    for (const auto& entry : fs::directory_iterator(dir_)) {
+      EXPECT_EQ(entry.path().filename().string().find(".tmp."), std::string::npos)
+          << "left behind: " << entry.path() << " (attempt " << attempt << ")";
+    }
+  }
+  EXPECT_TRUE(interrupted_mid_write) << "the write always finished before the signal; nothing was tested";
 }
 
 }  // namespace
