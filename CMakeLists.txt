@@ -46,7 +46,9 @@ include(GNUInstallDirs)
 # The libraries are static; position-independent code lets them go into the Python module (and
 # into a user's shared library). Without semantic interposition, calls inside a library still
 # inline as they do without -fPIC.
-set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT DEFINED CMAKE_POSITION_INDEPENDENT_CODE)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 add_compile_options(-fno-semantic-interposition)
 
 find_package(Protobuf REQUIRED)
