@@ -122,13 +122,9 @@ nlohmann::json ModelReportJson(const std::string& path, const ModelReport& r) {
   return j;
 }
 
-int InspectModel(const std::string& path, bool json) {
+int InspectModel(const std::string& path) {
   auto report = AnalyzeModelFile(path);
   if (!report.ok()) return ReportError(report.status());
-  if (json) {
-    std::printf("%s\n", JsonText(ModelReportJson(path, *report)).c_str());
-    return 0;
-  }
   const ir::Model* model = &report->model;
   const ir::ModelAnalysis* analysis = &report->analysis;
   const std::vector<LayerFacts>& layers = report->layers;
@@ -258,13 +254,9 @@ nlohmann::json PlanReportJson(const std::string& path, const PlanReport& r) {
           {"stream_state_bytes", r.state_bytes}};
 }
 
-int InspectPlan(const std::string& path, bool json) {
+int InspectPlan(const std::string& path) {
   auto report = AnalyzePlanFile(path);
   if (!report.ok()) return ReportError(report.status());
-  if (json) {
-    std::printf("%s\n", JsonText(PlanReportJson(path, *report)).c_str());
-    return 0;
-  }
   const plan::Plan* plan = &report->exec.plan();
   const nlohmann::json& steps = report->steps;
   const uint64_t floats = report->floats;
@@ -321,8 +313,17 @@ void AddInspectCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("file", *path, "Model file (.pbtxt/.pb) or plan file (.plan)")->required();
   cmd->add_flag("--json", *json, "Print as JSON");
   cmd->callback([path, json, &exit_code] {
-    exit_code = IsPlanFile(*path) ? InspectPlan(*path, *json)
-                                                                     : InspectModel(*path, *json);
+    if (*json) {
+      auto report = InspectJson(*path);
+      if (!report.ok()) {
+        exit_code = ReportError(report.status());
+        return;
+      }
+      std::printf("%s\n", JsonText(*report).c_str());
+      exit_code = 0;
+      return;
+    }
+    exit_code = IsPlanFile(*path) ? InspectPlan(*path) : InspectModel(*path);
   });
 }
 

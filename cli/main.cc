@@ -47,8 +47,7 @@ int main(int argc, char** argv) {
   // what remains (a machine short of memory), reported as an error instead of an abort.
   try {
     return Run(argc, argv);
-  } catch (const std::bad_alloc&) {
-    taxel::RemoveTemporaryFiles();
+  } catch (const std::bad_alloc&) {  // temporary files were removed while unwinding
     std::fprintf(stderr, "taxel: error: out of memory (an allocation failed)\n");
     return 1;
   }

@@ -1,6 +1,5 @@
 #include <sys/resource.h>
 
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -19,6 +18,11 @@ Expected<uint32_t> StaticOutputCount(const ir::Model& model) {
   auto analysis = ir::ValidateModel(model);
   if (!analysis.ok()) return analysis.status();
   return static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
+}
+
+// Writes <out>/summary.json, what the comparison scripts and taxel.train read.
+Status WriteSummary(const std::string& out_dir, const nlohmann::json& report) {
+  return WriteFileAtomically((std::filesystem::path(out_dir) / "summary.json").string(), JsonText(report) + "\n");
 }
 
 std::string DefaultOutDir(const TrainRequest& args) {
@@ -83,10 +87,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
       {"best_test_epoch", {{"epoch", summary->best_epoch.epoch}, {"test", metrics_json(summary->best_epoch.test)}}},
       {"mean_train_seconds_per_epoch", summary->mean_train_seconds},
       {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024.0}};
-  if (Status s = WriteFileAtomically((std::filesystem::path(run.out_dir) / "summary.json").string(), JsonText(report) + "\n");
-      !s.ok()) {
-    return s;
-  }
+  TAXEL_RETURN_IF_ERROR(WriteSummary(run.out_dir, report));
   if (!args.verbose) return report;
   std::printf("final epoch %u: test exact-match %.2f%%, detection rate %.2f%%, mean per-property accuracy %.2f%%\n",
               last.epoch, 100 * last.test.exact_match, 100 * last.test.detection_rate, 100 * last.test.mean_accuracy);
@@ -121,10 +122,7 @@ Expected<nlohmann::json> TrainSpiking(const TrainRequest& args, ir::Model model)
       {"final_epoch", {{"epoch", summary->epochs}, {"test_accuracy", summary->final_accuracy}}},
       {"best_test_epoch", {{"epoch", summary->best_epoch}, {"test_accuracy", summary->best_accuracy}}},
       {"mean_train_seconds_per_epoch", summary->mean_train_seconds}};
-  if (Status s = WriteFileAtomically((std::filesystem::path(run.out_dir) / "summary.json").string(), JsonText(report) + "\n");
-      !s.ok()) {
-    return s;
-  }
+  TAXEL_RETURN_IF_ERROR(WriteSummary(run.out_dir, report));
   if (!args.verbose) return report;
   std::printf("best test accuracy (chosen on the test split) %.2f%% at epoch %u of %u; final %.2f%%; %.2f s per training epoch\n",
               100 * summary->best_accuracy, summary->best_epoch, summary->epochs, 100 * summary->final_accuracy,
@@ -149,12 +147,7 @@ Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
   if (c.epochs < 1 || c.epochs > 100000) return out_of_range("epochs", "1..100000", std::to_string(c.epochs));
   if (c.batch_size < 1 || c.batch_size > 4096) return out_of_range("batch size", "1..4096", std::to_string(c.batch_size));
   if (c.threads < 1 || c.threads > 256) return out_of_range("threads", "1..256", std::to_string(c.threads));
-  if (!(c.learning_rate > 0) || !std::isfinite(c.learning_rate)) {
-    return out_of_range("learning rate", "a positive number", std::to_string(c.learning_rate));
-  }
-  if (!(c.lr_step_factor >= 0 && c.lr_step_factor <= 1)) {
-    return out_of_range("learning-rate factor", "0..1", std::to_string(c.lr_step_factor));
-  }
+  // The learning rate and its factor are the trainers' own checks (Trainer::Create).
   if (request.loss != "bce" && request.loss != "mse") return out_of_range("loss", "bce or mse", "'" + request.loss + "'");
   auto model = LoadModelForTraining(request.model, request.common);
   if (!model.ok()) return model.status();

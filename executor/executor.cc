@@ -94,10 +94,10 @@ Stream Executor::NewStream() const {
 Status Executor::CheckInputShape(const std::vector<int64_t>& shape) const {
   const plan::InputSpec& in = plan_->inputs[0];
   const std::vector<int64_t> want = {in.taxels, in.channels, in.time_bins};
-  const bool one_sample = shape == want;
-  const bool batch = shape.size() == 4 && shape[0] >= 1 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want;
-  if (one_sample || batch) return Status::Ok();
-  if (shape.size() == 4 && shape[0] == 0 && std::vector<int64_t>(shape.begin() + 1, shape.end()) == want) {
+  if (shape == want) return Status::Ok();  // one sample
+  const bool samples_fit = shape.size() == 4 && std::equal(shape.begin() + 1, shape.end(), want.begin());
+  if (samples_fit && shape[0] >= 1) return Status::Ok();
+  if (samples_fit) {
     return Status::Error("input: expected at least one sample, found shape " + ShapeToString(shape));
   }
   return Status::Error("input: expected shape [batch, " + std::to_string(in.taxels) + ", " +

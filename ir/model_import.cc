@@ -295,31 +295,32 @@ Input ImportInput(const pb::Input& p) {
 // Proto3 enums are open: a model file may carry any number (`kind: 3`), which would otherwise
 // read as some valid value. Every enum field set anywhere in the message must name a value.
 Status CheckEnumValues(const google::protobuf::Message& message, const std::string& path) {
+  using google::protobuf::FieldDescriptor;
   const google::protobuf::Reflection* reflection = message.GetReflection();
-  std::vector<const google::protobuf::FieldDescriptor*> fields;
+  std::vector<const FieldDescriptor*> fields;
   reflection->ListFields(message, &fields);
-  for (const google::protobuf::FieldDescriptor* field : fields) {
+  for (const FieldDescriptor* field : fields) {
+    // Scalars (inline tensor values, edge lists) hold no enum: only enums and messages are walked.
+    const bool is_enum = field->type() == FieldDescriptor::TYPE_ENUM;
+    if (!is_enum && field->type() != FieldDescriptor::TYPE_MESSAGE) continue;
     const std::string name = path.empty() ? field->name() : path + "." + field->name();
     const int count = field->is_repeated() ? reflection->FieldSize(message, field) : 1;
+    auto at = [&](int i) { return field->is_repeated() ? name + "[" + std::to_string(i) + "]" : name; };
     for (int i = 0; i < count; ++i) {
-      const std::string at = field->is_repeated() ? name + "[" + std::to_string(i) + "]" : name;
-      if (field->type() == google::protobuf::FieldDescriptor::TYPE_ENUM) {
+      if (is_enum) {
         const int value = field->is_repeated() ? reflection->GetRepeatedEnumValue(message, field, i)
                                                : reflection->GetEnumValue(message, field);
-        if (field->enum_type()->FindValueByNumber(value) == nullptr) {
-          std::string names;
-          for (int v = 0; v < field->enum_type()->value_count(); ++v) {
-            names += (v ? ", " : "") + field->enum_type()->value(v)->name();
-          }
-          return Status::Error("field '" + at + "': expected one of " + names + ", found enum value " +
-                               std::to_string(value));
+        if (field->enum_type()->FindValueByNumber(value) != nullptr) continue;
+        std::string names;
+        for (int v = 0; v < field->enum_type()->value_count(); ++v) {
+          names += (v ? ", " : "") + field->enum_type()->value(v)->name();
         }
-      } else if (field->type() == google::protobuf::FieldDescriptor::TYPE_MESSAGE) {
-        const google::protobuf::Message& child = field->is_repeated()
-                                                     ? reflection->GetRepeatedMessage(message, field, i)
-                                                     : reflection->GetMessage(message, field);
-        TAXEL_RETURN_IF_ERROR(CheckEnumValues(child, at));
+        return Status::Error("field '" + at(i) + "': expected one of " + names + ", found enum value " +
+                             std::to_string(value));
       }
+      const google::protobuf::Message& child = field->is_repeated() ? reflection->GetRepeatedMessage(message, field, i)
+                                                                    : reflection->GetMessage(message, field);
+      TAXEL_RETURN_IF_ERROR(CheckEnumValues(child, at(i)));
     }
   }
   return Status::Ok();

@@ -511,20 +511,8 @@ Status WritePlanFile(const Plan& plan, const std::string& path) {
 }
 
 Expected<Plan> ReadPlanFile(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
-  if (fd < 0) return Status::Error(path + ": cannot open for reading: " + std::strerror(errno));
-  struct stat info;
-  if (::fstat(fd, &info) != 0) {
-    const int error = errno;
-    ::close(fd);
-    return Status::Error(path + ": cannot read its size: " + std::strerror(error));
-  }
-  if (!S_ISREG(info.st_mode)) {
-    ::close(fd);
-    return Status::Error(path + ": expected a regular file (a plan), found " +
-                         (S_ISDIR(info.st_mode) ? "a directory" : "a special file"));
-  }
-  FileSource source(fd, static_cast<uint64_t>(info.st_size));  // closes fd
+  TAXEL_ASSIGN_OR_RETURN(const OpenedFile file, OpenRegularFile(path));
+  FileSource source(file.fd, file.size);  // closes fd
   return ReadPlan(source, path);
 }
 

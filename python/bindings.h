@@ -25,6 +25,13 @@ inline void ThrowValueIfError(const Status& status) {
   if (!status.ok()) throw pybind11::value_error(status.message());
 }
 
+// Runs `work` (taxel's own code, which never touches Python objects) with the GIL released.
+template <class Work>
+auto WithoutGil(Work&& work) {
+  pybind11::gil_scoped_release release;
+  return work();
+}
+
 void BindPlan(pybind11::module_& m);
 void BindTools(pybind11::module_& m);
 

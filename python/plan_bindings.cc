@@ -125,27 +125,18 @@ PyResult Run(const PyPlan& self, const py::args& args, int threads, bool trace) 
       throw py::value_error("inputs: a spiking plan takes one array [batch, taxels, channels, T], found " +
                             std::to_string(arrays.size()));
     }
+    // RunBatch checks the shape and values itself, with the messages the CLI prints.
     const std::vector<int64_t> shape = ShapeOf(arrays[0]);
-    ThrowValueIfError(exec.CheckInputShape(shape));
     const float* data = static_cast<const float*>(arrays[0].data());
-    std::optional<Expected<executor::BatchResult>> result;
-    {
-      py::gil_scoped_release release;
-      result.emplace(exec.RunBatch(data, shape, options));
-    }
-    ThrowValueIfError(result->status());
-    return ResultOf(std::move(**result), false);
+    auto result = WithoutGil([&] { return exec.RunBatch(data, shape, options); });
+    ThrowValueIfError(result.status());
+    return ResultOf(std::move(result).value(), false);
   }
   std::vector<executor::InputView> views;
   for (const py::array& a : arrays) views.push_back({static_cast<const float*>(a.data()), ShapeOf(a)});
-  ThrowValueIfError(exec.CheckStaticInputs(views).status());
-  std::optional<Expected<executor::BatchResult>> result;
-  {
-    py::gil_scoped_release release;
-    result.emplace(exec.RunStatic(views, options));
-  }
-  ThrowValueIfError(result->status());
-  return ResultOf(std::move(**result), true);
+  auto result = WithoutGil([&] { return exec.RunStatic(views, options); });
+  ThrowValueIfError(result.status());
+  return ResultOf(std::move(result).value(), true);
 }
 
 PyPlan MakePlan(Expected<executor::Executor> exec) {
@@ -177,14 +168,10 @@ PyPlan Compile(const std::string& model_path, const std::optional<std::string>& 
   if (theta == "first" || theta == "after") options.force_theta_first = theta == "first";
   else if (theta != "auto") throw py::value_error("theta: expected auto, first or after, found '" + theta + "'");
 
-  std::optional<Expected<compiler::CompileResult>> compiled;
-  {
-    py::gil_scoped_release release;
-    compiled.emplace(compiler::CompileModelFile(model_path, options, weights.value_or("")));
-  }
-  ThrowIfError(compiled->status());
-  if (output) ThrowIfError(plan::WritePlanFile((*compiled)->plan, *output));
-  return MakePlan(executor::Executor::Create(std::move((*compiled)->plan), model_path));
+  auto compiled = WithoutGil([&] { return compiler::CompileModelFile(model_path, options, weights.value_or("")); });
+  ThrowIfError(compiled.status());
+  if (output) ThrowIfError(plan::WritePlanFile(compiled->plan, *output));
+  return MakePlan(executor::Executor::Create(std::move(compiled->plan), model_path));
 }
 
 py::list InputsOf(const plan::Plan& plan) {
@@ -215,12 +202,8 @@ void Push(PyStream& self, const py::array& bin) {
     throw py::value_error("stream input: expected one time bin " + ShapeToString(expected) + " (or " +
                           std::to_string(in.width()) + " values in a row), found " + ShapeToString(shape));
   }
-  Status status;
-  {
-    py::gil_scoped_release release;
-    status = self.stream->Push(static_cast<const float*>(bin.data()), static_cast<size_t>(bin.size()));
-  }
-  ThrowValueIfError(status);
+  const float* values = static_cast<const float*>(bin.data());
+  ThrowValueIfError(WithoutGil([&] { return self.stream->Push(values, static_cast<size_t>(bin.size())); }));
 }
 
 }  // namespace

@@ -21,13 +21,9 @@ py::object ToPython(const nlohmann::json& value) {
 }
 
 py::object Inspect(const std::string& path) {
-  std::optional<Expected<nlohmann::json>> report;
-  {
-    py::gil_scoped_release release;
-    report.emplace(cli::InspectJson(path));
-  }
-  ThrowIfError(report->status());
-  return ToPython(**report);
+  auto report = WithoutGil([&] { return cli::InspectJson(path); });
+  ThrowIfError(report.status());
+  return ToPython(*report);
 }
 
 py::object Train(const std::string& model, const std::string& data, const std::optional<std::string>& out,
@@ -65,14 +61,10 @@ py::object Train(const std::string& model, const std::string& data, const std::o
     }
     return Status::Ok();
   };
-  std::optional<Expected<nlohmann::json>> summary;
-  {
-    py::gil_scoped_release release;
-    summary.emplace(cli::TrainModel(request));
-  }
+  auto summary = WithoutGil([&] { return cli::TrainModel(request); });
   if (raised) throw std::move(*raised);
-  ThrowIfError(summary->status());
-  return ToPython(**summary);
+  ThrowIfError(summary.status());
+  return ToPython(*summary);
 }
 
 }  // namespace

@@ -28,6 +28,14 @@ std::string ErrnoText(int error) {
   return std::error_code(error, std::generic_category()).message();
 }
 
+const char* FileKind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
 
 // Temporary files being written, for RemoveTemporaryFiles (a signal handler): fixed slots,
 // since a handler may neither allocate nor lock. A slot is free (0), being filled (1) or
@@ -61,7 +69,17 @@ class TemporaryRegistration {
   int slot_ = -1;
 };
 
-const char* FileKind(mode_t mode);
+// A temporary file from before it exists until it is renamed into place: registered for the
+// signal handler, and removed when the write fails or an exception unwinds past it.
+struct PendingTemporary {
+  explicit PendingTemporary(std::string temp_path) : path(std::move(temp_path)), registration(path) {}
+  ~PendingTemporary() {
+    if (!renamed) ::unlink(path.c_str());
+  }
+  std::string path;
+  TemporaryRegistration registration;
+  bool renamed = false;
+};
 
 std::string TemporaryPathFor(const std::string& path) {
   static std::atomic<uint64_t> counter{0};
@@ -113,54 +131,30 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
 Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::string_view>>& files) {
   // Every file is written and synced before any is renamed: a failure (or an interruption)
   // while writing leaves each destination as it was.
-  std::vector<std::string> temporaries;
-  std::vector<std::unique_ptr<TemporaryRegistration>> registrations;
-  auto remove_all = [&] {
-    for (const std::string& t : temporaries) ::unlink(t.c_str());
-  };
+  std::vector<std::unique_ptr<PendingTemporary>> temporaries;
   for (const auto& [path, bytes] : files) {
-    // Registered before the file exists, so that an interruption during the write removes it.
-    temporaries.push_back(TemporaryPathFor(path));
-    registrations.push_back(std::make_unique<TemporaryRegistration>(temporaries.back()));
-    if (Status s = WriteTemporary(path, temporaries.back(), bytes); !s.ok()) {
-      remove_all();
-      return s;
-    }
+    temporaries.push_back(std::make_unique<PendingTemporary>(TemporaryPathFor(path)));
+    TAXEL_RETURN_IF_ERROR(WriteTemporary(path, temporaries.back()->path, bytes));
   }
   // A destination that cannot be replaced (a directory, say) fails every rename before the first.
   for (const auto& file : files) {
     struct stat info;
     if (::stat(file.first.c_str(), &info) == 0 && !S_ISREG(info.st_mode)) {
-      remove_all();
       return FileError(file.first, std::string("cannot be replaced: it is ") + FileKind(info.st_mode));
     }
   }
   for (size_t i = 0; i < files.size(); ++i) {
-    if (std::rename(temporaries[i].c_str(), files[i].first.c_str()) != 0) {
-      const Status error = FileError(files[i].first, "renaming " + temporaries[i] + " into place failed: " + ErrnoText(errno));
-      for (size_t j = i; j < temporaries.size(); ++j) ::unlink(temporaries[j].c_str());
-      return error;
+    PendingTemporary& temp = *temporaries[i];
+    if (std::rename(temp.path.c_str(), files[i].first.c_str()) != 0) {
+      return FileError(files[i].first, "renaming " + temp.path + " into place failed: " + ErrnoText(errno));
     }
+    temp.renamed = true;
   }
   return Status::Ok();
 }
 
-namespace {
-
-const char* FileKind(mode_t mode) {
-  if (S_ISDIR(mode)) return "a directory";
-  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
-  if (S_ISCHR(mode)) return "a character device";
-  if (S_ISBLK(mode)) return "a block device";
-  if (S_ISSOCK(mode)) return "a socket";
-  return "not a regular file";
-}
-
-}  // namespace
-
-Expected<std::string> ReadFileToString(const std::string& path) {
-  // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer forever. Only
-  // regular files are read, and only up to their size: /dev/zero or a pipe never ends.
+Expected<OpenedFile> OpenRegularFile(const std::string& path) {
+  // O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer forever.
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) return FileError(path, "cannot open for reading: " + ErrnoText(errno));
   struct stat info;
@@ -173,7 +167,14 @@ Expected<std::string> ReadFileToString(const std::string& path) {
     ::close(fd);
     return FileError(path, std::string("expected a regular file, found ") + FileKind(info.st_mode));
   }
-  const uint64_t size = static_cast<uint64_t>(info.st_size);
+  return OpenedFile{fd, static_cast<uint64_t>(info.st_size)};
+}
+
+Expected<std::string> ReadFileToString(const std::string& path) {
+  // Only regular files, and only up to their size: /dev/zero or a pipe never ends.
+  TAXEL_ASSIGN_OR_RETURN(const OpenedFile file, OpenRegularFile(path));
+  const int fd = file.fd;
+  const uint64_t size = file.size;
   if (size > kMaxFileBytes) {
     ::close(fd);
     return FileError(path, "file is " + std::to_string(size) + " bytes, more than the limit of " +

@@ -43,6 +43,13 @@ void RemoveTemporaryFiles();
 // Reads a whole regular file of at most kMaxFileBytes; anything else (a directory, a FIFO, a
 // device such as /dev/zero) is refused without blocking.
 Expected<std::string> ReadFileToString(const std::string& path);
+// An open descriptor of a regular file and its size; anything else is refused without blocking
+// (the file is opened O_NONBLOCK). The caller closes fd.
+struct OpenedFile {
+  int fd = -1;
+  uint64_t size = 0;
+};
+Expected<OpenedFile> OpenRegularFile(const std::string& path);
 // Whether `path` is a regular file (what ReadFileToString would accept), without opening it.
 Status CheckRegularFile(const std::string& path);
 

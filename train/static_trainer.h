@@ -104,7 +104,7 @@ class StaticTrainer {
   // Parameters, optimizer moments and history in one safetensors file, written atomically.
   Status SaveState(const std::string& path) const;
   Status LoadState(const std::string& path);
-  Status LoadState(const SafetensorsFile& state);  // an opened state file (what LoadState(path) reads)
+  Status LoadState(const SafetensorsFile& file);  // an opened state file (what LoadState(path) reads)
 
  private:
   StaticTrainer() = default;

@@ -48,16 +48,15 @@ Status StaticTrainer::LoadState(const std::string& path) {
   return LoadState(*file);
 }
 
-Status StaticTrainer::LoadState(const SafetensorsFile& state) {
-  const SafetensorsFile* file = &state;
-  auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
+Status StaticTrainer::LoadState(const SafetensorsFile& file) {
+  auto epochs = RestoreOptimizerState(file, network_->parameters(), *optimizer_);
   if (!epochs.ok()) return epochs.status();
   const uint32_t properties = network_->outputs();
   const size_t columns = HistoryColumns(properties);
   std::vector<StaticEpochMetrics> history;
   if (*epochs > 0) {
     std::vector<float> rows(size_t{*epochs} * columns);
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "history", rows));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "history", rows));
     for (uint32_t e = 0; e < *epochs; ++e) {
       const float* r = rows.data() + e * columns;
       StaticEpochMetrics m;

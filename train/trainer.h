@@ -88,7 +88,7 @@ class Trainer {
   // moments, history) in one safetensors file, written atomically.
   Status SaveState(const std::string& path) const;
   Status LoadState(const std::string& path);
-  Status LoadState(const SafetensorsFile& state);  // an opened state file (what LoadState(path) reads)
+  Status LoadState(const SafetensorsFile& file);  // an opened state file (what LoadState(path) reads)
 
  private:
   Trainer() = default;

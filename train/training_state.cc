@@ -33,21 +33,20 @@ Status Trainer::LoadState(const std::string& path) {
   return LoadState(*file);
 }
 
-Status Trainer::LoadState(const SafetensorsFile& state) {
-  const SafetensorsFile* file = &state;
-  auto epochs = RestoreOptimizerState(*file, network_->parameters(), *optimizer_);
+Status Trainer::LoadState(const SafetensorsFile& file) {
+  auto epochs = RestoreOptimizerState(file, network_->parameters(), *optimizer_);
   if (!epochs.ok()) return epochs.status();
   for (Parameter* buffer : network_->buffers()) {
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "buffer/" + buffer->name, buffer->value));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "buffer/" + buffer->name, buffer->value));
   }
   epochs_done_ = *epochs;
   history_.clear();
   if (epochs_done_ > 0) {
     std::vector<float> rows(size_t{epochs_done_} * kHistoryColumns);
-    TAXEL_RETURN_IF_ERROR(RestoreVector(*file, "history", rows));
+    TAXEL_RETURN_IF_ERROR(RestoreVector(file, "history", rows));
     for (uint32_t e = 0; e < epochs_done_; ++e) {
       const float* r = rows.data() + size_t{e} * kHistoryColumns;
-      auto epoch = CountFromFloat(*file, "history epoch " + std::to_string(e + 1), r[0], epochs_done_);
+      auto epoch = CountFromFloat(file, "history epoch " + std::to_string(e + 1), r[0], epochs_done_);
       if (!epoch.ok()) return epoch.status();
       history_.push_back(EpochMetrics{*epoch, r[1], r[2], r[3], r[4], r[5], r[6]});
     }
