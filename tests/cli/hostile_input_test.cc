@@ -15,6 +15,7 @@
 #include "plan/plan_io.h"
 #include "support/tensor_io.h"
 #include "tests/cli/run_taxel.h"
+#include "tests/temp_dir.h"
 #include "tests/test_paths.h"
 
 namespace taxel {
@@ -30,13 +31,7 @@ Outcome LimitedTaxel(const std::string& args) {
 
 class HostileInput : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) / ("taxel_hostile_" + std::to_string(::getpid()) + "_" +
-                                              ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string Path(const std::string& name) const { return temp_.file(name); }
   void Write(const std::string& name, const std::string& bytes) const {
     ASSERT_TRUE(WriteFileAtomically(Path(name), bytes).ok());
   }
@@ -54,7 +49,8 @@ class HostileInput : public ::testing::Test {
     EXPECT_NE(o.output.find("taxel: error: "), std::string::npos) << o.output;
     EXPECT_NE(o.output.find(expected), std::string::npos) << "expected '" << expected << "' in:\n" << o.output;
   }
-  fs::path dir_;
+  testing::TempDir temp_;  // removed with the test
+  const fs::path& dir_ = temp_.path();
 };
 
 std::string LittleEndian(uint64_t value, int bytes) {
