@@ -128,6 +128,110 @@ TEST(GraphConvKernels, EventColumnsMatchTheReferenceOnBinaryInput) {
   }
 }
 
+// Column j of P^k, k = 0..K, in double by dense products, as op.hop_columns lays them out
+// ([K+1][j][padded i]): what the event-driven kernels add per input event.
+std::vector<float> HopColumns(const plan::GraphConvOp& op) {
+  const size_t n = op.nodes, stride = op.padded_nodes();
+  std::vector<double> power(n * n, 0.0), next(n * n);
+  for (size_t i = 0; i < n; ++i) power[i * n + i] = 1.0;  // P^0
+  std::vector<float> columns((op.hops + 1) * n * stride, 0.f);
+  for (uint32_t k = 0; k <= op.hops; ++k) {
+    if (k > 0) {  // power = P * power
+      std::fill(next.begin(), next.end(), 0.0);
+      for (size_t i = 0; i < n; ++i) {
+        for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) {
+          for (size_t j = 0; j < n; ++j) next[i * n + j] += double{op.value[e]} * power[op.column[e] * n + j];
+        }
+      }
+      power.swap(next);
+    }
+    for (size_t j = 0; j < n; ++j) {
+      for (size_t i = 0; i < n; ++i) columns[(k * n + j) * stride + i] = static_cast<float>(power[i * n + j]);
+    }
+  }
+  return columns;
+}
+
+TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
+  uint32_t seed = 300;
+  for (const ConvShape& s : kConvShapes) {
+    for (double density : {0.0, 0.1, 0.5, 1.0}) {
+      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " density " + std::to_string(density));
+      std::mt19937 rng(seed++);
+      plan::GraphConvOp op = ToOp(RandomTagConv(s, rng), s.nodes);
+      op.hop_columns = HopColumns(op);
+      const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, density);
+      std::vector<uint32_t> active(x.size());
+      const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
+      std::vector<float> got(size_t{s.nodes} * s.out, -7.f), scratch = Scratch(op);
+      kernels::GraphConvHopsOnInputsEvents(op, active.data(), count, got.data(), scratch.data());
+      EXPECT_LE(MaxAbsDiff(got, Reference(op, x)), 1e-5);
+    }
+  }
+}
+
+TEST(GraphConvKernels, ReachTableHandWorked) {
+  // A path 0 - 1 - 2 - 3 (P[i][j] = 1 on its edges), K = 1: an event at taxel j reaches j and
+  // its neighbours; K = 2 adds the neighbours' neighbours.
+  plan::GraphConvOp op;
+  op.nodes = 4;
+  op.in_channels = op.out_channels = 1;
+  op.row_begin = {0, 1, 3, 5, 6};
+  op.column = {1, 0, 2, 1, 3, 2};
+  op.value = {1.f, 1.f, 1.f, 1.f, 1.f, 1.f};
+  op.hops = 1;
+  op.hop_columns = HopColumns(op);
+  EXPECT_EQ(kernels::BuildReachTable(op).bits, (std::vector<uint64_t>{0b0011, 0b0111, 0b1110, 0b1100}));
+  op.hops = 2;
+  op.hop_columns = HopColumns(op);
+  EXPECT_EQ(kernels::BuildReachTable(op).bits, (std::vector<uint64_t>{0b0111, 0b1111, 0b1111, 0b1110}));
+}
+
+// The fused conv-LIF kernel must give the floats of the two kernels it replaces, step after
+// step: currents, membranes, spikes and the spike list, bit for bit.
+TEST(GraphConvKernels, FusedConvLifEqualsConvThenLifExactly) {
+  // Shapes with a partial vector of channels (40, 3), more than 64 taxels (two reach words),
+  // and a sparse operator (most taxels out of reach of a few events).
+  const ConvShape shapes[] = {{39, 2, 64, 3}, {70, 2, 16, 2}, {20, 2, 40, 1}, {10, 8, 3, 2}, {5, 4, 4, 5}};
+  uint32_t seed = 400;
+  for (const ConvShape& s : shapes) {
+    for (plan::LifReset reset : {plan::LifReset::kToZero, plan::LifReset::kSubtract}) {
+      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " out=" + std::to_string(s.out) +
+                   (reset == plan::LifReset::kToZero ? " reset to zero" : " subtract"));
+      std::mt19937 rng(seed++);
+      ir::TagConv conv = RandomTagConv(s, rng);
+      conv.propagation = RandomOperator(s.nodes, 2.0 / s.nodes, rng);
+      plan::GraphConvOp op = ToOp(conv, s.nodes);
+      op.hop_columns = HopColumns(op);
+      const plan::LifOp lif{0.6f, 0.5f, reset};
+      const kernels::ReachTable reach = kernels::BuildReachTable(op);
+      const uint32_t width = s.nodes * s.out;
+      std::vector<float> want_current(width), want_membrane(width, 0.f), want_spikes(width, 0.f);
+      std::vector<float> got_current(width, -7.f), got_membrane(width, 0.f), got_spikes(width, 0.f);
+      std::vector<uint32_t> want_list(width), got_list(width), taxels(s.nodes), active(s.nodes * s.in);
+      std::vector<uint64_t> reached(reach.words_per_row);
+      std::vector<float> scratch = Scratch(op), fused_scratch = Scratch(op);
+      for (int t = 0; t < 12; ++t) {
+        const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, t % 4 == 0 ? 0.0 : 0.08);
+        const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
+        kernels::GraphConvHopsOnInputsEvents(op, active.data(), count, want_current.data(), scratch.data());
+        const uint32_t want_count =
+            kernels::LifStep(lif, want_current.data(), width, want_membrane.data(), want_spikes.data(), want_list.data());
+        const kernels::ConvLifBuffers buffers{fused_scratch.data(), reached.data(), taxels.data(), got_current.data(),
+                                              /*fill_unreached=*/true};
+        const uint32_t got_count = kernels::GraphConvEventsLif(op, reach, lif, active.data(), count, buffers,
+                                                               got_membrane.data(), got_spikes.data(), got_list.data());
+        ASSERT_EQ(got_current, want_current) << "step " << t;
+        ASSERT_EQ(got_membrane, want_membrane) << "step " << t;
+        ASSERT_EQ(got_spikes, want_spikes) << "step " << t;
+        ASSERT_EQ(std::vector<uint32_t>(got_list.begin(), got_list.begin() + got_count),
+                  std::vector<uint32_t>(want_list.begin(), want_list.begin() + want_count))
+            << "step " << t;
+      }
+    }
+  }
+}
+
 TEST(GraphConvKernels, EventColumnsHandWorked) {
   // Two nodes, P = [[0, 1], [1, 0]], K = 1, one channel in and out: w0 = 2, w1 = 3, bias 0.5.
   // Column of input node 0: node 0 gets w0 = 2, node 1 gets P[1][0] w1 = 3.
