@@ -15,10 +15,9 @@ compiler::CompileOptions WithOrder(std::optional<ir::ConvOrder> order) {
   return o;
 }
 
-void BM_Sample(benchmark::State& state, const GoldenCase& c, std::optional<ir::ConvOrder> order) {
-  const auto exec = MakeExecutor(c, WithOrder(order));
+void RunSamples(benchmark::State& state, const std::optional<executor::Executor>& exec) {
   const testing::EvTouchSplit& split = ObjectsTestSplit();
-  TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "golden case or EvTouch data missing");
+  TAXEL_BENCH_NEEDS(exec && !split.shape.empty(), "model, golden case or EvTouch data missing");
   const std::vector<int64_t> shape = {1, split.shape[1], split.shape[2], split.shape[3]};
   const size_t per_sample = static_cast<size_t>(split.shape[1] * split.shape[2] * split.shape[3]);
   const size_t samples = static_cast<size_t>(split.shape[0]);
@@ -29,12 +28,28 @@ void BM_Sample(benchmark::State& state, const GoldenCase& c, std::optional<ir::C
   }
   state.SetItemsProcessed(state.iterations());  // items = samples
 }
+
+void BM_Sample(benchmark::State& state, const GoldenCase& c, std::optional<ir::ConvOrder> order) {
+  RunSamples(state, MakeExecutor(c, WithOrder(order)));
+}
 BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_auto, testing::kSgnetObjects, std::nullopt)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_hops_on_inputs, testing::kSgnetObjects, ir::ConvOrder::kHopsOnInputs)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_event_columns, testing::kSgnetObjects, ir::ConvOrder::kEventColumns)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_hops_on_outputs, testing::kSgnetObjects, ir::ConvOrder::kHopsOnOutputs)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, sgcn_auto, testing::kSgcnObjects, std::nullopt)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, sgcn_event_columns, testing::kSgcnObjects, ir::ConvOrder::kEventColumns)->Unit(benchmark::kMicrosecond);
+
+// The shipped trained models (their spike rates, not random weights'), with and without the
+// fused conv-LIF kernel: the same-run baseline for what the fusion gains.
+void BM_TrainedSample(benchmark::State& state, const char* model_file, bool fuse_conv_lif) {
+  executor::ExecutorOptions options;
+  options.fuse_conv_lif = fuse_conv_lif;
+  RunSamples(state, MakeTrainedExecutor(model_file, options));
+}
+BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet, "tactile_sgnet_objects.pbtxt", true)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet_unfused, "tactile_sgnet_objects.pbtxt", false)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSample, sgcn, "sgcn_objects.pbtxt", true)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSample, sgcn_unfused, "sgcn_objects.pbtxt", false)->Unit(benchmark::kMicrosecond);
 
 void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
   const auto exec = MakeExecutor(c);

@@ -1,6 +1,7 @@
 #include "executor/executor.h"
 
 #include <algorithm>
+#include <atomic>
 #include <thread>
 
 #include "executor/prepared_steps.h"
@@ -18,15 +19,17 @@ bool AllZeroOrOne(const float* x, size_t n) {
   return bad == 0;
 }
 
-// Runs samples [begin, end) with one stream; writes only those samples' slots of `result`.
-void RunSamples(const Executor& executor, const float* input, size_t begin, size_t end,
+// Runs samples with one stream, taking the next unclaimed sample from `next` until `end`;
+// writes only those samples' slots of `result`.
+void RunSamples(const Executor& executor, const float* input, std::atomic<size_t>& next, size_t end,
                 BatchResult& result) {
   const plan::Plan& plan = executor.plan();
   const uint32_t width = plan.inputs[0].width(), t_bins = plan.inputs[0].time_bins;
   Stream stream = executor.NewStream();
   std::vector<float> bins(size_t{width} * t_bins);  // one sample, time-major
   std::vector<bool> seen(plan.steps.size());
-  for (size_t b = begin; b < end; ++b) {
+  for (size_t b = next.fetch_add(1, std::memory_order_relaxed); b < end;
+       b = next.fetch_add(1, std::memory_order_relaxed)) {
     const float* sample = input + b * width * t_bins;
     ToTimeMajor(sample, width, t_bins, bins.data());
     stream.Reset();
@@ -185,16 +188,16 @@ Expected<BatchResult> Executor::RunBatch(const float* input, const std::vector<i
       result.trace.push_back(std::move(t));
     }
   }
-  // Contiguous blocks of samples per thread; every sample is computed the same way whatever
-  // the thread count, so results do not depend on it.
+  // Threads take samples one at a time, so that a thread given the busier samples does not
+  // hold the others up. Every sample runs from a reset stream the same way whichever thread
+  // takes it, so results do not depend on the thread count.
   const size_t threads = std::min<size_t>(static_cast<size_t>(options.threads), batch);
+  std::atomic<size_t> next{0};
   std::vector<std::thread> workers;
   for (size_t w = 1; w < threads; ++w) {
-    workers.emplace_back([&, w] {
-      RunSamples(*this, input, batch * w / threads, batch * (w + 1) / threads, result);
-    });
+    workers.emplace_back([&] { RunSamples(*this, input, next, batch, result); });
   }
-  RunSamples(*this, input, 0, batch / threads, result);
+  RunSamples(*this, input, next, batch, result);
   for (std::thread& t : workers) t.join();
   return result;
 }
