@@ -30,21 +30,19 @@ inline std::optional<compiler::CompileResult> Compile(const testing::GoldenCase&
 }
 
 inline std::optional<executor::Executor> MakeExecutor(const testing::GoldenCase& c,
-                                                      const compiler::CompileOptions& options = {},
-                                                      const executor::ExecutorOptions& executor_options = {}) {
+                                                      const compiler::CompileOptions& options = {}) {
   auto compiled = Compile(c, options);
   if (!compiled) return std::nullopt;
-  auto exec = executor::Executor::Create(std::move(compiled->plan), c.name, executor_options);
+  auto exec = executor::Executor::Create(std::move(compiled->plan), c.name);
   if (!exec.ok()) return std::nullopt;
   return std::move(exec).value();
 }
 
 // A shipped trained model of models/ (with its own weights), compiled with default options.
-inline std::optional<executor::Executor> MakeTrainedExecutor(const std::string& model_file,
-                                                             const executor::ExecutorOptions& executor_options = {}) {
+inline std::optional<executor::Executor> MakeTrainedExecutor(const std::string& model_file) {
   auto compiled = compiler::CompileModelFile(testing::ModelPath(model_file), {});
   if (!compiled.ok()) return std::nullopt;
-  auto exec = executor::Executor::Create(std::move(compiled->plan), model_file, executor_options);
+  auto exec = executor::Executor::Create(std::move(compiled->plan), model_file);
   if (!exec.ok()) return std::nullopt;
   return std::move(exec).value();
 }

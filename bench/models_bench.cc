@@ -39,17 +39,13 @@ BENCHMARK_CAPTURE(BM_Sample, tactile_sgnet_hops_on_outputs, testing::kSgnetObjec
 BENCHMARK_CAPTURE(BM_Sample, sgcn_auto, testing::kSgcnObjects, std::nullopt)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Sample, sgcn_event_columns, testing::kSgcnObjects, ir::ConvOrder::kEventColumns)->Unit(benchmark::kMicrosecond);
 
-// The shipped trained models (their spike rates, not random weights'), with and without the
-// fused conv-LIF kernel: the same-run baseline for what the fusion gains.
-void BM_TrainedSample(benchmark::State& state, const char* model_file, bool fuse_conv_lif) {
-  executor::ExecutorOptions options;
-  options.fuse_conv_lif = fuse_conv_lif;
-  RunSamples(state, MakeTrainedExecutor(model_file, options));
+// The shipped trained models, with their own weights and spike rates (the golden weights are
+// random, with denser hidden layers).
+void BM_TrainedSample(benchmark::State& state, const char* model_file) {
+  RunSamples(state, MakeTrainedExecutor(model_file));
 }
-BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet, "tactile_sgnet_objects.pbtxt", true)->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet_unfused, "tactile_sgnet_objects.pbtxt", false)->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_TrainedSample, sgcn, "sgcn_objects.pbtxt", true)->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_TrainedSample, sgcn_unfused, "sgcn_objects.pbtxt", false)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet, "tactile_sgnet_objects.pbtxt")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSample, sgcn, "sgcn_objects.pbtxt")->Unit(benchmark::kMicrosecond);
 
 void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
   const auto exec = MakeExecutor(c);

@@ -4,7 +4,6 @@
 #include <atomic>
 #include <thread>
 
-#include "executor/prepared_steps.h"
 #include "executor/static_kernels.h"
 #include "plan/plan_io.h"
 #include "support/tensor_io.h"
@@ -69,48 +68,9 @@ void ToTimeMajor(const float* sample, uint32_t width, uint32_t time_bins, float*
   }
 }
 
-namespace {
-
-// A conv step whose output only the LIF step right after it reads, with the event-driven form
-// the fused kernel implements.
-bool CanFuseWithNextLif(const plan::Plan& plan, size_t index) {
-  const auto* conv = std::get_if<plan::GraphConvOp>(&plan.steps[index].op);
-  if (!conv || index + 1 >= plan.steps.size()) return false;
-  if (conv->strategy != plan::ConvStrategy::kHopsOnInputs || !plan.steps[index].binary_input ||
-      conv->hop_columns.empty()) {
-    return false;
-  }
-  const uint32_t value = static_cast<uint32_t>(plan.inputs.size() + index);
-  const plan::Step& next = plan.steps[index + 1];
-  if (!std::holds_alternative<plan::LifOp>(next.op) || next.operands != std::vector<uint32_t>{value}) return false;
-  if (plan.output == value) return false;
-  for (size_t s = index + 2; s < plan.steps.size(); ++s) {
-    const auto& ops = plan.steps[s].operands;
-    if (std::find(ops.begin(), ops.end(), value) != ops.end()) return false;
-  }
-  return true;
-}
-
-std::shared_ptr<const PreparedSteps> PrepareSpikingSteps(const plan::Plan& plan, const ExecutorOptions& options) {
-  auto prepared = std::make_shared<PreparedSteps>();
-  prepared->fuses_next_lif.assign(plan.steps.size(), false);
-  prepared->reach.resize(plan.steps.size());
-  for (size_t i = 0; i < plan.steps.size(); ++i) {
-    if (!options.fuse_conv_lif || !CanFuseWithNextLif(plan, i)) continue;
-    prepared->fuses_next_lif[i] = true;
-    prepared->reach[i] = kernels::BuildReachTable(std::get<plan::GraphConvOp>(plan.steps[i].op));
-  }
-  return prepared;
-}
-
-}  // namespace
-
-Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name, const ExecutorOptions& options) {
+Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
   TAXEL_RETURN_IF_ERROR(plan::CheckPlan(plan, name));
-  if (!plan.is_static) {
-    auto prepared = PrepareSpikingSteps(plan, options);
-    return Executor(std::make_shared<const plan::Plan>(std::move(plan)), nullptr, std::move(prepared));
-  }
+  if (!plan.is_static) return Executor(std::make_shared<const plan::Plan>(std::move(plan)));
   auto packed = std::make_shared<PackedSteps>(plan.steps.size());
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     if (auto* fc = std::get_if<plan::FullyConnectedOp>(&plan.steps[i].op)) {
@@ -119,7 +79,7 @@ Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name, co
       std::vector<float>().swap(fc->weight);  // held once: packed
     }
   }
-  return Executor(std::make_shared<const plan::Plan>(std::move(plan)), std::move(packed), nullptr);
+  return Executor(std::make_shared<const plan::Plan>(std::move(plan)), std::move(packed));
 }
 
 Expected<Executor> Executor::Load(const std::string& path) {
@@ -129,7 +89,7 @@ Expected<Executor> Executor::Load(const std::string& path) {
 }
 
 Stream Executor::NewStream() const {
-  Stream stream(plan_, prepared_);
+  Stream stream(plan_);
   stream.Reset();
   return stream;
 }

@@ -16,16 +16,6 @@ struct PackedWeights;
 
 namespace taxel::executor {
 
-struct PreparedSteps;
-
-// How Executor::Create prepares a plan; the defaults are the fastest, and every choice gives the
-// same results (tests run both).
-struct ExecutorOptions {
-  // Run an event-driven graph conv and the LIF after it as one kernel that skips the taxels no
-  // event reaches.
-  bool fuse_conv_lif = true;
-};
-
 // Fully connected weights of a static plan, packed once by Executor::Create (by step; empty
 // for other steps).
 using PackedSteps = std::vector<kernels::PackedWeights>;
@@ -67,18 +57,15 @@ class Stream {
     std::vector<float> pooled;    // fused pooling's current pooled input
     std::vector<uint32_t> pooled_active;
     std::vector<float> scratch;   // graph-conv workspace
-    std::vector<uint64_t> reached;  // fused conv-LIF: taxels reached this bin (bits), and their list
-    std::vector<uint32_t> reached_taxels;
     std::vector<double> rate_sums;  // spike rate: exact sums of 0/1 and real values
     uint64_t rate_steps = 0;
   };
-  Stream(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PreparedSteps> prepared);
+  explicit Stream(std::shared_ptr<const plan::Plan> plan);
   // Runs step `index` on this bin's input `x`; for a binary input, `active` lists its nonzeros.
   // Returns false when the step emits nothing this bin (a pooling window still filling).
   bool RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count);
 
   std::shared_ptr<const plan::Plan> plan_;
-  std::shared_ptr<const PreparedSteps> prepared_;
   std::vector<StepState> states_;
   std::vector<uint32_t> input_active_;
   bool gather_input_ = false;  // list the input's events for the first step
@@ -153,8 +140,7 @@ struct InputView {
 class Executor {
  public:
   // Checks the plan thoroughly before accepting it.
-  static Expected<Executor> Create(plan::Plan plan, const std::string& name_for_errors = "<plan>",
-                                   const ExecutorOptions& options = {});
+  static Expected<Executor> Create(plan::Plan plan, const std::string& name_for_errors = "<plan>");
   static Expected<Executor> Load(const std::string& plan_path);
 
   // The plan as run. For a static plan, each fully connected step's weights live packed in the
@@ -182,12 +168,10 @@ class Executor {
   Expected<BatchResult> RunStatic(const std::vector<InputView>& inputs, const BatchOptions& options = {}) const;
 
  private:
-  Executor(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed,
-           std::shared_ptr<const PreparedSteps> prepared)
-      : plan_(std::move(plan)), packed_(std::move(packed)), prepared_(std::move(prepared)) {}
+  explicit Executor(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PackedSteps> packed = nullptr)
+      : plan_(std::move(plan)), packed_(std::move(packed)) {}
   std::shared_ptr<const plan::Plan> plan_;
   std::shared_ptr<const PackedSteps> packed_;
-  std::shared_ptr<const PreparedSteps> prepared_;  // spiking plans
 };
 
 }  // namespace taxel::executor

@@ -117,15 +117,13 @@ size_t GraphConvScratchSize(const plan::GraphConvOp& op) {
 
 namespace {
 
-// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q] for N taxels together (taxel_of(m),
-// m < N): the N taxels share every weight load, and their N * kVectors independent sums keep
-// the adders busy (one taxel alone waits on its own add latency).
-template <uint32_t N, class TaxelOf>
-void ProjectHopsBlock(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, TaxelOf taxel_of,
+// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q] for taxels i0..i0+N-1 together: the N
+// taxels share every weight load, and their N * kVectors independent sums keep the adders busy
+// (one taxel alone waits on its own add latency).
+template <uint32_t N>
+void ProjectHopsBlock(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, uint32_t i0,
                       uint32_t begin, float* __restrict out) {
   const uint32_t co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
-  uint32_t taxel[N];
-  for (uint32_t m = 0; m < N; ++m) taxel[m] = taxel_of(m);
   Vec16 acc[N][kVectors];
   for (uint32_t v = 0; v < kVectors; ++v) {
     const Vec16 bias = Load(op.bias.data() + begin + v * kLanes);
@@ -133,60 +131,35 @@ void ProjectHopsBlock(const plan::GraphConvOp& op, const float* z, uint32_t z_st
   }
   for (uint32_t t = 0; t < terms; ++t) {
     const float* row = op.hop_weights.data() + size_t{t} * co + begin;
-    const float* zt = z + size_t{t} * z_stride;
+    const float* zt = z + size_t{t} * z_stride + i0;
     for (uint32_t v = 0; v < kVectors; ++v) {
       const Vec16 w = Load(row + v * kLanes);
-      for (uint32_t m = 0; m < N; ++m) acc[m][v] += zt[taxel[m]] * w;
+      for (uint32_t m = 0; m < N; ++m) acc[m][v] += zt[m] * w;
     }
   }
   for (uint32_t m = 0; m < N; ++m) {
-    for (uint32_t v = 0; v < kVectors; ++v) Store(out + size_t{taxel[m]} * co + begin + v * kLanes, acc[m][v]);
+    for (uint32_t v = 0; v < kVectors; ++v) Store(out + size_t{i0 + m} * co + begin + v * kLanes, acc[m][v]);
   }
 }
 
-// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q] for `count` taxels (taxel_of(a));
-// z is channel-major. Every term is taken, zero or not: a zero term adds exactly +-0, and
-// skipping it costs more in data-dependent branches than the multiply-add it saves. Terms are
-// summed in (k, q) order.
-template <class TaxelOf>
-void ProjectHops(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, uint32_t count,
-                 TaxelOf taxel_of, float* __restrict out) {
-  const uint32_t co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
+// out[i] = bias + sum over (k, q) of z[k][q][i] * W_k[q], per taxel; z is channel-major.
+// Every term is taken, zero or not: a zero term adds exactly +-0, and skipping it costs more in
+// data-dependent branches than the multiply-add it saves. Terms are summed in (k, q) order.
+void ProjectHops(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, float* __restrict out) {
+  const uint32_t n = op.nodes, co = op.out_channels, terms = (op.hops + 1) * op.in_channels;
   const float* w = op.hop_weights.data();
   uint32_t begin = 0;
   for (; begin + kBlock <= co; begin += kBlock) {
-    uint32_t a = 0;
-    for (; a + 4 <= count; a += 4) {
-      ProjectHopsBlock<4>(op, z, z_stride, [&](uint32_t m) { return taxel_of(a + m); }, begin, out);
-    }
-    for (; a < count; ++a) ProjectHopsBlock<1>(op, z, z_stride, [&](uint32_t) { return taxel_of(a); }, begin, out);
+    uint32_t i = 0;
+    for (; i + 4 <= n; i += 4) ProjectHopsBlock<4>(op, z, z_stride, i, begin, out);
+    for (; i < n; ++i) ProjectHopsBlock<1>(op, z, z_stride, i, begin, out);
   }
   if (begin == co) return;
-  for (uint32_t a = 0; a < count; ++a) {
-    const uint32_t i = taxel_of(a);
+  for (uint32_t i = 0; i < n; ++i) {
     for (uint32_t c = begin; c < co; ++c) {
       float acc = op.bias[c];
       for (uint32_t t = 0; t < terms; ++t) acc += z[size_t{t} * z_stride + i] * w[size_t{t} * co + c];
       out[size_t{i} * co + c] = acc;
-    }
-  }
-}
-
-void ProjectAllHops(const plan::GraphConvOp& op, const float* z, uint32_t z_stride, float* out) {
-  ProjectHops(op, z, z_stride, op.nodes, [](uint32_t a) { return a; }, out);
-}
-
-// z[k][q] = sum over events (j, q) of column j of P^k, rows padded to op.padded_nodes(): each
-// event adds a few whole vectors instead of K sparse products over the whole graph.
-void AddEventColumns(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count, float* __restrict z) {
-  const uint32_t n = op.nodes, in = op.in_channels, stride = op.padded_nodes();
-  std::fill(z, z + size_t{op.hops + 1} * in * stride, 0.f);
-  for (uint32_t a = 0; a < count; ++a) {
-    const uint32_t j = active[a] / in, q = active[a] % in;
-    for (uint32_t k = 0; k <= op.hops; ++k) {
-      const float* column = op.hop_columns.data() + (size_t{k} * n + j) * stride;
-      float* zk = z + (size_t{k} * in + q) * stride;
-      for (uint32_t i = 0; i < stride; i += kLanes) Store(zk + i, Load(zk + i) + Load(column + i));
     }
   }
 }
@@ -211,13 +184,25 @@ void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* _
       }
     }
   }
-  ProjectAllHops(op, z, n, out);
+  ProjectHops(op, z, n, out);
 }
 
 void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
                                  float* __restrict out, float* scratch) {
-  AddEventColumns(op, active, count, scratch);
-  ProjectAllHops(op, scratch, op.padded_nodes(), out);
+  const uint32_t n = op.nodes, in = op.in_channels, stride = op.padded_nodes();
+  float* __restrict z = scratch;  // z[k][q][i], rows padded to `stride`
+  std::fill(z, z + size_t{op.hops + 1} * in * stride, 0.f);
+  // Each input event at taxel j adds column j of every P^k: a few whole-vector adds instead of
+  // K sparse products over the whole graph.
+  for (uint32_t a = 0; a < count; ++a) {
+    const uint32_t j = active[a] / in, q = active[a] % in;
+    for (uint32_t k = 0; k <= op.hops; ++k) {
+      const float* column = op.hop_columns.data() + (size_t{k} * n + j) * stride;
+      float* zk = z + (size_t{k} * in + q) * stride;
+      for (uint32_t i = 0; i < stride; i += kLanes) Store(zk + i, Load(zk + i) + Load(column + i));
+    }
+  }
+  ProjectHops(op, z, stride, out);
 }
 
 void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
@@ -262,106 +247,6 @@ void GraphConvEventColumns(const plan::GraphConvOp& op, const uint32_t* active, 
   const uint32_t width = op.nodes * op.out_channels;
   TileBias(op.bias.data(), op.nodes, op.out_channels, out);
   AddRows(op.event_columns.data(), width, active, count, out);
-}
-
-ReachTable BuildReachTable(const plan::GraphConvOp& op) {
-  ReachTable reach;
-  const uint32_t n = op.nodes, stride = op.padded_nodes();
-  reach.words_per_row = (n + 63) / 64;
-  reach.bits.assign(size_t{n} * reach.words_per_row, 0);
-  for (uint32_t k = 0; k <= op.hops; ++k) {
-    for (uint32_t j = 0; j < n; ++j) {
-      const float* column = op.hop_columns.data() + (size_t{k} * n + j) * stride;
-      uint64_t* row = reach.bits.data() + size_t{j} * reach.words_per_row;
-      for (uint32_t i = 0; i < n; ++i) {
-        if (column[i] != 0.f) row[i / 64] |= uint64_t{1} << (i % 64);
-      }
-    }
-  }
-  return reach;
-}
-
-namespace {
-
-// One LIF update of `width` neurons whose currents are `current`, appending the spikes as
-// indices base + c: the floats of LifStep, with the spike list built while the spikes are in
-// registers.
-template <plan::LifReset kReset>
-uint32_t LifRowAndList(float decay, float threshold, const float* __restrict current, uint32_t width,
-                       float* __restrict membrane, float* __restrict spikes, uint32_t base, uint32_t* list,
-                       uint32_t count) {
-  uint32_t c = 0;
-  const Vec16 zero = {}, one = zero + 1.f;
-  for (; c + kLanes <= width; c += kLanes) {
-    const Vec16 m = Load(membrane + c), s = Load(spikes + c), i = Load(current + c);
-    Vec16 v;
-    if constexpr (kReset == plan::LifReset::kToZero) {
-      v = (s != zero ? zero : m * decay) + i;
-    } else {
-      v = (m - threshold * s) * decay + i;
-    }
-    const Vec16 fired = v > threshold ? one : zero;
-    Store(membrane + c, v);
-    Store(spikes + c, fired);
-    count = AppendIndices(NonzeroMask16(spikes + c), base + c, list, count);
-  }
-  for (; c < width; ++c) {
-    const float v = kReset == plan::LifReset::kToZero ? (spikes[c] != 0.f ? 0.f : membrane[c] * decay) + current[c]
-                                                      : (membrane[c] - threshold * spikes[c]) * decay + current[c];
-    membrane[c] = v;
-    spikes[c] = v > threshold ? 1.f : 0.f;
-    if (v > threshold) list[count++] = base + c;
-  }
-  return count;
-}
-
-template <plan::LifReset kReset>
-uint32_t ConvLifUpdate(const plan::GraphConvOp& op, const plan::LifOp& lif, const uint64_t* reached,
-                       const float* current, float* membrane, float* spikes, uint32_t* list) {
-  const uint32_t co = op.out_channels;
-  uint32_t count = 0;
-  for (uint32_t i = 0; i < op.nodes; ++i) {
-    const size_t row = size_t{i} * co;
-    const bool is_reached = (reached[i / 64] >> (i % 64)) & 1;
-    const float* in = is_reached ? current + row : op.bias.data();
-    count = LifRowAndList<kReset>(lif.decay, lif.threshold, in, co, membrane + row, spikes + row,
-                                  static_cast<uint32_t>(row), list, count);
-  }
-  return count;
-}
-
-}  // namespace
-
-uint32_t GraphConvEventsLif(const plan::GraphConvOp& op, const ReachTable& reach, const plan::LifOp& lif,
-                            const uint32_t* active, uint32_t count, const ConvLifBuffers& buffers,
-                            float* membrane, float* spikes, uint32_t* spike_list) {
-  const uint32_t in = op.in_channels, words = reach.words_per_row, co = op.out_channels;
-  AddEventColumns(op, active, count, buffers.z);
-  uint64_t* reached = buffers.reached;
-  std::fill(reached, reached + words, 0);
-  for (uint32_t a = 0; a < count; ++a) {
-    const uint64_t* row = reach.bits.data() + size_t{active[a] / in} * words;
-    for (uint32_t w = 0; w < words; ++w) reached[w] |= row[w];
-  }
-  uint32_t reached_count = 0;
-  for (uint32_t w = 0; w < words; ++w) {
-    for (uint64_t bits = reached[w]; bits != 0; bits &= bits - 1) {
-      buffers.taxels[reached_count++] = w * 64 + static_cast<uint32_t>(__builtin_ctzll(bits));
-    }
-  }
-  // A taxel no event reaches gets bias + (0 * w ...) = the bias exactly (the weights are finite),
-  // so its projection is skipped.
-  const uint32_t* taxels = buffers.taxels;
-  ProjectHops(op, buffers.z, op.padded_nodes(), reached_count, [taxels](uint32_t a) { return taxels[a]; },
-              buffers.current);
-  if (buffers.fill_unreached) {
-    for (uint32_t i = 0; i < op.nodes; ++i) {
-      if (!((reached[i / 64] >> (i % 64)) & 1)) std::copy(op.bias.begin(), op.bias.end(), buffers.current + size_t{i} * co);
-    }
-  }
-  return lif.reset == plan::LifReset::kToZero
-             ? ConvLifUpdate<plan::LifReset::kToZero>(op, lif, reached, buffers.current, membrane, spikes, spike_list)
-             : ConvLifUpdate<plan::LifReset::kSubtract>(op, lif, reached, buffers.current, membrane, spikes, spike_list);
 }
 
 void ChannelAffine(const plan::ChannelAffineOp& op, const float* __restrict x, uint32_t width,

@@ -5,7 +5,6 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 #include "plan/plan.h"
 
@@ -30,29 +29,6 @@ void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* ac
                                  float* out, float* scratch);
 // x binary, given by its active indices.
 void GraphConvEventColumns(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count, float* out);
-
-// Which taxels an event reaches within K hops: bit i of row j is set when some P^k[i][j] != 0
-// (k = 0..K), read from op.hop_columns. Rows of words_per_row 64-bit words.
-struct ReachTable {
-  uint32_t words_per_row = 0;
-  std::vector<uint64_t> bits;  // [nodes][words_per_row]
-};
-ReachTable BuildReachTable(const plan::GraphConvOp& op);
-
-struct ConvLifBuffers {
-  float* z = nullptr;             // GraphConvScratchSize(op) floats
-  uint64_t* reached = nullptr;    // words_per_row
-  uint32_t* taxels = nullptr;     // nodes
-  float* current = nullptr;       // [nodes][out]: the conv's output, for the reached taxels
-  bool fill_unreached = false;    // also write the bias rows of the others (a complete output)
-};
-// The event-driven hops-on-inputs conv (binary input, op.hop_columns) and the LIF that takes
-// its output, in one pass: only the taxels some event reaches within K hops are projected (the
-// others' current is the bias, exactly), and the LIF update lists its spikes as it goes. The
-// same floats as GraphConvHopsOnInputsEvents then LifStep; returns the spike count.
-uint32_t GraphConvEventsLif(const plan::GraphConvOp& op, const ReachTable& reach, const plan::LifOp& lif,
-                            const uint32_t* active, uint32_t count, const ConvLifBuffers& buffers,
-                            float* membrane, float* spikes, uint32_t* spike_list);
 
 void ChannelAffine(const plan::ChannelAffineOp& op, const float* x, uint32_t width, float* out);
 

@@ -3,7 +3,6 @@
 
 #include "executor/executor.h"
 #include "executor/kernels.h"
-#include "executor/prepared_steps.h"
 
 namespace taxel::executor {
 namespace {
@@ -27,8 +26,7 @@ bool Pools(const plan::GraphConvOp& conv) { return conv.pool_window > 1 || conv.
 
 }  // namespace
 
-Stream::Stream(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const PreparedSteps> prepared)
-    : plan_(std::move(plan)), prepared_(std::move(prepared)) {
+Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) {
   const plan::Plan& p = *plan_;
   input_active_.resize(p.inputs[0].width());
   states_.resize(p.steps.size());
@@ -48,10 +46,6 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan, std::shared_ptr<const Pre
         s.pooled_active.assign(step.in_width, 0);
       }
       s.scratch.assign(kernels::GraphConvScratchSize(*conv), 0.f);
-      if (prepared_->fuses_next_lif[i]) {
-        s.reached.assign(prepared_->reach[i].words_per_row, 0);
-        s.reached_taxels.assign(conv->nodes, 0);
-      }
     }
     if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
       s.rate_sums.assign(step.out_width, 0.0);
@@ -71,8 +65,7 @@ size_t Stream::state_bytes() const {
   size_t bytes = input_active_.size() * sizeof(uint32_t) + scores_.size() * sizeof(float);
   for (const StepState& s : states_) {
     bytes += (s.out.size() + s.membrane.size() + s.window.size() + s.pooled.size() + s.scratch.size()) * sizeof(float) +
-             (s.active.size() + s.pooled_active.size() + s.reached_taxels.size()) * sizeof(uint32_t) +
-             s.rate_sums.size() * sizeof(double) + s.reached.size() * sizeof(uint64_t);
+             (s.active.size() + s.pooled_active.size()) * sizeof(uint32_t) + s.rate_sums.size() * sizeof(double);
   }
   return bytes;
 }
@@ -125,10 +118,6 @@ void Stream::PushUnchecked(const float* bin) {
   for (size_t i = 0; i < states_.size(); ++i) {
     if (!RunStep(i, x, active, count)) break;
     ++steps_run_;
-    if (prepared_->fuses_next_lif[i]) {  // the LIF step ran inside the conv's kernel
-      ++steps_run_;
-      ++i;
-    }
     const StepState& s = states_[i];
     x = s.out.data();
     active = s.active.data();
@@ -160,19 +149,6 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
         active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
         active = s.pooled_active.data();
       }
-    }
-    if (prepared_->fuses_next_lif[index]) {  // binary input with hop columns (PrepareSpikingSteps)
-      StepState& lif_state = states_[index + 1];
-      kernels::ConvLifBuffers buffers;
-      buffers.z = s.scratch.data();
-      buffers.reached = s.reached.data();
-      buffers.taxels = s.reached_taxels.data();
-      buffers.current = s.out.data();
-      buffers.fill_unreached = true;  // step_output(conv) stays the whole conv output
-      lif_state.active_count = kernels::GraphConvEventsLif(
-          *conv, prepared_->reach[index], std::get<plan::LifOp>(plan_->steps[index + 1].op), active, active_count,
-          buffers, lif_state.membrane.data(), lif_state.out.data(), lif_state.active.data());
-      return true;
     }
     switch (conv->strategy) {
       case plan::ConvStrategy::kEventColumns:  // binary input only (CheckPlan)

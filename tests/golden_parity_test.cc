@@ -20,7 +20,6 @@ using testing::GoldenCase;
 struct Variant {
   const char* label;
   compiler::CompileOptions options;
-  executor::ExecutorOptions executor_options = {};
 };
 
 void PrintTo(const Variant& v, std::ostream* os) { *os << v.label; }
@@ -28,9 +27,6 @@ void PrintTo(const Variant& v, std::ostream* os) { *os << v.label; }
 std::vector<Variant> Variants() {
   std::vector<Variant> v;
   v.push_back({"default", {}});
-  executor::ExecutorOptions no_conv_lif;
-  no_conv_lif.fuse_conv_lif = false;
-  v.push_back({"no_conv_lif_fusion", {}, no_conv_lif});
   for (auto [label, order] : {std::pair{"hops_on_inputs", ir::ConvOrder::kHopsOnInputs},
                               {"hops_on_outputs", ir::ConvOrder::kHopsOnOutputs},
                               {"event_columns", ir::ConvOrder::kEventColumns}}) {
@@ -48,17 +44,14 @@ std::vector<Variant> Variants() {
 }
 
 // Compiles, writes the plan file, and loads it back: the executor sees only the file.
-executor::Executor CompileThroughPlanFile(const GoldenCase& c, const compiler::CompileOptions& o,
-                                          const executor::ExecutorOptions& executor_options = {}) {
+executor::Executor CompileThroughPlanFile(const GoldenCase& c, const compiler::CompileOptions& o) {
   auto compiled = testing::CompileGolden(c, o);
   EXPECT_TRUE(compiled.ok()) << compiled.status().message();
   // ctest runs the variants as parallel processes: each writes its own file.
   const std::string path = ::testing::TempDir() + "/golden_" + c.name + "_" +
                            std::to_string(::getpid()) + ".plan";
   EXPECT_TRUE(plan::WritePlanFile(compiled->plan, path).ok());
-  auto plan = plan::ReadPlanFile(path);
-  EXPECT_TRUE(plan.ok()) << plan.status().message();
-  auto executor = executor::Executor::Create(std::move(plan).value(), path, executor_options);
+  auto executor = executor::Executor::Load(path);
   EXPECT_TRUE(executor.ok()) << executor.status().message();
   std::filesystem::remove(path);
   return std::move(executor).value();
@@ -104,7 +97,7 @@ TEST_P(GoldenParity, BatchModeMatchesEveryLayer) {
   auto expected = SafetensorsFile::Open(dir + "/expected.safetensors");
   ASSERT_TRUE(expected.ok()) << expected.status().message();
 
-  executor::Executor exec = CompileThroughPlanFile(c, variant.options, variant.executor_options);
+  executor::Executor exec = CompileThroughPlanFile(c, variant.options);
   executor::BatchOptions options;
   options.trace = true;
   auto result = exec.RunBatch(input->data.data(), input->shape, options);
@@ -140,7 +133,7 @@ TEST_P(GoldenParity, StreamingMatchesBatch) {
   ASSERT_TRUE(input.ok());
   auto expected = SafetensorsFile::Open(dir + "/expected.safetensors");
   ASSERT_TRUE(expected.ok());
-  executor::Executor exec = CompileThroughPlanFile(c, variant.options, variant.executor_options);
+  executor::Executor exec = CompileThroughPlanFile(c, variant.options);
   const plan::InputSpec& in = exec.plan().inputs[0];
   const std::vector<size_t> lifs = LifSteps(exec.plan());
 

@@ -17,8 +17,7 @@ namespace {
 
 // The golden model file with its input length set to the data set's T (the weights do not
 // depend on T, so the 36-class golden weights also run over Ev-Containers).
-executor::Executor CompileFor(const testing::GoldenCase& c, int64_t time_bins,
-                              const executor::ExecutorOptions& executor_options = {}) {
+executor::Executor CompileFor(const testing::GoldenCase& c, int64_t time_bins) {
   const std::string path = testing::ModelPath(c.model_file);
   std::ifstream in(path);
   std::stringstream text;
@@ -29,7 +28,7 @@ executor::Executor CompileFor(const testing::GoldenCase& c, int64_t time_bins,
   EXPECT_TRUE(model.ok()) << model.status().message();
   auto compiled = compiler::CompileModel(std::move(model).value(), {});
   EXPECT_TRUE(compiled.ok()) << compiled.status().message();
-  auto exec = executor::Executor::Create(std::move(compiled->plan), path, executor_options);
+  auto exec = executor::Executor::Create(std::move(compiled->plan));
   EXPECT_TRUE(exec.ok()) << exec.status().message();
   return std::move(exec).value();
 }
@@ -73,31 +72,6 @@ TEST_P(RealData, BatchStreamingAndThreadsAgreeOnEverySample) {
   float total = 0;
   for (float v : a->scores) total += v;
   EXPECT_GT(total, 0.f);
-}
-
-// The fused conv-LIF kernel skips the taxels no event reaches; over every real sample it must
-// give what the two kernels it replaces give, in every traced value.
-TEST_P(RealData, FusedConvLifEqualsTheUnfusedStepsOnEverySample) {
-  const auto& [dataset, c] = GetParam();
-  TAXEL_SKIP_UNLESS_EXISTS(testing::GoldenDir(c.name) + "/weights.safetensors");
-  const testing::EvTouchSplit samples = testing::LoadEvTouchSplit(dataset, "test");
-  if (samples.shape.empty()) GTEST_SKIP() << samples.error;
-  executor::ExecutorOptions unfused_options;
-  unfused_options.fuse_conv_lif = false;
-  const executor::Executor fused = CompileFor(c, samples.shape[3]);
-  const executor::Executor unfused = CompileFor(c, samples.shape[3], unfused_options);
-  executor::BatchOptions traced;
-  traced.trace = true;
-  auto a = fused.RunBatch(samples.data.data(), samples.shape, traced);
-  auto b = unfused.RunBatch(samples.data.data(), samples.shape, traced);
-  ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_EQ(a->scores, b->scores);
-  ASSERT_EQ(a->trace.size(), b->trace.size());
-  for (size_t s = 0; s < a->trace.size(); ++s) {
-    EXPECT_EQ(a->trace[s].spike_counts, b->trace[s].spike_counts) << a->trace[s].name;
-    EXPECT_EQ(a->trace[s].first_output, b->trace[s].first_output) << a->trace[s].name;
-    EXPECT_EQ(a->trace[s].first_membrane, b->trace[s].first_membrane) << a->trace[s].name;
-  }
 }
 
 INSTANTIATE_TEST_SUITE_P(

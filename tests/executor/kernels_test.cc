@@ -170,68 +170,6 @@ TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
   }
 }
 
-TEST(GraphConvKernels, ReachTableHandWorked) {
-  // A path 0 - 1 - 2 - 3 (P[i][j] = 1 on its edges), K = 1: an event at taxel j reaches j and
-  // its neighbours; K = 2 adds the neighbours' neighbours.
-  plan::GraphConvOp op;
-  op.nodes = 4;
-  op.in_channels = op.out_channels = 1;
-  op.row_begin = {0, 1, 3, 5, 6};
-  op.column = {1, 0, 2, 1, 3, 2};
-  op.value = {1.f, 1.f, 1.f, 1.f, 1.f, 1.f};
-  op.hops = 1;
-  op.hop_columns = HopColumns(op);
-  EXPECT_EQ(kernels::BuildReachTable(op).bits, (std::vector<uint64_t>{0b0011, 0b0111, 0b1110, 0b1100}));
-  op.hops = 2;
-  op.hop_columns = HopColumns(op);
-  EXPECT_EQ(kernels::BuildReachTable(op).bits, (std::vector<uint64_t>{0b0111, 0b1111, 0b1111, 0b1110}));
-}
-
-// The fused conv-LIF kernel must give the floats of the two kernels it replaces, step after
-// step: currents, membranes, spikes and the spike list, bit for bit.
-TEST(GraphConvKernels, FusedConvLifEqualsConvThenLifExactly) {
-  // Shapes with a partial vector of channels (40, 3), more than 64 taxels (two reach words),
-  // and a sparse operator (most taxels out of reach of a few events).
-  const ConvShape shapes[] = {{39, 2, 64, 3}, {70, 2, 16, 2}, {20, 2, 40, 1}, {10, 8, 3, 2}, {5, 4, 4, 5}};
-  uint32_t seed = 400;
-  for (const ConvShape& s : shapes) {
-    for (plan::LifReset reset : {plan::LifReset::kToZero, plan::LifReset::kSubtract}) {
-      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " out=" + std::to_string(s.out) +
-                   (reset == plan::LifReset::kToZero ? " reset to zero" : " subtract"));
-      std::mt19937 rng(seed++);
-      ir::TagConv conv = RandomTagConv(s, rng);
-      conv.propagation = RandomOperator(s.nodes, 2.0 / s.nodes, rng);
-      plan::GraphConvOp op = ToOp(conv, s.nodes);
-      op.hop_columns = HopColumns(op);
-      const plan::LifOp lif{0.6f, 0.5f, reset};
-      const kernels::ReachTable reach = kernels::BuildReachTable(op);
-      const uint32_t width = s.nodes * s.out;
-      std::vector<float> want_current(width), want_membrane(width, 0.f), want_spikes(width, 0.f);
-      std::vector<float> got_current(width, -7.f), got_membrane(width, 0.f), got_spikes(width, 0.f);
-      std::vector<uint32_t> want_list(width), got_list(width), taxels(s.nodes), active(s.nodes * s.in);
-      std::vector<uint64_t> reached(reach.words_per_row);
-      std::vector<float> scratch = Scratch(op), fused_scratch = Scratch(op);
-      for (int t = 0; t < 12; ++t) {
-        const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, t % 4 == 0 ? 0.0 : 0.08);
-        const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
-        kernels::GraphConvHopsOnInputsEvents(op, active.data(), count, want_current.data(), scratch.data());
-        const uint32_t want_count =
-            kernels::LifStep(lif, want_current.data(), width, want_membrane.data(), want_spikes.data(), want_list.data());
-        const kernels::ConvLifBuffers buffers{fused_scratch.data(), reached.data(), taxels.data(), got_current.data(),
-                                              /*fill_unreached=*/true};
-        const uint32_t got_count = kernels::GraphConvEventsLif(op, reach, lif, active.data(), count, buffers,
-                                                               got_membrane.data(), got_spikes.data(), got_list.data());
-        ASSERT_EQ(got_current, want_current) << "step " << t;
-        ASSERT_EQ(got_membrane, want_membrane) << "step " << t;
-        ASSERT_EQ(got_spikes, want_spikes) << "step " << t;
-        ASSERT_EQ(std::vector<uint32_t>(got_list.begin(), got_list.begin() + got_count),
-                  std::vector<uint32_t>(want_list.begin(), want_list.begin() + want_count))
-            << "step " << t;
-      }
-    }
-  }
-}
-
 TEST(GraphConvKernels, EventColumnsHandWorked) {
   // Two nodes, P = [[0, 1], [1, 0]], K = 1, one channel in and out: w0 = 2, w1 = 3, bias 0.5.
   // Column of input node 0: node 0 gets w0 = 2, node 1 gets P[1][0] w1 = 3.
