@@ -3,7 +3,10 @@
 with the golden weights, for the side-by-side figures in bench/README.md. Optional: needs
 Debian's python3-torch and python3-numpy; nothing in the build or tests uses it.
 
-    python3 bench/pytorch_reference.py [--shared ../shared] [--samples 20]
+    python3 bench/pytorch_reference.py [--shared ../shared] [--samples 20] [--trained]
+
+--trained times the shipped trained models of models/ (their weights and spike rates) instead of
+the golden cases' random weights; the golden check still runs on the golden weights first.
 """
 import argparse, glob, json, os, re, struct, time
 
@@ -110,23 +113,32 @@ def main():
     ap.add_argument("--shared", default=os.environ.get("TAXEL_SHARED_DIR", os.path.join(here, "..", "..", "shared")))
     ap.add_argument("--data", default=os.path.join(here, "..", "build", "data", "Ev-Objects", "test"))
     ap.add_argument("--samples", type=int, default=20)
+    ap.add_argument("--trained", action="store_true", help="time models/*_objects.safetensors")
     args = ap.parse_args()
     torch.set_num_threads(1)
     files = sorted(glob.glob(os.path.join(args.data, "sample_*_label_*.npy")),
                    key=lambda f: int(re.search(r"sample_(\d+)_", f).group(1)))[: args.samples]
     xs = [torch.from_numpy(np.load(f)) for f in files]
     results = {}
+    trained = {"sgnet_objects_mst_k3": "tactile_sgnet_objects", "sgcn_objects_mst_k3_w5s2_tdbn": "sgcn_objects"}
     for case, pool, tdbn in (("sgnet_objects_mst_k3", None, False), ("sgcn_objects_mst_k3_w5s2_tdbn", (5, 2), True)):
         d = os.path.join(args.shared, "golden", case)
         cfg = json.load(open(os.path.join(d, "config.json")))
         net = SpikingGraphNet(load_safetensors(os.path.join(d, "weights.safetensors")),
                               propagation(cfg["graph"]["edge_index"], 39), cfg["tagconv"]["K"], pool, tdbn)
+        timed = net
+        if args.trained:  # same graph (the models' edge list is the golden MST), trained weights
+            timed = SpikingGraphNet(load_safetensors(os.path.join(here, "..", "models", trained[case] + ".safetensors")),
+                                    net.p, net.k, pool, tdbn)
+            case = trained[case]
         with torch.no_grad():
             gx = torch.from_numpy(np.load(os.path.join(d, "input.npy")))
             want = torch.from_numpy(np.load(os.path.join(d, "expected_output.npy")))
-            for mode, fn in (("step-major", net.forward), ("layer-major", net.forward_layer_major)):
+            for mode, fn, timed_fn in (("step-major", net.forward, timed.forward),
+                                       ("layer-major", net.forward_layer_major, timed.forward_layer_major)):
                 got = torch.stack([fn(gx[b]) for b in range(gx.shape[0])])
                 assert torch.equal(got, want), f"{case} {mode}: does not reproduce the golden output"
+                fn = timed_fn
                 fn(xs[0])
                 start = time.perf_counter()
                 for x in xs:
