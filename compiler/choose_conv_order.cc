@@ -6,6 +6,11 @@
 
 namespace taxel::compiler {
 
+bool HopColumnsFit(const ir::TagConv& conv, uint32_t nodes) {
+  const bool has_powers = conv.k < 2 || conv.propagation_powers.size() == conv.k - 1;
+  return has_powers && (conv.k + 1.0) * nodes * nodes * sizeof(double) <= kMaxDenseTableBytes;
+}
+
 ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
                             const ConvCostModel& model) {
   const double n = nodes, in = conv.in_channels, out = conv.out_channels, k = conv.k;
@@ -22,7 +27,7 @@ ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary
   };
   ConvCosts costs;
   const double projection = n * (k + 1) * in * out;  // sum_k Z_k W_k^T, every term
-  if (binary_input) {
+  if (binary_input && HopColumnsFit(conv, nodes)) {
     // Each input event adds column j of P^0..P^K (n floats each).
     const double column_adds = density * n * in * (k + 1) * n;
     costs.hops_on_inputs = column_adds + streamed((k + 1) * n * n, column_adds) + projection;

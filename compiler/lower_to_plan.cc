@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include "compiler/passes.h"
 #include "ir/validate.h"
 #include "support/version.h"
 
@@ -46,9 +47,6 @@ std::vector<double> DensePowers(const ir::TagConv& conv) {
   return powers;
 }
 
-// Dense tables the compiler builds (P^k in double, P^k columns, event columns) stay below this.
-constexpr double kMaxDenseTableBytes = double{uint64_t{256} << 20};
-
 double PowersBytes(const ir::TagConv& conv, uint32_t nodes) {
   return (conv.k + 1.0) * nodes * nodes * sizeof(double);
 }
@@ -88,8 +86,7 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
   }
   // The dense P^k columns are worth it only while small; past the budget the executor
   // propagates through the sparse P instead (same results within rounding).
-  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs && HasAllPowers(conv) &&
-      PowersBytes(conv, nodes) <= kMaxDenseTableBytes) {
+  if (binary_input && op.strategy == plan::ConvStrategy::kHopsOnInputs && HopColumnsFit(conv, nodes)) {
     // Event-driven propagation: an input event at taxel j adds column j of each P^k.
     const std::vector<double> powers = DensePowers(conv);
     const size_t stride = op.padded_nodes();

@@ -42,6 +42,12 @@ struct ConvCosts {
 };
 ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,
                             const ConvCostModel& model);
+// Dense tables the compiler builds (P^k in double while lowering, P^k columns, event columns)
+// stay below this.
+inline constexpr double kMaxDenseTableBytes = double{uint64_t{256} << 20};
+// Whether lowering gives a hops-on-inputs conv the dense P^k columns its event-driven kernel
+// reads (binary input); without them it propagates through the sparse P on every step.
+bool HopColumnsFit(const ir::TagConv& conv, uint32_t nodes);
 Status ChooseConvOrder(ir::Model& model, const ConvCostModel& costs, PassLog& log);
 
 // materialize_hypergraphs.cc: every hyperedge becomes an explicit, sorted taxel list (patch

@@ -24,6 +24,13 @@ ir::TagConv HandConv() {
   p.column = {1, 0, 2, 1, 3, 2};
   p.value.assign(6, 0.5);
   conv.propagation = p;
+  // P^2 of the path 0-1-2-3 with weights 0.5, as normalize_graph keeps it for the dense tables.
+  ir::PropagationOperator p2;
+  p2.size = 4;
+  p2.row_begin = {0, 2, 4, 6, 8};
+  p2.column = {0, 2, 1, 3, 0, 2, 1, 3};
+  p2.value = {0.25, 0.25, 0.5, 0.25, 0.25, 0.5, 0.25, 0.25};
+  conv.propagation_powers = {p2};
   return conv;
 }
 
@@ -38,6 +45,19 @@ TEST(EstimateConvCosts, HandComputed) {
   EXPECT_DOUBLE_EQ(c.hops_on_outputs, 108);
   // density * N*in*N*out + N*out = 0.08 * 96 + 12
   EXPECT_NEAR(c.event_columns, 19.68, 1e-9);
+}
+
+// Without the P^k columns (their powers not kept, or n^2 tables past the budget) a binary input
+// is propagated through the sparse P like a real one, and costs what a real one costs.
+TEST(EstimateConvCosts, BinaryInputWithoutHopColumnsCostsTheSparsePropagation) {
+  ir::TagConv conv = HandConv();
+  EXPECT_TRUE(compiler::HopColumnsFit(conv, 4));
+  conv.propagation_powers.clear();
+  EXPECT_FALSE(compiler::HopColumnsFit(conv, 4));
+  EXPECT_DOUBLE_EQ(compiler::EstimateConvCosts(conv, 4, true, {}).hops_on_inputs, 2 * 6 * 2 + 72);
+  // (K+1) n^2 doubles: 3 * 8 * n^2 bytes against 256 MiB gives n <= 3344.
+  EXPECT_TRUE(compiler::HopColumnsFit(HandConv(), 3344));
+  EXPECT_FALSE(compiler::HopColumnsFit(HandConv(), 3345));
 }
 
 TEST(EstimateConvCosts, TablesLargerThanL1CountTheirReads) {
