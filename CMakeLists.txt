@@ -57,6 +57,7 @@ find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
+find_package(nanoflann REQUIRED)
 find_library(CXSPARSE_LIBRARY NAMES cxsparse REQUIRED)
 find_path(CXSPARSE_INCLUDE_DIR NAMES cs.h PATH_SUFFIXES suitesparse REQUIRED)
 

@@ -7,6 +7,7 @@
 #include "cli/commands.h"
 #include "cli/dataset.h"
 #include "cli/progress.h"
+#include "cli/synaptic_ops.h"
 #include "support/tensor_io.h"
 
 namespace taxel::cli {
@@ -34,88 +35,6 @@ Percentiles Summarize(std::vector<double> v) {
   p.p90 = at(0.9);
   p.p99 = at(0.99);
   return p;
-}
-
-// Synaptic operations a sample really needs when every binary input is handled event by event:
-// each input event or spike adds one weight per outgoing synapse (for the graph conv, the
-// nonzeros of the folded operator's column). Dense: every synapse at every step.
-struct SynapticOps {
-  double event_driven = 0, dense = 0;
-  std::vector<std::pair<std::string, double>> spike_rates;  // per LIF step: spikes / (neuron * step)
-};
-
-// Events per input (taxel, channel) per sample, after max-pooling over time when the conv reads
-// its input through a window (what a fused pool+conv consumes).
-std::vector<double> EventsPerInput(const SampleSet& samples, uint32_t window, uint32_t stride) {
-  const size_t width = static_cast<size_t>(samples.sample_shape[0] * samples.sample_shape[1]);
-  const size_t t_bins = static_cast<size_t>(samples.sample_shape[2]);
-  std::vector<double> events(width, 0.0);
-  for (size_t s = 0; s < samples.size(); ++s) {
-    for (size_t i = 0; i < width; ++i) {
-      const float* x = samples.data.data() + (s * width + i) * t_bins;
-      for (size_t start = 0; start + window <= t_bins; start += stride) {
-        events[i] += std::any_of(x + start, x + start + window, [](float v) { return v != 0.f; });
-      }
-    }
-  }
-  for (double& e : events) e /= static_cast<double>(samples.size());
-  return events;
-}
-
-// Outputs one input event of the conv reaches: taxels within K hops (nonzero P^k) times channels.
-double ConvFanOut(const plan::GraphConvOp& conv, uint32_t input) {
-  const uint32_t n = conv.nodes, co = conv.out_channels;
-  if (!conv.event_columns.empty()) {
-    const float* row = conv.event_columns.data() + size_t{input} * n * co;
-    return static_cast<double>(std::count_if(row, row + size_t{n} * co, [](float v) { return v != 0.f; }));
-  }
-  if (conv.hop_columns.empty()) return static_cast<double>(n) * co;
-  const uint32_t j = input / conv.in_channels, stride = conv.padded_nodes();
-  double reached = 0;
-  for (uint32_t i = 0; i < n; ++i) {
-    bool any = false;
-    for (uint32_t k = 0; k <= conv.hops; ++k) any = any || conv.hop_columns[(size_t{k} * n + j) * stride + i] != 0.f;
-    reached += any;
-  }
-  return reached * co;
-}
-
-Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const SampleSet& samples) {
-  const plan::Plan& plan = exec.plan();
-  executor::BatchOptions options;
-  options.trace = true;
-  auto result = exec.RunBatch(samples.data.data(), samples.batch_shape(samples.size()), options);
-  if (!result.ok()) return result.status();
-  SynapticOps ops;
-  double events_in = 0;  // events (input bins or spikes) per sample feeding the current step
-  for (size_t i = 0; i < plan.steps.size(); ++i) {
-    const plan::Step& step = plan.steps[i];
-    const double steps = step.time_steps_out;
-    if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      // Per-input event counts are known for a conv reading the model input; deeper ones
-      // are charged their mean fan-out per incoming spike.
-      std::vector<double> events;
-      if (i == 0) events = EventsPerInput(samples, conv->pool_window, conv->pool_stride);
-      double fan_out_sum = 0;
-      for (uint32_t input = 0; input < step.in_width; ++input) {
-        const double fan_out = ConvFanOut(*conv, input);
-        fan_out_sum += fan_out;
-        ops.dense += steps * fan_out;
-        if (i == 0) ops.event_driven += events[input] * fan_out;
-      }
-      if (i != 0) ops.event_driven += events_in * fan_out_sum / step.in_width;
-    } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
-      ops.dense += steps * static_cast<double>(linear->in_features) * linear->out_features;
-      ops.event_driven += events_in * linear->out_features;
-    }
-    if (std::holds_alternative<plan::LifOp>(step.op)) {
-      double spikes = 0;
-      for (uint32_t c : result->trace[i].spike_counts) spikes += c;
-      events_in = spikes / samples.size();
-      ops.spike_rates.push_back({step.name, events_in / (steps * step.out_width)});
-    }
-  }
-  return ops;
 }
 
 int RunBench(BenchArgs args) {
@@ -172,7 +91,7 @@ int RunBench(BenchArgs args) {
   }
   bar.Finish();
   const Percentiles p = Summarize(latencies);
-  auto counted = CountSynapticOps(*exec, *samples);
+  auto counted = CountSynapticOps(*exec, samples->data.data(), samples->batch_shape(samples->size()));
   if (!counted.ok()) return ReportError(counted.status());
   const SynapticOps& ops = *counted;
   const char* unit = args.stream ? "us per time bin" : "ms per batch";

@@ -1,5 +1,6 @@
 add_library(taxel_compiler
   materialize_graph.cc
+  kd_tree_graphs.cc
   normalize_graph.cc
   fold_batch_norm.cc
   fuse_pool_into_conv.cc
@@ -13,4 +14,7 @@ add_library(taxel_compiler
   plan_memory.cc
   pipeline.cc)
 target_include_directories(taxel_compiler PRIVATE ${CXSPARSE_INCLUDE_DIR})
-target_link_libraries(taxel_compiler PUBLIC taxel_ir taxel_plan PRIVATE ${CXSPARSE_LIBRARY})
+# nanoflann is header-only: BUILD_INTERFACE keeps it out of the installed package, whose users
+# link the compiled k-d tree code and never need the header.
+target_link_libraries(taxel_compiler PUBLIC taxel_ir taxel_plan
+                      PRIVATE ${CXSPARSE_LIBRARY} $<BUILD_INTERFACE:nanoflann::nanoflann>)

@@ -59,6 +59,12 @@ Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed
       return where.Field("edges", "as many targets as sources (" + Str(edges->source.size()) + ")",
                          Str(edges->target.size()) + " targets");
     }
+    if (uint64_t{edges->source.size()} + n > kMaxGraphNonzeros) {
+      return where.Field("edges", "at most " + Str(kMaxGraphNonzeros) +
+                                      " directed edges and taxels together (the graph operator's nonzeros, "
+                                      "a self loop per taxel)",
+                         Str(edges->source.size()) + " edges on " + Str(n) + " taxels");
+    }
     for (size_t e = 0; e < edges->source.size(); ++e) {
       for (auto [name, v] : {std::pair{"source", edges->source[e]}, {"target", edges->target[e]}}) {
         if (v >= n) {
@@ -75,6 +81,12 @@ Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed
   if (const auto* knn = std::get_if<KnnRule>(&sensor.graph)) {
     if (knn->k == 0 || knn->k >= n) {
       return where.Field("knn.k", "1.." + Str(n - 1), Str(knn->k));
+    }
+    // Each taxel adds up to k pairs, two directed edges each: bounded like an edge list.
+    const uint64_t max_k = (kMaxGraphNonzeros - n) / (uint64_t{2} * n);
+    if (knn->k > max_k) {
+      return where.Field("knn.k", "at most " + Str(max_k) + " on " + Str(n) + " taxels (2 x taxels x k directed "
+                         "edges and the taxels together at most " + Str(kMaxGraphNonzeros) + ")", Str(knn->k));
     }
   }
   if (const auto* mst = std::get_if<MstRule>(&sensor.graph)) {
@@ -222,9 +234,18 @@ Status ValidateInput(const Input& input, const Sensor& sensor, bool is_static, c
   if (input.channels == 0 || input.channels > kMaxChannels) {
     return where.Field("channels", "1.." + Str(kMaxChannels), Str(input.channels));
   }
+  const uint64_t step_values = uint64_t{input.taxels} * input.channels;
+  if (step_values > kMaxStepValues) {
+    return where.Field("taxels x channels", "at most " + Str(kMaxStepValues) + " values per time step",
+                       Str(step_values) + " (" + Str(input.taxels) + " x " + Str(input.channels) + ")");
+  }
   if (is_static) return Status::Ok();
   if (input.time_bins == 0 || input.time_bins > kMaxTimeBins) {
     return where.Field("time_bins", "1.." + Str(kMaxTimeBins), Str(input.time_bins));
+  }
+  if (step_values * input.time_bins > kMaxSampleValues) {
+    return where.Field("taxels x channels x time_bins", "at most " + Str(kMaxSampleValues) + " values per sample",
+                       Str(step_values * input.time_bins) + " (" + Str(step_values) + " x " + Str(input.time_bins) + ")");
   }
   return Status::Ok();
 }
@@ -402,6 +423,23 @@ struct ShapeInference {
   const ValueShape& in;  // ins[0]
   const Model& model;
 
+  // A layer's per-taxel output: bounded per time step and over the sample (time_steps 0: static).
+  Status CheckPerTaxelWidth(const char* field, uint32_t channels, uint32_t time_steps) const {
+    const uint64_t n = model.sensor.num_taxels;
+    const uint64_t step_values = n * channels;
+    if (step_values > kMaxStepValues) {
+      return where.Field(field, "at most " + Str(kMaxStepValues) + " output values per time step or frame (taxels x channels)",
+                         Str(step_values) + " (" + Str(n) + " x " + Str(channels) + ")");
+    }
+    if (step_values * time_steps > kMaxSampleValues) {
+      return where.Field(field, "at most " + Str(kMaxSampleValues) +
+                                    " output values per sample (taxels x channels x time steps)",
+                         Str(step_values * time_steps) + " (" + Str(n) + " x " + Str(channels) + " x " +
+                             Str(time_steps) + ")");
+    }
+    return Status::Ok();
+  }
+
   Status NeedNodeMatrix(uint32_t channels, const char* field) const {
     if (!in.has_time() || in.dims.size() != 2) {
       return where.Field("input", "per-step values [taxels, channels] over time", in.ToString());
@@ -438,6 +476,13 @@ struct ShapeInference {
     if (conv.k > kMaxHops) return where.Field("k", "0.." + Str(kMaxHops), Str(conv.k));
     if (conv.out_channels == 0 || conv.out_channels > kMaxChannels) {
       return where.Field("out_channels", "1.." + Str(kMaxChannels), Str(conv.out_channels));
+    }
+    TAXEL_RETURN_IF_ERROR(CheckPerTaxelWidth("out_channels", conv.out_channels, in.time_steps));
+    const uint64_t hop_weights = uint64_t{conv.k + 1} * conv.in_channels * conv.out_channels;
+    if (hop_weights > kMaxSampleValues) {
+      return where.Field("hop_weights", "at most " + Str(kMaxSampleValues) + " weights in all ((K+1) x in x out)",
+                         Str(hop_weights) + " (" + Str(conv.k + 1) + " x " + Str(conv.in_channels) + " x " +
+                             Str(conv.out_channels) + ")");
     }
     if (!conv.normalization_specified) return where.Field("normalization", "SYMMETRIC or NONE", "none");
     if (conv.hop_weights.size() != conv.k + 1) {
@@ -506,6 +551,11 @@ struct ShapeInference {
     if (linear.out_features == 0 || linear.out_features > kMaxFeatures) {
       return where.Field("out_features", "1.." + Str(kMaxFeatures), Str(linear.out_features));
     }
+    const uint64_t weights = uint64_t{linear.in_features} * linear.out_features;
+    if (weights > kMaxSampleValues) {
+      return where.Field("in_features x out_features", "at most " + Str(kMaxSampleValues) + " weights",
+                         Str(weights) + " (" + Str(linear.in_features) + " x " + Str(linear.out_features) + ")");
+    }
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "weight", linear.weight,
                                       {linear.out_features, linear.in_features}, true));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "bias", linear.bias, {linear.out_features}, false));
@@ -550,6 +600,7 @@ struct ShapeInference {
     if (out_channels == 0 || out_channels > kMaxChannels) {
       return where.Field("out_channels", "1.." + Str(kMaxChannels), Str(out_channels));
     }
+    TAXEL_RETURN_IF_ERROR(CheckPerTaxelWidth("out_channels", out_channels, 0));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "weight", weight, {out_channels, in_channels}, true));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "bias", bias, {out_channels}, false));
     TAXEL_RETURN_IF_ERROR(CheckEpilogue(epilogue, out_channels));

@@ -10,7 +10,17 @@
 namespace taxel::ir {
 
 // Limits that keep absurd files from allocating absurd memory.
-inline constexpr uint32_t kMaxTaxels = 1u << 16;
+// Plans index taxels, widths and operator rows with uint32; the compiler builds the graph
+// operators with CXSparse, which counts with int. 2^30 taxels leaves room for their edges.
+inline constexpr uint32_t kMaxTaxels = 1u << 30;
+// Per-taxel values of one time step (taxels x channels) of any input or layer: what the plan
+// checker allows for a step's width (plan/plan_check.cc, kMaxWidth).
+inline constexpr uint64_t kMaxStepValues = uint64_t{1} << 24;
+// Values over a whole sample (taxels x channels x time bins, or a weight matrix): a batch run
+// or training keeps all of them, and a tensor holds at most this many (support/tensor_io.h).
+inline constexpr uint64_t kMaxSampleValues = uint64_t{1} << 31;
+// Nonzeros of a graph operator: directed edges plus a self loop per taxel, within CXSparse's int.
+inline constexpr uint64_t kMaxGraphNonzeros = uint64_t{1} << 30;
 inline constexpr uint32_t kMaxChannels = 1u << 14;
 inline constexpr uint32_t kMaxTimeBins = 1u << 20;
 inline constexpr uint32_t kMaxHops = 16;

@@ -155,11 +155,11 @@ TEST_F(HostileInput, GraphRulesThatWouldTakeMinutesOrGigabytes) {
   Write("line.pbtxt", RuleGraphModel(4000, "mst { root: 0 radius: 1e9 }"));
   ASSERT_EQ(testing::Taxel("init " + Path("line.pbtxt") + " -o " + Path("line.safetensors")).exit_code, 0);
   ExpectRefused("compile " + Path("line.pbtxt") + " -o " + Path("line.plan"), "joins more than 4194304 pairs");
-  // kNN on 65,536 taxels once took 64 s.
-  Write("wide.pbtxt", RuleGraphModel(65536, "knn { k: 3 }"));
-  ASSERT_EQ(testing::Taxel("init " + Path("wide.pbtxt") + " -o " + Path("line.safetensors") + " --force").exit_code, 0);
-  ExpectRefused("compile " + Path("wide.pbtxt") + " -o " + Path("wide.plan"),
-                "knn: expected at most 16384 taxels for a graph built by rule");
+  // kNN with k = 10,000 on 65,536 taxels would be 1.3 billion directed edges (10 GB); the bound
+  // is (2^30 - 65,536) / (2 x 65,536) = 8191 neighbours per taxel.
+  Write("wide.pbtxt", RuleGraphModel(65536, "knn { k: 10000 }"));
+  ExpectRefused("init " + Path("wide.pbtxt") + " -o " + Path("wide.safetensors"),
+                "field 'knn.k': expected at most 8191 on 65536 taxels");
 }
 
 TEST_F(HostileInput, ModelFilesWithUnknownEnumNumbers) {

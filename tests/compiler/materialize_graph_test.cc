@@ -9,7 +9,9 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <random>
 #include <set>
+#include <tuple>
 
 #include "compiler/passes.h"
 #include "tests/test_models.h"
@@ -88,6 +90,147 @@ bool Connected(uint32_t n, const std::set<Pair>& pairs) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Brute-force references: the rules' definitions, comparing every pair (O(n^2)). The compiler
+// builds the same graphs on a k-d tree.
+
+// The rules' distance, rounded as the compiler rounds it (so that ties are the same ties).
+double PairDistance(const ir::Sensor& s, uint32_t a, uint32_t b) {
+  const auto& p = s.positions[a];
+  const auto& q = s.positions[b];
+  const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+// kNN as the compiler defined it before the k-d tree: each taxel's k nearest, equal distances to
+// the lower index; the union of the chosen pairs, sorted.
+std::set<Pair> BruteForceKnnPairs(const ir::Sensor& s, uint32_t k) {
+  const uint32_t n = s.num_taxels;
+  std::set<Pair> pairs;
+  std::vector<std::pair<double, uint32_t>> by_distance;
+  for (uint32_t i = 0; i < n; ++i) {
+    by_distance.clear();
+    for (uint32_t j = 0; j < n; ++j) {
+      if (j != i) by_distance.push_back({PairDistance(s, i, j), j});
+    }
+    std::sort(by_distance.begin(), by_distance.end());
+    for (uint32_t r = 0; r < k; ++r) pairs.insert({std::min(i, by_distance[r].second), std::max(i, by_distance[r].second)});
+  }
+  return pairs;
+}
+
+// Kruskal over all pairs in the strict order (distance, low, high): the unique tree that order
+// defines, ties included.
+std::set<Pair> KruskalReferencePairs(const ir::Sensor& s) {
+  const uint32_t n = s.num_taxels;
+  std::vector<std::tuple<double, uint32_t, uint32_t>> all;
+  for (uint32_t i = 0; i < n; ++i) {
+    for (uint32_t j = i + 1; j < n; ++j) all.emplace_back(PairDistance(s, i, j), i, j);
+  }
+  std::sort(all.begin(), all.end());
+  std::vector<uint32_t> parent(n);
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  std::set<Pair> tree;
+  for (const auto& [d, a, b] : all) {
+    if (find(a) == find(b)) continue;
+    parent[find(a)] = find(b);
+    tree.insert({a, b});
+  }
+  return tree;
+}
+
+// Prim's algorithm from `root`, O(n^2), as the compiler built the MST before the k-d tree (its
+// ties go to the earliest-visited end, then the lowest index): an independent minimum tree.
+std::set<Pair> PrimReferencePairs(const ir::Sensor& s, uint32_t root) {
+  const uint32_t n = s.num_taxels;
+  constexpr uint32_t kNone = UINT32_MAX;
+  std::vector<double> best(n, INFINITY);
+  std::vector<uint32_t> best_from(n, kNone), visit_rank(n, kNone);
+  std::set<Pair> tree;
+  uint32_t current = root;
+  for (uint32_t rank = 0; rank < n; ++rank) {
+    visit_rank[current] = rank;
+    if (rank > 0) tree.insert({std::min(best_from[current], current), std::max(best_from[current], current)});
+    for (uint32_t to = 0; to < n; ++to) {
+      if (visit_rank[to] != kNone) continue;
+      const double d = PairDistance(s, current, to);
+      if (d < best[to]) {
+        best[to] = d;
+        best_from[to] = current;
+      }
+    }
+    uint32_t next = kNone;
+    for (uint32_t to = 0; to < n; ++to) {
+      if (visit_rank[to] != kNone) continue;
+      if (next == kNone || best[to] < best[next] ||
+          (best[to] == best[next] && visit_rank[best_from[to]] < visit_rank[best_from[next]])) {
+        next = to;
+      }
+    }
+    current = next;
+  }
+  return tree;
+}
+
+// Pairs within `radius` (inclusive) that are not in `tree`.
+std::set<Pair> BruteForceRadiusPairs(const ir::Sensor& s, double radius, const std::set<Pair>& tree) {
+  std::set<Pair> pairs;
+  for (uint32_t i = 0; i < s.num_taxels; ++i) {
+    for (uint32_t j = i + 1; j < s.num_taxels; ++j) {
+      if (PairDistance(s, i, j) <= radius && !tree.count({i, j})) pairs.insert({i, j});
+    }
+  }
+  return pairs;
+}
+
+// Layouts: uniform random in a square (distinct distances almost surely), a regular grid (many
+// equal distances), a grid with every position taken several times, and far-apart clusters.
+ir::Sensor RandomLayout(uint32_t n, uint32_t seed, int dims = 2) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> coordinate(0.0, 10.0);
+  std::vector<std::array<double, 3>> positions(n);
+  for (auto& p : positions) p = {coordinate(rng), coordinate(rng), dims == 3 ? coordinate(rng) : 0.0};
+  return SensorAt(positions);
+}
+
+ir::Sensor GridLayout(uint32_t side, uint32_t copies = 1) {
+  std::vector<std::array<double, 3>> positions;
+  for (uint32_t c = 0; c < copies; ++c) {
+    for (uint32_t y = 0; y < side; ++y) {
+      for (uint32_t x = 0; x < side; ++x) positions.push_back({0.5 * x, 0.5 * y, 0.0});
+    }
+  }
+  return SensorAt(positions);
+}
+
+ir::Sensor FarClusters(uint32_t clusters, uint32_t per_cluster, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> offset(-1.0, 1.0);
+  std::vector<std::array<double, 3>> positions;
+  for (uint32_t c = 0; c < clusters; ++c) {
+    for (uint32_t t = 0; t < per_cluster; ++t) positions.push_back({100.0 * c + offset(rng), 37.0 * (c % 2) + offset(rng), 0.0});
+  }
+  return SensorAt(positions);
+}
+
+struct NamedLayout {
+  std::string name;
+  ir::Sensor sensor;
+};
+
+std::vector<NamedLayout> ReferenceLayouts() {
+  return {{"random 2-d, 400", RandomLayout(400, 1)},
+          {"random 2-d, 777", RandomLayout(777, 2)},
+          {"random 3-d, 500", RandomLayout(500, 3, 3)},
+          {"grid 20x20", GridLayout(20)},
+          {"grid 13x13, each position 3 times", GridLayout(13, 3)},
+          {"4 far-apart clusters of 100", FarClusters(4, 100, 4)}};
+}
+
+// ---------------------------------------------------------------------------------------------
 // The NeuTouch sensor from shared/sensors/neutouch.json.
 
 struct NeuTouch {
@@ -143,7 +286,7 @@ TEST(Knn, TiesBrokenByLowerIndexInTwoDimensions) {
 // MST.
 
 TEST(Mst, ChainOnALine) {
-  // x = 0, 1, 3, 6: gaps 1, 2, 3; from root 2 Prim takes 2-1 (2), 1-0 (1), 2-3 (3).
+  // x = 0, 1, 3, 6: gaps 1, 2, 3; the tree is the chain 0-1, 1-2, 2-3 whatever the root.
   const ir::Sensor s = OnALine({0, 1, 3, 6});
   const std::set<Pair> pairs = UndirectedPairs(Must(compiler::BuildMstEdges(s, 2, 0.0)));
   EXPECT_EQ(pairs, (std::set<Pair>{{0, 1}, {1, 2}, {2, 3}}));
@@ -187,21 +330,86 @@ TEST(Mst, Deterministic) {
 // ---------------------------------------------------------------------------------------------
 // The pass on the IR.
 
-// Bounds on the rule builders, which compare every pair of taxels.
-TEST(GraphRules, SizesThatWouldExhaustTimeOrMemoryAreRefused) {
-  std::vector<double> xs(16385);
+// ---------------------------------------------------------------------------------------------
+// The k-d tree builders against the brute-force definitions.
+
+TEST(Knn, SameEdgesAsBruteForceOnRandomGridAndDuplicateLayouts) {
+  for (const NamedLayout& layout : ReferenceLayouts()) {
+    for (uint32_t k : {1u, 2u, 3u, 5u, 8u, 13u}) {
+      SCOPED_TRACE(layout.name + ", k = " + std::to_string(k));
+      const ir::EdgeList edges = Must(compiler::BuildKnnEdges(layout.sensor, k));
+      const std::set<Pair> expected = BruteForceKnnPairs(layout.sensor, k);
+      EXPECT_EQ(UndirectedPairs(edges), expected);
+      // In ascending pair order, each pair as (low, high) then (high, low).
+      ASSERT_EQ(edges.source.size(), 2 * expected.size());
+      size_t e = 0;
+      for (auto [a, b] : expected) {
+        EXPECT_EQ(edges.source[e], a);
+        EXPECT_EQ(edges.target[e], b);
+        e += 2;
+      }
+    }
+  }
+}
+
+TEST(Mst, SameTreeAsKruskalInTheStrictOrderAndAsLongAsPrims) {
+  for (const NamedLayout& layout : ReferenceLayouts()) {
+    SCOPED_TRACE(layout.name);
+    const ir::Sensor& s = layout.sensor;
+    const std::set<Pair> tree = UndirectedPairs(Must(compiler::BuildMstEdges(s, 0, 0.0)));
+    EXPECT_EQ(tree, KruskalReferencePairs(s));
+    const std::set<Pair> prim = PrimReferencePairs(s, s.num_taxels / 2);
+    const double length = TotalLength(s, tree);
+    EXPECT_NEAR(length, TotalLength(s, prim), 1e-9 * length);
+    // Random layouts have distinct distances (almost surely): then every minimum tree is this one.
+    if (layout.name.rfind("random", 0) == 0) {
+      EXPECT_EQ(tree, prim);
+    }
+  }
+}
+
+TEST(Mst, RootDoesNotChangeTheTree) {
+  const ir::Sensor s = GridLayout(9);  // ties everywhere: Prim's tree would depend on the root
+  const ir::EdgeList from_0 = Must(compiler::BuildMstEdges(s, 0, 0.0));
+  const ir::EdgeList from_40 = Must(compiler::BuildMstEdges(s, 40, 0.0));
+  EXPECT_EQ(from_0.source, from_40.source);
+  EXPECT_EQ(from_0.target, from_40.target);
+}
+
+TEST(Mst, RadiusAddsTheSamePairsAsBruteForce) {
+  for (const NamedLayout& layout : ReferenceLayouts()) {
+    SCOPED_TRACE(layout.name);
+    const std::set<Pair> tree = KruskalReferencePairs(layout.sensor);
+    for (double radius : {0.5, 0.75, 1.3}) {  // 0.5 is the grids' spacing: ties on the boundary
+      std::set<Pair> expected = BruteForceRadiusPairs(layout.sensor, radius, tree);
+      expected.insert(tree.begin(), tree.end());
+      EXPECT_EQ(UndirectedPairs(Must(compiler::BuildMstEdges(layout.sensor, 0, radius))), expected)
+          << "radius " << radius;
+    }
+  }
+}
+
+// No size bound of their own: 20,000 taxels at x = 0, 1, 2, ... (past the 16,384 that the
+// pairwise builders allowed). kNN with k = 2 joins each taxel to both neighbours, except the
+// ends, which reach two to one side: pairs (i, i + 1), plus (0, 2) and (n - 3, n - 1). The MST is
+// the chain (i, i + 1).
+TEST(GraphRules, LargeLayoutsBuildByRule) {
+  const uint32_t n = 20000;
+  std::vector<double> xs(n);
   std::iota(xs.begin(), xs.end(), 0.0);
-  const ir::Sensor large = OnALine(xs);
-  auto knn = compiler::BuildKnnEdges(large, 3);
-  ASSERT_FALSE(knn.ok());
-  EXPECT_EQ(knn.status().message(),
-            "knn: expected at most 16384 taxels for a graph built by rule (the builder compares every pair), found "
-            "16385; give the sensor an edge list instead");
-  auto mst = compiler::BuildMstEdges(large, 0, 0.0);
-  ASSERT_FALSE(mst.ok());
-  EXPECT_NE(mst.status().message().find("mst: expected at most 16384 taxels"), std::string::npos);
-  // A radius that joins (nearly) every pair: 3000 taxels give 4.5 million pairs, past the limit
-  // of 2^22 (a radius of 1e9 on 20,000 taxels once exhausted 4 GB).
+  const ir::Sensor line = OnALine(xs);
+  std::set<Pair> chain;
+  for (uint32_t i = 0; i + 1 < n; ++i) chain.insert({i, i + 1});
+  std::set<Pair> knn = chain;
+  knn.insert({0, 2});
+  knn.insert({n - 3, n - 1});
+  EXPECT_EQ(UndirectedPairs(Must(compiler::BuildKnnEdges(line, 2))), knn);
+  EXPECT_EQ(UndirectedPairs(Must(compiler::BuildMstEdges(line, 0, 0.0))), chain);
+}
+
+TEST(GraphRules, RadiusThatJoinsNearlyEveryPairIsRefused) {
+  // 3000 taxels give 4.5 million pairs, past the limit of 2^22 (a radius of 1e9 on 20,000 taxels
+  // once exhausted 4 GB).
   std::vector<double> some(3000);
   std::iota(some.begin(), some.end(), 0.0);
   auto dense = compiler::BuildMstEdges(OnALine(some), 0, 1e9);
@@ -209,7 +417,7 @@ TEST(GraphRules, SizesThatWouldExhaustTimeOrMemoryAreRefused) {
   EXPECT_EQ(dense.status().message(),
             "mst: radius 1000000000.000000 joins more than 4194304 pairs of taxels (the limit); expected a radius of "
             "about the taxel spacing");
-  // Just inside both limits still builds.
+  // Just inside the limit still builds.
   EXPECT_TRUE(compiler::BuildMstEdges(OnALine(some), 0, 1.5).ok());
 }
 
@@ -255,7 +463,7 @@ TEST(MaterializeGraphPass, ReplacesAnMstRuleAndKeepsAnEdgeList) {
 
 // A NeuTouch network whose sensor uses `mst { root: 20 }`, against the same network on the
 // reference edge list. The reference broke ties between equally long edges with an unstable
-// sort, so its tree may differ from Prim's deterministic one (both have the same total length):
+// sort, so its tree may differ from the rule's deterministic one (both have the same total length):
 // outputs are compared only when the two trees are the same; otherwise both must compile.
 TEST(MaterializeGraphPass, MstRuleAgainstTheReferenceEdgeList) {
   TAXEL_SKIP_UNLESS_EXISTS(NeuTouchPath());
@@ -270,11 +478,11 @@ TEST(MaterializeGraphPass, MstRuleAgainstTheReferenceEdgeList) {
   const std::set<Pair> tree = UndirectedPairs(std::get<ir::EdgeList>(from_rule.optimized.sensor.graph));
   const std::set<Pair> reference = UndirectedPairs(neutouch.mst_reference);
   if (tree != reference) {
-    // Expected with the shipped NeuTouch layout: Prim's tree differs in a couple of tied edges.
+    // Possible with the shipped NeuTouch layout: the trees may differ in tied edges.
     std::vector<Pair> diff;
     std::set_symmetric_difference(tree.begin(), tree.end(), reference.begin(), reference.end(),
                                   std::back_inserter(diff));
-    std::cout << "[   NOTE   ] Prim's tree and the reference tree differ in " << diff.size()
+    std::cout << "[   NOTE   ] the rule's tree and the reference tree differ in " << diff.size()
               << " edges (ties broken differently); both compiled, outputs not compared\n";
     EXPECT_NEAR(TotalLength(neutouch.sensor, tree), TotalLength(neutouch.sensor, reference), 1e-9);
     return;

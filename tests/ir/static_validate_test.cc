@@ -352,6 +352,20 @@ INSTANTIATE_TEST_SUITE_P(Rules, StaticValidateRejects, ::testing::ValuesIn(AllSt
                          [](const auto& info) { return info.param.name; });
 
 // A static layer in a spiking model (the tiny spiking model of tiny_model.h, its flatten a relu).
+// A static graph conv's output per frame is bounded like a spiking layer's per step: 5e6 taxels
+// x 3 input channels (1.5e7) fit 2^24 values, the hypergraph conv's 4 outputs (2e7) do not.
+// In memory: validation must refuse it before anything of that size exists.
+TEST(StaticValidate, GraphConvOutputPerFrameIsBounded) {
+  ir::Model model = ImportStatic(StaticModelText());
+  model.sensor.num_taxels = 5000000;
+  model.inputs[0].taxels = 5000000;
+  auto analysis = ir::ValidateModel(model);
+  ASSERT_FALSE(analysis.ok());
+  ExpectMessageHas(analysis.status().message(),
+                   {"layer 'hconv' (hypergraph_conv), field 'out_channels': expected at most 16777216 output values "
+                    "per time step or frame (taxels x channels), found 20000000 (5000000 x 4)"});
+}
+
 TEST(StaticValidate, StaticLayerInSpikingModelIsRejected) {
   for (const std::string& kind : {std::string("relu {}"), std::string("sigmoid {}"), std::string("concat {}")}) {
     auto model = ir::ImportModelText(testing::TinyModelWith({{"flatten {}", kind}}), testing::kTinyPath);

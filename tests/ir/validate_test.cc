@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -54,9 +55,9 @@ struct RejectionCase {
 std::vector<RejectionCase> SensorCases() {
   return {
       {"num_taxels_zero", {{"num_taxels: 4", "num_taxels: 0"}},
-       {"sensor, field 'num_taxels': expected 1..65536, found 0"}},
+       {"sensor, field 'num_taxels': expected 1..1073741824, found 0"}},
       {"num_taxels_absurd", {{"num_taxels: 4", "num_taxels: 4000000000"}},
-       {"sensor, field 'num_taxels': expected 1..65536, found 4000000000"}},
+       {"sensor, field 'num_taxels': expected 1..1073741824, found 4000000000"}},
       {"positions_count_mismatch", {RemoveText("positions { x: 1 y: 1 }")},
        {"sensor, field 'positions': expected 4 positions (one per taxel), found 3"}},
       {"positions_mixed_2d_3d", {{"positions { x: 1 y: 1 }", "positions { x: 1 y: 1 z: 0 }"}},
@@ -107,6 +108,10 @@ std::vector<RejectionCase> InputCases() {
        {"input, field 'time_bins': expected 1..1048576, found 0"}},
       {"input_time_bins_absurd", {{"time_bins: 10", "time_bins: 1048577"}},
        {"input, field 'time_bins': expected 1..1048576, found 1048577"}},
+      // Each factor within its own bound, the product not: 4 x 16384 x 2^20 = 2^36 values.
+      {"input_values_per_sample_absurd", {{"channels: 2 time_bins: 10", "channels: 16384 time_bins: 1048576"}},
+       {"input, field 'taxels x channels x time_bins': expected at most 2147483648 values per sample, found "
+        "68719476736 (65536 x 1048576)"}},
       {"input_kind_unspecified", {RemoveText(" kind: BINARY_SPIKES")},
        {"input, field 'kind': expected BINARY_SPIKES or REAL_VALUES, found none"}},
   };
@@ -438,6 +443,88 @@ TEST(ValidateModel, BoundaryValuesAreAccepted) {
     auto analysis = ir::ValidateModel(*model);
     EXPECT_TRUE(analysis.ok()) << label << ": " << analysis.status().message();
   }
+}
+
+// Products of sizes that are each within their own bound (taxels, channels, time bins, k) but
+// together would allocate more than the plan can index or memory holds. Built in memory: a
+// file with 2^20 taxels would be large, and validation must refuse it before any allocation.
+TEST(ValidateModel, ProductsOfSizesAreBounded) {
+  struct Case {
+    std::string name;
+    std::function<void(ir::Model&)> mutate;
+    std::string expected;
+  };
+  // The tiny model on n taxels (its 8 edges join the first four; no positions).
+  auto with_taxels = [](ir::Model& m, uint32_t n) {
+    m.sensor.num_taxels = n;
+    m.sensor.positions.clear();
+    m.inputs[0].taxels = n;
+  };
+  auto conv = [](ir::Model& m) -> ir::TagConv& { return std::get<ir::TagConv>(m.layers[0].kind); };
+  const std::vector<Case> cases = {
+      // 8 edges + 2^30 taxels (one self loop each) > 2^30 nonzeros.
+      {"edges and taxels", [&](ir::Model& m) { with_taxels(m, 1u << 30); },
+       "sensor, field 'edges': expected at most 1073741824 directed edges and taxels together (the graph "
+       "operator's nonzeros, a self loop per taxel), found 8 edges on 1073741824 taxels"},
+      // (2^30 - 65536) / (2 x 65536) = 8191.5: k = 8192 would make 2^30 directed edges.
+      {"knn k times taxels",
+       [&](ir::Model& m) {
+         with_taxels(m, 65536);
+         m.sensor.positions.assign(65536, {0.0, 0.0, 0.0});
+         m.sensor.graph = ir::KnnRule{8192};
+       },
+       "sensor, field 'knn.k': expected at most 8191 on 65536 taxels"},
+      // 2^21 taxels x 16 channels = 2^25 values per step > 2^24.
+      {"input taxels x channels", [&](ir::Model& m) { with_taxels(m, 1u << 21); m.inputs[0].channels = 16; },
+       "input, field 'taxels x channels': expected at most 16777216 values per time step, found 33554432 "
+       "(2097152 x 16)"},
+      // 2^20 taxels x 32 output channels = 2^25 per step.
+      {"conv output per step", [&](ir::Model& m) { with_taxels(m, 1u << 20); conv(m).out_channels = 32; },
+       "layer 'conv' (tag_conv), field 'out_channels': expected at most 16777216 output values per time step or "
+       "frame (taxels x channels), found 33554432 (1048576 x 32)"},
+      // The input, 2^20 x 2 x 1000 = 2.10e9, fits 2^31; the conv's 2^20 x 3 x 1000 = 3.15e9 does not.
+      {"conv output per sample", [&](ir::Model& m) { with_taxels(m, 1u << 20); m.inputs[0].time_bins = 1000; },
+       "layer 'conv' (tag_conv), field 'out_channels': expected at most 2147483648 output values per sample "
+       "(taxels x channels x time steps), found 3145728000 (1048576 x 3 x 1000)"},
+      // 17 hops x 16384 x 16384 = 4.56e9 weights, each channel count within 1..16384.
+      {"conv hop weights",
+       [&](ir::Model& m) {
+         m.inputs[0].channels = 16384;
+         conv(m).in_channels = conv(m).out_channels = 16384;
+         conv(m).k = 16;
+       },
+       "layer 'conv' (tag_conv), field 'hop_weights': expected at most 2147483648 weights in all ((K+1) x in x "
+       "out), found 4563402752 (17 x 16384 x 16384)"},
+      // Flatten gives 3 x 2^20 = 3145728 features (within 2^22); x 1024 outputs = 3.2e9 weights.
+      {"linear weights",
+       [&](ir::Model& m) {
+         with_taxels(m, 1u << 20);
+         auto& fc = std::get<ir::Linear>(m.layers[3].kind);
+         fc.in_features = 3u << 20;
+         fc.out_features = 1024;
+       },
+       "layer 'fc' (linear), field 'in_features x out_features': expected at most 2147483648 weights, found "
+       "3221225472 (3145728 x 1024)"},
+  };
+  for (const Case& c : cases) {
+    ir::Model model = ImportOrDie(testing::TinyModelText());
+    c.mutate(model);
+    auto analysis = ir::ValidateModel(model);
+    ASSERT_FALSE(analysis.ok()) << c.name << ": accepted";
+    EXPECT_NE(analysis.status().message().find(c.expected), std::string::npos)
+        << c.name << ": expected \"" << c.expected << "\" in: " << analysis.status().message();
+  }
+  // The bounds themselves are accepted: an input of 2^20 taxels x 16 channels is 2^24 values per
+  // step; the conv's 3 x 2^20 outputs flatten into 3145728 features, within 2^22.
+  ir::Model at_bound = ImportOrDie(testing::TinyModelText());
+  with_taxels(at_bound, 1u << 20);
+  at_bound.inputs[0].channels = 16;
+  conv(at_bound).in_channels = 16;
+  conv(at_bound).hop_weights[0].shape = conv(at_bound).hop_weights[1].shape = {3, 16};
+  std::get<ir::Linear>(at_bound.layers[3].kind).in_features = 3u << 20;
+  std::get<ir::Linear>(at_bound.layers[3].kind).weight.shape = {2, 3u << 20};
+  auto analysis = ir::ValidateModel(at_bound);
+  EXPECT_TRUE(analysis.ok()) << analysis.status().message();
 }
 
 TEST(ValidateModel, ConvWithSixteenHops) {
