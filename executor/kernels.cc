@@ -205,23 +205,14 @@ void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* ac
   ProjectHops(op, z, stride, out);
 }
 
-void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
-                            float* scratch) {
-  const uint32_t n = op.nodes, in = op.in_channels, co = op.out_channels;
+namespace {
+
+// out = Y_0 + P(Y_1 + P(Y_2 + ... P Y_K)), Y_k = x W_k^T, where project(k, y) adds x W_k^T to y.
+template <class Project>
+void HopsOnOutputs(const plan::GraphConvOp& op, Project project, float* __restrict out, float* scratch) {
+  const uint32_t n = op.nodes, co = op.out_channels;
   float* acc = scratch;                   // Horner accumulator [n][co]
   float* next = scratch + size_t{n} * co;
-  // out = Y_0 + P(Y_1 + P(Y_2 + ... P Y_K)), Y_k = x W_k^T.
-  auto project = [&](uint32_t k, float* y) {
-    for (uint32_t i = 0; i < n; ++i) {
-      float* __restrict yi = y + size_t{i} * co;
-      for (uint32_t q = 0; q < in; ++q) {
-        const float xv = x[size_t{i} * in + q];
-        if (xv == 0.f) continue;
-        const float* __restrict w = op.hop_weights.data() + (size_t{k} * in + q) * co;
-        for (uint32_t c = 0; c < co; ++c) yi[c] += xv * w[c];
-      }
-    }
-  };
   std::fill(acc, acc + size_t{n} * co, 0.f);
   project(op.hops, acc);
   for (uint32_t k = op.hops; k-- > 0;) {
@@ -240,6 +231,39 @@ void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* 
   for (uint32_t i = 0; i < n; ++i) {
     for (uint32_t c = 0; c < co; ++c) out[size_t{i} * co + c] = acc[size_t{i} * co + c] + op.bias[c];
   }
+}
+
+}  // namespace
+
+void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* __restrict out,
+                            float* scratch) {
+  const uint32_t n = op.nodes, in = op.in_channels, co = op.out_channels;
+  HopsOnOutputs(op, [&](uint32_t k, float* y) {
+    for (uint32_t i = 0; i < n; ++i) {
+      float* __restrict yi = y + size_t{i} * co;
+      for (uint32_t q = 0; q < in; ++q) {
+        const float xv = x[size_t{i} * in + q];
+        if (xv == 0.f) continue;
+        const float* __restrict w = op.hop_weights.data() + (size_t{k} * in + q) * co;
+        for (uint32_t c = 0; c < co; ++c) yi[c] += xv * w[c];
+      }
+    }
+  }, out, scratch);
+}
+
+void GraphConvHopsOnOutputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
+                                  float* __restrict out, float* scratch) {
+  const uint32_t in = op.in_channels, co = op.out_channels;
+  // An event (i, q) adds W_k[q] to row i: what the dense form adds for x = 1 (1 * w is w), in
+  // the same ascending (i, q) order, without reading the silent inputs.
+  HopsOnOutputs(op, [&](uint32_t k, float* y) {
+    for (uint32_t a = 0; a < count; ++a) {
+      const uint32_t i = active[a] / in, q = active[a] % in;
+      float* __restrict yi = y + size_t{i} * co;
+      const float* __restrict w = op.hop_weights.data() + (size_t{k} * in + q) * co;
+      for (uint32_t c = 0; c < co; ++c) yi[c] += w[c];
+    }
+  }, out, scratch);
 }
 
 void GraphConvEventColumns(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,

@@ -24,6 +24,9 @@ void AddRows(const float* rows, uint32_t row_width, const uint32_t* active, uint
 size_t GraphConvScratchSize(const plan::GraphConvOp& op);
 void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* out, float* scratch);
 void GraphConvHopsOnOutputs(const plan::GraphConvOp& op, const float* x, float* out, float* scratch);
+// x binary, given by its active indices: the same floats as GraphConvHopsOnOutputs.
+void GraphConvHopsOnOutputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
+                                  float* out, float* scratch);
 // x binary, given by its active indices; needs op.hop_columns.
 void GraphConvHopsOnInputsEvents(const plan::GraphConvOp& op, const uint32_t* active, uint32_t count,
                                  float* out, float* scratch);

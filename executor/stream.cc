@@ -162,7 +162,11 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
         }
         break;
       case plan::ConvStrategy::kHopsOnOutputs:
-        kernels::GraphConvHopsOnOutputs(*conv, x, s.out.data(), s.scratch.data());
+        if (step.binary_input) {
+          kernels::GraphConvHopsOnOutputsEvents(*conv, active, active_count, s.out.data(), s.scratch.data());
+        } else {
+          kernels::GraphConvHopsOnOutputs(*conv, x, s.out.data(), s.scratch.data());
+        }
         break;
     }
     return true;

@@ -170,6 +170,27 @@ TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
   }
 }
 
+// On binary input the event form must add exactly what the dense form adds.
+TEST(GraphConvKernels, EventDrivenHopsOnOutputsEqualTheDenseFormExactly) {
+  uint32_t seed = 500;
+  for (const ConvShape& s : kConvShapes) {
+    for (double density : {0.0, 0.1, 0.5, 1.0}) {
+      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " density " + std::to_string(density));
+      std::mt19937 rng(seed++);
+      const plan::GraphConvOp op = ToOp(RandomTagConv(s, rng), s.nodes);
+      const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, density);
+      std::vector<uint32_t> active(x.size());
+      const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
+      std::vector<float> dense(size_t{s.nodes} * s.out, -7.f), events(dense.size(), -9.f), scratch = Scratch(op);
+      kernels::GraphConvHopsOnOutputs(op, x.data(), dense.data(), scratch.data());
+      scratch = Scratch(op);
+      kernels::GraphConvHopsOnOutputsEvents(op, active.data(), count, events.data(), scratch.data());
+      EXPECT_EQ(events, dense);
+      EXPECT_LE(MaxAbsDiff(events, Reference(op, x)), 1e-5);
+    }
+  }
+}
+
 TEST(GraphConvKernels, EventColumnsHandWorked) {
   // Two nodes, P = [[0, 1], [1, 0]], K = 1, one channel in and out: w0 = 2, w1 = 3, bias 0.5.
   // Column of input node 0: node 0 gets w0 = 2, node 1 gets P[1][0] w1 = 3.
