@@ -38,6 +38,7 @@ taxel_test(train_tests
   SOURCES
     train/golden_training_test.cc
     train/gradients_test.cc
+    train/fused_kernels_test.cc
     train/trainer_test.cc
     train/static_training_test.cc
     train/static_golden_gradients_test.cc

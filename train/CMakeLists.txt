@@ -4,6 +4,7 @@ add_library(taxel_train
   batch_norm_layer.cc
   lif_layer.cc
   linear_layer.cc
+  linear_input_gradient.cc
   time_layers.cc
   network.cc
   init.cc

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "ir/model.h"
+#include "train/linear_input_gradient.h"
 #include "train/worker_pool.h"
 
 namespace taxel::train {
@@ -85,6 +86,21 @@ class TrainLayer {
   // passed as grad_in_needed to the layer below it; null when it uses all of them.
   virtual const RowBits* output_gradient_needed() const { return nullptr; }
 
+  // A linear layer over a LIF layer backpropagates as one pass (Network::Backward): the linear
+  // layer's Backward is called with grad_in null (parameters only), then the LIF layer computes
+  // dL/d(its output) itself, block by block, through the linear layer's kernel. This keeps the
+  // [rows][width] output gradient of the widest layer out of memory; the bits are the same.
+  //
+  // The linear layer's input-gradient kernel for `grad_out`; false when the layer passes no
+  // gradient to its input.
+  virtual bool InputGradientKernel(const float* /*grad_out*/, LinearInputGradient& /*kernel*/) const { return false; }
+  // Whether BackwardThroughKernel can stand in for Backward with `needed` as grad_in_needed.
+  virtual bool takes_input_gradient_kernel() const { return false; }
+  // Backward with dL/d(out) = kernel's input gradient where this layer's output_gradient_needed()
+  // is set and 0 elsewhere.
+  virtual void BackwardThroughKernel(const Activation& /*in*/, const Activation& /*out*/,
+                                     const LinearInputGradient& /*kernel*/, float* /*grad_in*/) {}
+
   // Writes trained values (and running statistics) back into the IR layer they came from.
   virtual void WriteBack(ir::LayerKind& kind) const = 0;
 
@@ -107,14 +123,18 @@ class TrainLayer {
 // Factories, one per file. Each copies the IR layer's tensors, which must be present; the
 // TAGConv's propagation operator must have been computed (compiler::NormalizeGraph).
 std::unique_ptr<TrainLayer> MakeTemporalMaxPool(const std::string& name, const ir::TemporalMaxPool& pool);
+// register_kernels: the per-node products of TactileSGNet's shape with register accumulators
+// (tag_conv_kernels.h; the same bits as the plain loops, which `false` keeps).
 std::unique_ptr<TrainLayer> MakeTagConv(const std::string& name, const ir::TagConv& conv,
-                                        uint32_t nodes, bool needs_input_gradient);
+                                        uint32_t nodes, bool needs_input_gradient, bool register_kernels = true);
 std::unique_ptr<TrainLayer> MakeBatchNorm(const std::string& name, const ir::BatchNorm& bn,
                                           float momentum);
 std::unique_ptr<TrainLayer> MakeLif(const std::string& name, const ir::Lif& lif,
                                     const SpikeFunction& spike);
+// register_kernels: the binary forward and weight gradient at widths 128 and 256 with the sums
+// or the output gradient in registers (the same bits as the plain loops, which `false` keeps).
 std::unique_ptr<TrainLayer> MakeLinear(const std::string& name, const ir::Linear& linear,
-                                       bool needs_input_gradient);
+                                       bool needs_input_gradient, bool register_kernels = true);
 std::unique_ptr<TrainLayer> MakeSpikeRate(const std::string& name);
 
 }  // namespace taxel::train

@@ -4,35 +4,146 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 #include "train/layers.h"
 
 namespace taxel::train {
 namespace {
+
+// One neuron's step of backpropagation through time: v[t+1] depends on v[t] and s[t] through the
+// leak and the reset. `next` is dL/dv[t+1] on entry and dL/dv[t] on return.
+struct BackwardStep {
+  float decay, threshold;
+  bool to_zero;
+
+  void operator()(float v, float s, float grad_s, float surrogate, float& next, float& grad_in) const {
+    const float dv_next_dv = to_zero ? decay * (1.f - s) : decay;
+    const float dv_next_ds = to_zero ? -decay * v : -threshold * decay;
+    const float gs = grad_s + next * dv_next_ds;
+    const float gv = next * dv_next_dv + gs * surrogate;
+    grad_in = gv;
+    next = gv;
+  }
+};
+
+// One row (time step) of the rectangular-surrogate forward over neurons [first, last), `first` a
+// multiple of 32: membranes and spikes in the reference's float order (TO_ZERO: ((v * decay) *
+// (1 - s)) + I), then for each 32 neurons a word of spike bits and a word of where the surrogate
+// is nonzero (|v - threshold| < half width), bit i for neuron 32 word + i.
+struct LifStep {
+  float decay, threshold;
+  bool to_zero;
+  float half_width;
+
+  void Row(const float* current, const float* previous_v, const float* previous_s, uint32_t first, uint32_t last,
+           float* v, float* s, uint32_t* spike_words, uint32_t* surrogate_words) const {
+    if (previous_v == nullptr) {
+      for (uint32_t i = first; i < last; ++i) v[i] = current[i];  // v and s start at 0
+    } else if (to_zero) {
+      for (uint32_t i = first; i < last; ++i) v[i] = ((previous_v[i] * decay) * (1.f - previous_s[i])) + current[i];
+    } else {
+      for (uint32_t i = first; i < last; ++i) v[i] = (previous_v[i] - threshold * previous_s[i]) * decay + current[i];
+    }
+    for (uint32_t i = first; i < last; ++i) s[i] = v[i] > threshold ? 1.f : 0.f;
+    for (uint32_t base = first; base < last; base += 32) {
+      const uint32_t word = base / 32;
+      const uint32_t size = std::min(32u, last - base);
+#if defined(__AVX512F__)
+      if (size == 32) {
+        const __m512 low = _mm512_loadu_ps(v + base), high = _mm512_loadu_ps(v + base + 16);
+        const __m512 th = _mm512_set1_ps(threshold), hw = _mm512_set1_ps(half_width);
+        spike_words[word] = uint32_t{_mm512_cmp_ps_mask(low, th, _CMP_GT_OQ)} |
+                            uint32_t{_mm512_cmp_ps_mask(high, th, _CMP_GT_OQ)} << 16;
+        surrogate_words[word] = uint32_t{_mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_sub_ps(low, th)), hw, _CMP_LT_OQ)} |
+                                uint32_t{_mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_sub_ps(high, th)), hw, _CMP_LT_OQ)} << 16;
+        continue;
+      }
+#endif
+      uint32_t spikes = 0, surrogate = 0;
+      for (uint32_t j = 0; j < size; ++j) {
+        spikes |= static_cast<uint32_t>(v[base + j] > threshold) << j;
+        surrogate |= static_cast<uint32_t>(std::fabs(v[base + j] - threshold) < half_width) << j;
+      }
+      spike_words[word] = spikes;
+      surrogate_words[word] = surrogate;
+    }
+  }
+};
 
 class LifLayer final : public TrainLayer {
  public:
   LifLayer(const std::string& name, const ir::Lif& lif, const SpikeFunction& spike)
       : TrainLayer(name), lif_(lif), spike_(spike) {}
 
-  void Forward(const Activation& in, Activation& out, Mode mode) override {
+  void Forward(const Activation& in, Activation& out, Mode) override {
     out.Resize(in.batch, in.steps, in.width);
     membrane_.resize(in.values.size());
-    // The rectangular surrogate is recomputed from the membrane in Backward; only the smooth
-    // stand-in keeps it (saving a pass over the largest array of the step).
-    const bool listing = spike_.kind == SpikeFunction::kStepWithRectangularSurrogate;
-    if (!listing) surrogate_.resize(in.values.size());
+    if (spike_.kind == SpikeFunction::kStepWithRectangularSurrogate) {
+      ForwardRectangular(in, out);
+    } else {
+      ForwardSmooth(in, out);
+    }
+  }
+
+  // One pass over the membranes: a piece of whole 32-neuron words runs the time axis, writing the
+  // membranes and spikes and, as bits, the spikes and where the surrogate is nonzero (the
+  // gradients Backward will use; in evaluation too, since they cost next to nothing beside the
+  // spike bits); the spike lists for the layer above come from the bits.
+  void ForwardRectangular(const Activation& in, Activation& out) {
+    const uint32_t w = in.width;
+    const uint32_t words = (w + 31) / 32;
+    const LifStep step{lif_.decay, lif_.threshold, lif_.reset != ir::LifReset::kSubtract,
+                       spike_.surrogate_half_width};
+    out.binary = true;
+    // Room for every entry; kept (not shrunk) between calls.
+    if (out.active.size() < in.values.size()) out.active.resize(in.values.size());
+    out.active_begin.assign(in.rows() + 1, 0);
+    spikes_.words_per_row = words;
+    spikes_.words.resize(in.rows() * words);
+    surrogate_nonzero_.words_per_row = words;
+    surrogate_nonzero_.words.resize(in.rows() * words);
+    For(words, [&](size_t first_word, size_t last_word) {
+      const uint32_t first = static_cast<uint32_t>(first_word) * 32;
+      const uint32_t last = std::min(w, static_cast<uint32_t>(last_word) * 32);
+      for (uint32_t b = 0; b < in.batch; ++b) {
+        for (uint32_t t = 0; t < in.steps; ++t) {
+          const size_t r = size_t{b} * in.steps + t;
+          const float* previous_v = t == 0 ? nullptr : membrane_.data() + (r - 1) * w;
+          const float* previous_s = t == 0 ? nullptr : out.row(r - 1);
+          step.Row(in.row(r), previous_v, previous_s, first, last, membrane_.data() + r * w, out.row(r),
+                   spikes_.words.data() + r * words, surrogate_nonzero_.words.data() + r * words);
+        }
+      }
+    }, 2);
+    const size_t rows = in.rows();
+    for (size_t r = 0; r < rows; ++r) {
+      const uint32_t* bits = spikes_.words.data() + r * words;
+      uint32_t count = 0;
+      for (uint32_t word = 0; word < words; ++word) count += static_cast<uint32_t>(__builtin_popcount(bits[word]));
+      out.active_begin[r + 1] = out.active_begin[r] + count;
+    }
+    For(rows, [&](size_t first, size_t last) {
+      for (size_t r = first; r < last; ++r) {
+        const uint32_t* bits = spikes_.words.data() + r * words;
+        uint32_t* list = out.active.data() + out.active_begin[r];
+        for (uint32_t word = 0; word < words; ++word) {
+          for (uint32_t set = bits[word]; set != 0; set &= set - 1) {
+            *list++ = word * 32 + static_cast<uint32_t>(__builtin_ctz(set));
+          }
+        }
+      }
+    }, 16);
+  }
+
+  // The smooth stand-in for tests: the sigmoid and its derivative in double.
+  void ForwardSmooth(const Activation& in, Activation& out) {
+    surrogate_.resize(in.values.size());
     const uint32_t w = in.width;
     const float decay = lif_.decay, threshold = lif_.threshold;
     const bool to_zero = lif_.reset != ir::LifReset::kSubtract;
-    if (listing) {
-      out.binary = true;
-      // Room for every entry plus the branch-free write; kept (not shrunk) between calls.
-      if (out.active.size() < in.values.size() + 1) out.active.resize(in.values.size() + 1);
-      out.active_begin.assign(in.rows() + 1, 0);
-      surrogate_nonzero_.words_per_row = (in.width + 31) / 32;
-      surrogate_nonzero_.words.resize(in.rows() * surrogate_nonzero_.words_per_row);
-    }
-    // Neurons are independent: pieces of columns run the whole time axis.
     For(w, [&](size_t first, size_t last) {
       for (uint32_t b = 0; b < in.batch; ++b) {
         for (uint32_t t = 0; t < in.steps; ++t) {
@@ -51,78 +162,22 @@ class LifLayer final : public TrainLayer {
             const float* s_prev = s - w;
             for (size_t i = first; i < last; ++i) v[i] = (v_prev[i] - threshold * s_prev[i]) * decay + current[i];
           }
-          if (listing) {
-            for (size_t i = first; i < last; ++i) s[i] = v[i] > threshold ? 1.f : 0.f;
-          } else {
-            float* d = surrogate_.data() + r * w;
-            for (size_t i = first; i < last; ++i) {
-              const double sig = 1.0 / (1.0 + std::exp(-(double{v[i]} - threshold) / spike_.smooth_width));
-              s[i] = static_cast<float>(sig);
-              d[i] = static_cast<float>(sig * (1.0 - sig) / spike_.smooth_width);
-            }
+          float* d = surrogate_.data() + r * w;
+          for (size_t i = first; i < last; ++i) {
+            const double sig = 1.0 / (1.0 + std::exp(-(double{v[i]} - threshold) / spike_.smooth_width));
+            s[i] = static_cast<float>(sig);
+            d[i] = static_cast<float>(sig * (1.0 - sig) / spike_.smooth_width);
           }
         }
       }
     }, 64);
-    if (!listing) return;
-    // The spike lists for the layer above and, in training, which gradients backward will use;
-    // rows are independent once each knows where its list starts.
-    const size_t rows = in.rows();
-    const float half_width = spike_.surrogate_half_width;
-    For(rows, [&](size_t first, size_t last) {
-      for (size_t r = first; r < last; ++r) {
-        const float* s = out.row(r);
-        uint32_t count = 0;
-        for (uint32_t i = 0; i < w; ++i) count += s[i] != 0.f;
-        out.active_begin[r + 1] = count;
-        if (mode != Mode::kTrain) continue;
-        const float* v = membrane_.data() + r * w;
-        uint32_t* bits = surrogate_nonzero_.words.data() + r * surrogate_nonzero_.words_per_row;
-        for (uint32_t word = 0; word < surrogate_nonzero_.words_per_row; ++word) {
-          const uint32_t base = word * 32, size = std::min(32u, w - base);
-          uint32_t packed = 0;
-          for (uint32_t j = 0; j < size; ++j) {
-            packed |= static_cast<uint32_t>(std::fabs(v[base + j] - threshold) < half_width) << j;
-          }
-          bits[word] = packed;
-        }
-      }
-    }, 16);
-    for (size_t r = 0; r < rows; ++r) out.active_begin[r + 1] += out.active_begin[r];
-    For(rows, [&](size_t first, size_t last) {
-      // The branch-free fill writes one slot past a row's list, which is the next row's first: a
-      // piece fills its own scratch and copies the list out.
-      std::vector<uint32_t> scratch(w + 1);
-      for (size_t r = first; r < last; ++r) {
-        const float* s = out.row(r);
-        uint32_t* list = scratch.data();
-        uint32_t listed = 0;
-        // Spikes are sparse: 16 entries without one are skipped at once.
-        uint32_t i = 0;
-        for (; i + 16 <= w; i += 16) {
-          int any = 0;
-          for (uint32_t j = 0; j < 16; ++j) any |= s[i + j] != 0.f;
-          if (!any) continue;
-          for (uint32_t j = 0; j < 16; ++j) {
-            list[listed] = i + j;
-            listed += s[i + j] != 0.f;
-          }
-        }
-        for (; i < w; ++i) {
-          list[listed] = i;
-          listed += s[i] != 0.f;
-        }
-        std::copy(list, list + listed, out.active.data() + out.active_begin[r]);
-      }
-    }, 16);
   }
 
   void Backward(const Activation& in, const Activation& out, const float* grad_out, float* grad_in,
                 const RowBits*) override {
     const uint32_t w = in.width;
-    const float decay = lif_.decay, threshold = lif_.threshold;
-    const bool to_zero = lif_.reset != ir::LifReset::kSubtract;
-    const bool step = spike_.kind == SpikeFunction::kStepWithRectangularSurrogate;
+    const BackwardStep step{lif_.decay, lif_.threshold, lif_.reset != ir::LifReset::kSubtract};
+    const bool rectangular = spike_.kind == SpikeFunction::kStepWithRectangularSurrogate;
     const float half_width = spike_.surrogate_half_width;
     For(w, [&](size_t first, size_t last) {
       std::vector<float> next(w);  // dL/dv at t + 1
@@ -132,26 +187,52 @@ class LifLayer final : public TrainLayer {
           const size_t r = size_t{b} * in.steps + t;
           const float* v = membrane_.data() + r * w;
           const float* s = out.row(r);
-          const float* d = step ? nullptr : surrogate_.data() + r * w;
           const float* g = grad_out + r * w;
           float* gi = grad_in + r * w;
-          // v[t+1] depends on v[t] and s[t] through the leak and the reset.
-          auto update = [&](size_t i, float surrogate) {
-            const float dv_next_dv = to_zero ? decay * (1.f - s[i]) : decay;
-            const float dv_next_ds = to_zero ? -decay * v[i] : -threshold * decay;
-            const float gs = g[i] + next[i] * dv_next_ds;
-            const float gv = next[i] * dv_next_dv + gs * surrogate;
-            gi[i] = gv;
-            next[i] = gv;
-          };
-          if (step) {
-            for (size_t i = first; i < last; ++i) update(i, std::fabs(v[i] - threshold) < half_width ? 1.f : 0.f);
+          if (rectangular) {
+            for (size_t i = first; i < last; ++i) {
+              step(v[i], s[i], g[i], std::fabs(v[i] - step.threshold) < half_width ? 1.f : 0.f, next[i], gi[i]);
+            }
           } else {
-            for (size_t i = first; i < last; ++i) update(i, d[i]);
+            const float* d = surrogate_.data() + r * w;
+            for (size_t i = first; i < last; ++i) step(v[i], s[i], g[i], d[i], next[i], gi[i]);
           }
         }
       }
     }, 64);
+  }
+
+  bool takes_input_gradient_kernel() const override {
+    return spike_.kind == SpikeFunction::kStepWithRectangularSurrogate;
+  }
+
+  // Backward's rectangular case, 32 neurons at a time over the whole time axis: the 32 output
+  // gradients of a step come from the kernel into a buffer on the stack where the surrogate is
+  // nonzero (its bits are the kernel's `needed`) and are 0 elsewhere, as in Backward's array.
+  void BackwardThroughKernel(const Activation& in, const Activation& out, const LinearInputGradient& kernel,
+                             float* grad_in) override {
+    const uint32_t w = in.width;
+    const uint32_t words = surrogate_nonzero_.words_per_row;
+    const BackwardStep step{lif_.decay, lif_.threshold, lif_.reset != ir::LifReset::kSubtract};
+    For(words, [&](size_t first_block, size_t last_block) {
+      float g[32], next[32];
+      for (size_t block = first_block; block < last_block; ++block) {
+        const uint32_t base = static_cast<uint32_t>(block) * 32, size = std::min(32u, w - base);
+        for (uint32_t b = 0; b < in.batch; ++b) {
+          std::fill(next, next + 32, 0.f);
+          for (uint32_t t = in.steps; t-- > 0;) {
+            const size_t r = size_t{b} * in.steps + t;
+            const uint32_t needed = surrogate_nonzero_.words[r * words + block];
+            std::fill(g, g + 32, 0.f);
+            kernel.Block(r, static_cast<uint32_t>(block), needed, g);
+            const float* v = membrane_.data() + r * w + base;
+            const float* s = out.row(r) + base;
+            float* gi = grad_in + r * w + base;
+            for (uint32_t i = 0; i < size; ++i) step(v[i], s[i], g[i], (needed >> i) & 1u ? 1.f : 0.f, next[i], gi[i]);
+          }
+        }
+      }
+    });
   }
 
   const RowBits* output_gradient_needed() const override {
@@ -167,6 +248,7 @@ class LifLayer final : public TrainLayer {
   std::vector<float> membrane_;   // [rows][width]
   std::vector<float> surrogate_;  // ds/dv
   RowBits surrogate_nonzero_;     // where ds/dv != 0
+  RowBits spikes_;                // where the output is 1
 };
 
 }  // namespace

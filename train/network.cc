@@ -47,7 +47,8 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
       if (conv->fused_input_pool || conv->folded_batch_norm) {
         return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
       }
-      made = MakeTagConv(layer.name, *conv, graph.sensor.num_taxels, has_parameters_below);
+      made = MakeTagConv(layer.name, *conv, graph.sensor.num_taxels, has_parameters_below,
+                         options.register_kernels);
       has_parameters = true;
     } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
       made = MakeBatchNorm(layer.name, *bn, options.batch_norm_momentum);
@@ -55,7 +56,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
     } else if (const auto* lif = std::get_if<ir::Lif>(&layer.kind)) {
       made = MakeLif(layer.name, *lif, options.spike);
     } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      made = MakeLinear(layer.name, *linear, has_parameters_below);
+      made = MakeLinear(layer.name, *linear, has_parameters_below, options.register_kernels);
       has_parameters = true;
     } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
       continue;  // rows are node-major already: flatten changes nothing
@@ -111,7 +112,18 @@ void Network::Backward(const float* grad_output) {
     }
     const RowBits* needed = nullptr;
     if (options_.skip_unused_input_gradients && i > 0) needed = layers_[i - 1]->output_gradient_needed();
-    layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), grad_in, needed);
+    LinearInputGradient kernel;
+    if (options_.fuse_linear_into_lif_backward && grad_in != nullptr && needed != nullptr &&
+        layers_[i - 1]->takes_input_gradient_kernel() &&
+        layers_[i]->InputGradientKernel(grads_[i + 1].data(), kernel)) {
+      // The layer below computes grads_[i] itself as it goes (see TrainLayer): it is never filled.
+      layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), nullptr, needed);
+      --i;
+      grads_[i].resize(values_[i].values.size());
+      layers_[i]->BackwardThroughKernel(values_[i], values_[i + 1], kernel, grads_[i].data());
+    } else {
+      layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), grad_in, needed);
+    }
     if (!needs_gradient_[i]) break;  // nothing below has parameters
   }
 }

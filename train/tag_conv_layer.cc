@@ -1,9 +1,11 @@
 // TAGConv for training: out = bias + sum_k (P^k X) W_k per step, with the hop features P^k X kept
 // for the weight gradient. Weights are held as [hop][in][out] so that each input value scales one
 // contiguous row of outputs.
+#include <algorithm>
 #include <cassert>
 
 #include "train/layers.h"
+#include "train/tag_conv_kernels.h"
 #include "train/vector_math.h"
 
 namespace taxel::train {
@@ -40,8 +42,25 @@ SparseRows Transpose(const SparseRows& a, uint32_t n) {
   return t;
 }
 
+// Propagate for a channel count known at compile time (the inner loop unrolled): the same
+// operations in the same order.
+template <uint32_t kChannels>
+void PropagateChannels(const SparseRows& p, uint32_t nodes, const float* x, float* y) {
+  for (uint32_t n = 0; n < nodes; ++n) {
+    float out[kChannels] = {};
+    for (uint32_t e = p.begin[n]; e < p.begin[n + 1]; ++e) {
+      const float w = p.value[e];
+      const float* in = x + size_t{p.column[e]} * kChannels;
+      for (uint32_t c = 0; c < kChannels; ++c) out[c] += w * in[c];
+    }
+    for (uint32_t c = 0; c < kChannels; ++c) y[size_t{n} * kChannels + c] = out[c];
+  }
+}
+
 // y[n][c] = sum over row n of P: value * x[column][c].
 void Propagate(const SparseRows& p, uint32_t nodes, uint32_t channels, const float* x, float* y) {
+  if (channels == 2) return PropagateChannels<2>(p, nodes, x, y);  // the EvTouch models' input
+  if (channels == 1) return PropagateChannels<1>(p, nodes, x, y);
   for (uint32_t n = 0; n < nodes; ++n) {
     float* out = y + size_t{n} * channels;
     for (uint32_t c = 0; c < channels; ++c) out[c] = 0.f;
@@ -55,8 +74,10 @@ void Propagate(const SparseRows& p, uint32_t nodes, uint32_t channels, const flo
 
 class TagConvLayer final : public TrainLayer {
  public:
-  TagConvLayer(const std::string& name, const ir::TagConv& conv, uint32_t nodes, bool needs_input_gradient)
+  TagConvLayer(const std::string& name, const ir::TagConv& conv, uint32_t nodes, bool needs_input_gradient,
+               bool register_kernels)
       : TrainLayer(name),
+        register_kernels_(register_kernels),
         nodes_(nodes),
         in_(conv.in_channels),
         out_(conv.out_channels),
@@ -85,15 +106,48 @@ class TagConvLayer final : public TrainLayer {
     out.Resize(in.batch, in.steps, nodes_ * out_);
     const size_t step_features = size_t{hops_} * nodes_ * in_;
     features_.resize(in.rows() * step_features);
+    // Most steps of event data have no event: their hop features are 0 and their output is the
+    // bias (0 + bias, as the full computation forms it), which need not be computed again.
+    empty_row_.resize(in.rows());
+    for (size_t r = 0; r < in.rows(); ++r) empty_row_[r] = RowIsEmpty(in, r);
+    bias_row_.resize(size_t{nodes_} * out_);
+    for (uint32_t n = 0; n < nodes_; ++n) {
+      for (uint32_t o = 0; o < out_; ++o) bias_row_[size_t{n} * out_ + o] = 0.f + bias_.value[o];
+    }
     For(in.rows(), [&](size_t first, size_t last) {
-      for (size_t r = first; r < last; ++r) ForwardRow(in.row(r), features_.data() + r * step_features, out.row(r));
+      for (size_t r = first; r < last; ++r) {
+        float* z = features_.data() + r * step_features;
+        if (empty_row_[r]) {
+          std::fill(z, z + step_features, 0.f);
+          std::copy(bias_row_.begin(), bias_row_.end(), out.row(r));
+        } else {
+          ForwardRow(in.row(r), z, out.row(r));
+        }
+      }
     }, 8);
+  }
+
+  static bool RowIsEmpty(const Activation& in, size_t r) {
+    if (in.binary) return in.active_begin[r] == in.active_begin[r + 1];
+    const float* x = in.row(r);
+    for (uint32_t i = 0; i < in.width; ++i) {
+      if (x[i] != 0.f) return false;
+    }
+    return true;
   }
 
   void ForwardRow(const float* x, float* z, float* y) const {
     std::copy(x, x + size_t{nodes_} * in_, z);
     for (uint32_t k = 1; k < hops_; ++k) {
       Propagate(p_, nodes_, in_, z + size_t{k - 1} * nodes_ * in_, z + size_t{k} * nodes_ * in_);
+    }
+    if (RegisterKernels()) {
+      for (uint32_t n = 0; n < nodes_; ++n) {
+        NodeForward<kKernelHops, kKernelChannels, kKernelChunks>(z + size_t{n} * in_, size_t{nodes_} * in_,
+                                                                 weight_.value.data(), out_, bias_.value.data(),
+                                                                 y + size_t{n} * out_);
+      }
+      return;
     }
     for (uint32_t n = 0; n < nodes_; ++n) {
       float* yn = y + size_t{n} * out_;
@@ -111,6 +165,12 @@ class TagConvLayer final : public TrainLayer {
     }
   }
 
+  // TactileSGNet's and SGCN's shape (K = 3 over 2 channels, 64 outputs) has register kernels.
+  static constexpr uint32_t kKernelHops = 4, kKernelChannels = 2, kKernelChunks = 4;
+  bool RegisterKernels() const {
+    return register_kernels_ && hops_ == kKernelHops && in_ == kKernelChannels && out_ == 16 * kKernelChunks;
+  }
+
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
                 const RowBits*) override {
     const size_t step_features = size_t{hops_} * nodes_ * in_;
@@ -121,6 +181,25 @@ class TagConvLayer final : public TrainLayer {
       propagated.resize(size_t{nodes_} * in_);
     }
     // Each piece owns a range of output channels, so its sums over rows and taxels are its own.
+    if (RegisterKernels()) {
+      const auto feature_rows = [&](size_t r) -> const float* {
+        return empty_row_[r] ? nullptr : features_.data() + r * step_features;
+      };
+      For(kKernelChunks, [&](size_t first_chunk, size_t last_chunk) {
+        for (size_t chunk = first_chunk; chunk < last_chunk; ++chunk) {
+          WeightGradientChunk<kKernelHops, kKernelChannels>(in.rows(), nodes_, out_, static_cast<uint32_t>(chunk) * 16, grad_out,
+                                               feature_rows, weight_.grad.data(),
+                                               has_bias_ ? bias_.grad.data() : nullptr);
+        }
+      });
+    } else {
+      WeightGradientAnyShape(in, grad_out);
+    }
+    InputGradient(in, grad_out, grad_in, hop_grad, carried, propagated);
+  }
+
+  void WeightGradientAnyShape(const Activation& in, const float* grad_out) {
+    const size_t step_features = size_t{hops_} * nodes_ * in_;
     For(out_, [&](size_t o_first, size_t o_last) {
       for (size_t r = 0; r < in.rows(); ++r) {
         const float* z = features_.data() + r * step_features;
@@ -130,6 +209,7 @@ class TagConvLayer final : public TrainLayer {
           if (has_bias_) {
             for (size_t o = o_first; o < o_last; ++o) bias_.grad[o] += gn[o];
           }
+          if (empty_row_[r]) continue;  // every hop feature is 0
           for (uint32_t k = 0; k < hops_; ++k) {
             const float* zn = z + (size_t{k} * nodes_ + n) * in_;
             for (uint32_t c = 0; c < in_; ++c) {
@@ -142,6 +222,10 @@ class TagConvLayer final : public TrainLayer {
         }
       }
     }, 16);
+  }
+
+  void InputGradient(const Activation& in, const float* grad_out, float* grad_in, std::vector<float>& hop_grad,
+                     std::vector<float>& carried, std::vector<float>& propagated) const {
     if (!hop_grad.empty()) {
       const size_t plane = size_t{nodes_} * in_;
       for (size_t r = 0; r < in.rows(); ++r) {
@@ -189,19 +273,22 @@ class TagConvLayer final : public TrainLayer {
   }
 
  private:
+  bool register_kernels_;
   uint32_t nodes_, in_, out_, hops_;
   bool has_bias_;
   bool needs_input_gradient_;
   SparseRows p_, p_transposed_;
   Parameter weight_, bias_;
   std::vector<float> features_;  // [rows][hop][node][in]: P^k X of the last forward
+  std::vector<bool> empty_row_;  // by row of the last forward: the input row is all 0
+  std::vector<float> bias_row_;  // [node][out]: the output of an all-0 input row
 };
 
 }  // namespace
 
 std::unique_ptr<TrainLayer> MakeTagConv(const std::string& name, const ir::TagConv& conv,
-                                        uint32_t nodes, bool needs_input_gradient) {
-  return std::make_unique<TagConvLayer>(name, conv, nodes, needs_input_gradient);
+                                        uint32_t nodes, bool needs_input_gradient, bool register_kernels) {
+  return std::make_unique<TagConvLayer>(name, conv, nodes, needs_input_gradient, register_kernels);
 }
 
 }  // namespace taxel::train
