@@ -111,23 +111,6 @@ TEST(GraphConvKernels, HopsOnInputsAndOutputsMatchTheReference) {
   }
 }
 
-TEST(GraphConvKernels, EventColumnsMatchTheReferenceOnBinaryInput) {
-  uint32_t seed = 100;
-  for (const ConvShape& s : kConvShapes) {
-    for (double density : {0.0, 0.1, 0.5, 1.0}) {
-      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " density " + std::to_string(density));
-      std::mt19937 rng(seed++);
-      const plan::GraphConvOp op = ToOp(RandomTagConv(s, rng), s.nodes);
-      const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, density);
-      std::vector<uint32_t> active(x.size());
-      const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
-      std::vector<float> got(size_t{s.nodes} * s.out, -7.f);
-      kernels::GraphConvEventColumns(op, active.data(), count, got.data());
-      EXPECT_LE(MaxAbsDiff(got, Reference(op, x)), 1e-5);
-    }
-  }
-}
-
 // Column j of P^k, k = 0..K, in double by dense products, as op.hop_columns lays them out
 // ([K+1][j][padded i]): what the event-driven kernels add per input event.
 std::vector<float> HopColumns(const plan::GraphConvOp& op) {
@@ -152,8 +135,10 @@ std::vector<float> HopColumns(const plan::GraphConvOp& op) {
   return columns;
 }
 
-TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
-  uint32_t seed = 300;
+// Every conv shape at input densities 0 to 1: its op (with the P^k columns), a binary input
+// and the input's event list.
+template <class Check>
+void ForEachBinaryConvCase(uint32_t seed, Check check) {
   for (const ConvShape& s : kConvShapes) {
     for (double density : {0.0, 0.1, 0.5, 1.0}) {
       SCOPED_TRACE("N=" + std::to_string(s.nodes) + " density " + std::to_string(density));
@@ -162,33 +147,44 @@ TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
       op.hop_columns = HopColumns(op);
       const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, density);
       std::vector<uint32_t> active(x.size());
-      const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
-      std::vector<float> got(size_t{s.nodes} * s.out, -7.f), scratch = Scratch(op);
-      kernels::GraphConvHopsOnInputsEvents(op, active.data(), count, got.data(), scratch.data());
-      EXPECT_LE(MaxAbsDiff(got, Reference(op, x)), 1e-5);
+      active.resize(kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data()));
+      check(op, x, active);
     }
   }
 }
 
+TEST(GraphConvKernels, EventColumnsMatchTheReferenceOnBinaryInput) {
+  ForEachBinaryConvCase(100, [](const plan::GraphConvOp& op, const std::vector<float>& x,
+                                const std::vector<uint32_t>& active) {
+    std::vector<float> got(size_t{op.nodes} * op.out_channels, -7.f);
+    kernels::GraphConvEventColumns(op, active.data(), static_cast<uint32_t>(active.size()), got.data());
+    EXPECT_LE(MaxAbsDiff(got, Reference(op, x)), 1e-5);
+  });
+}
+
+TEST(GraphConvKernels, EventDrivenHopsOnInputsMatchTheReference) {
+  ForEachBinaryConvCase(300, [](const plan::GraphConvOp& op, const std::vector<float>& x,
+                                const std::vector<uint32_t>& active) {
+    std::vector<float> got(size_t{op.nodes} * op.out_channels, -7.f), scratch = Scratch(op);
+    kernels::GraphConvHopsOnInputsEvents(op, active.data(), static_cast<uint32_t>(active.size()), got.data(),
+                                         scratch.data());
+    EXPECT_LE(MaxAbsDiff(got, Reference(op, x)), 1e-5);
+  });
+}
+
 // On binary input the event form must add exactly what the dense form adds.
 TEST(GraphConvKernels, EventDrivenHopsOnOutputsEqualTheDenseFormExactly) {
-  uint32_t seed = 500;
-  for (const ConvShape& s : kConvShapes) {
-    for (double density : {0.0, 0.1, 0.5, 1.0}) {
-      SCOPED_TRACE("N=" + std::to_string(s.nodes) + " density " + std::to_string(density));
-      std::mt19937 rng(seed++);
-      const plan::GraphConvOp op = ToOp(RandomTagConv(s, rng), s.nodes);
-      const std::vector<float> x = testing::RandomBinary(size_t{s.nodes} * s.in, rng, density);
-      std::vector<uint32_t> active(x.size());
-      const uint32_t count = kernels::GatherActive(x.data(), static_cast<uint32_t>(x.size()), active.data());
-      std::vector<float> dense(size_t{s.nodes} * s.out, -7.f), events(dense.size(), -9.f), scratch = Scratch(op);
-      kernels::GraphConvHopsOnOutputs(op, x.data(), dense.data(), scratch.data());
-      scratch = Scratch(op);
-      kernels::GraphConvHopsOnOutputsEvents(op, active.data(), count, events.data(), scratch.data());
-      EXPECT_EQ(events, dense);
-      EXPECT_LE(MaxAbsDiff(events, Reference(op, x)), 1e-5);
-    }
-  }
+  ForEachBinaryConvCase(500, [](const plan::GraphConvOp& op, const std::vector<float>& x,
+                                const std::vector<uint32_t>& active) {
+    std::vector<float> dense(size_t{op.nodes} * op.out_channels, -7.f), events(dense.size(), -9.f);
+    std::vector<float> scratch = Scratch(op);
+    kernels::GraphConvHopsOnOutputs(op, x.data(), dense.data(), scratch.data());
+    scratch = Scratch(op);
+    kernels::GraphConvHopsOnOutputsEvents(op, active.data(), static_cast<uint32_t>(active.size()), events.data(),
+                                          scratch.data());
+    EXPECT_EQ(events, dense);
+    EXPECT_LE(MaxAbsDiff(events, Reference(op, x)), 1e-5);
+  });
 }
 
 TEST(GraphConvKernels, EventColumnsHandWorked) {

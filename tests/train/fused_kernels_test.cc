@@ -93,12 +93,9 @@ class FastPaths : public ::testing::TestWithParam<SmallCase> {};
 TEST_P(FastPaths, GiveTheBitsOfThePlainComputation) {
   const SmallCase& c = GetParam();
   const ir::Model model = c.net.Build();
-  std::mt19937 rng(3);
-  const size_t n = testing::SampleSize(model) * c.batch;
-  const std::vector<float> samples =
-      c.net.binary ? testing::RandomBinary(n, rng, 0.3) : testing::RandomValues(n, rng, 0.f, 1.f);
-  std::vector<int32_t> labels;
-  for (uint32_t b = 0; b < c.batch; ++b) labels.push_back(static_cast<int32_t>(b % c.net.classes));
+  const testing::RandomBatch batch = testing::MakeRandomBatch(model, c.net.binary, c.batch, c.net.classes, 3);
+  const std::vector<float>& samples = batch.samples;
+  const std::vector<int32_t>& labels = batch.labels;
   train::NetworkOptions two_threads;
   two_threads.threads = 2;
   const StepResult plain = ForwardBackward(model, train::WithoutFastPaths({}), samples, labels);

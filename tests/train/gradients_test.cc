@@ -45,12 +45,9 @@ TEST_P(FiniteDifferences, AnalyticGradientsMatchCentralDifferences) {
   options.spike.kind = train::SpikeFunction::kSmooth;
   options.spike.smooth_width = 0.25f;
   auto net = testing::MustBuild(model, options);
-  std::mt19937 rng(11);
-  const size_t n = testing::SampleSize(model) * c.batch;
-  const std::vector<float> samples =
-      c.net.binary ? testing::RandomBinary(n, rng, 0.3) : testing::RandomValues(n, rng, 0.f, 1.f);
-  std::vector<int32_t> labels;
-  for (uint32_t b = 0; b < c.batch; ++b) labels.push_back(static_cast<int32_t>(b % c.net.classes));
+  const testing::RandomBatch batch = testing::MakeRandomBatch(model, c.net.binary, c.batch, c.net.classes, 11);
+  const std::vector<float>& samples = batch.samples;
+  const std::vector<int32_t>& labels = batch.labels;
 
   testing::LossAndGradients(*net, samples, labels);
   std::vector<train::Parameter*> params = net->parameters();

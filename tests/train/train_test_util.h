@@ -52,4 +52,20 @@ inline size_t SampleSize(const ir::Model& model) {
   return size_t{model.inputs[0].taxels} * model.inputs[0].channels * model.inputs[0].time_bins;
 }
 
+// A random batch for `model`: binary spikes (30%) or uniform values, labels cycling over the
+// classes.
+struct RandomBatch {
+  std::vector<float> samples;
+  std::vector<int32_t> labels;
+};
+inline RandomBatch MakeRandomBatch(const ir::Model& model, bool binary, uint32_t batch, uint32_t classes,
+                                   uint32_t seed) {
+  std::mt19937 rng(seed);
+  const size_t n = SampleSize(model) * batch;
+  RandomBatch out;
+  out.samples = binary ? RandomBinary(n, rng, 0.3) : RandomValues(n, rng, 0.f, 1.f);
+  for (uint32_t b = 0; b < batch; ++b) out.labels.push_back(static_cast<int32_t>(b % classes));
+  return out;
+}
+
 }  // namespace taxel::testing
