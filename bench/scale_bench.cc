@@ -1,10 +1,8 @@
-// Scale benchmarks on synthetic skins of 10^3 .. 10^5 taxels (bench/synthetic_skin.h): compile
+// Scale benchmarks on synthetic skins of 10^3 .. 10^6 taxels (bench/synthetic_skin.h): compile
 // time (graph rule, operators, lowering) and one streamed time bin, with the work normalized by
 // the operator's nonzeros x channels, which the run time should follow (not taxels^2).
 #include <benchmark/benchmark.h>
 
-#include <chrono>
-#include <map>
 #include <memory>
 #include <tuple>
 
@@ -28,23 +26,17 @@ double Bytes(const std::vector<T>& v) {
   return static_cast<double>(v.size() * sizeof(T));
 }
 
-// What the plan holds (weights, operators, tables) and what a stream adds per run (one float per
-// value of every step's output, plus each conv's hop scratch of (K+1) x in x nodes).
-struct PlanBytes {
-  double weights = 0, state = 0;
-};
-PlanBytes MeasurePlan(const plan::Plan& plan) {
-  PlanBytes bytes;
+// What the plan holds: weights, operators (with their indices) and tables.
+double PlanBytes(const plan::Plan& plan) {
+  double bytes = 0;
   for (const plan::Step& step : plan.steps) {
-    bytes.state += 4.0 * step.out_width;
     if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      bytes.weights += Bytes(conv->row_begin) + Bytes(conv->column) + Bytes(conv->value) + Bytes(conv->hop_weights) +
-                       Bytes(conv->hop_columns) + Bytes(conv->bias) + Bytes(conv->event_columns);
-      bytes.state += 4.0 * (conv->hops + 1) * conv->in_channels * conv->padded_nodes();
+      bytes += Bytes(conv->row_begin) + Bytes(conv->column) + Bytes(conv->value) + Bytes(conv->hop_weights) +
+               Bytes(conv->hop_columns) + Bytes(conv->bias) + Bytes(conv->event_columns);
     } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
-      bytes.weights += Bytes(linear->weight_by_input) + Bytes(linear->bias);
+      bytes += Bytes(linear->weight_by_input) + Bytes(linear->bias);
     } else if (const auto* affine = std::get_if<plan::ChannelAffineOp>(&step.op)) {
-      bytes.weights += Bytes(affine->scale) + Bytes(affine->shift);
+      bytes += Bytes(affine->scale) + Bytes(affine->shift);
     }
   }
   return bytes;
@@ -52,12 +44,10 @@ PlanBytes MeasurePlan(const plan::Plan& plan) {
 
 void SetPlanCounters(benchmark::State& state, const SyntheticSkin& skin, const plan::Plan& plan) {
   const double nnz = static_cast<double>(FirstConv(plan).column.size());
-  const PlanBytes bytes = MeasurePlan(plan);
   state.counters["taxels"] = skin.taxels;
   state.counters["nnz"] = nnz;  // P's nonzeros (the first conv's operator)
   state.counters["nnz_x_ch"] = nnz * skin.channels;
-  state.counters["weight_MB"] = bytes.weights / 1e6;
-  state.counters["state_MB"] = bytes.state / 1e6;
+  state.counters["weight_MB"] = PlanBytes(plan) / 1e6;
 }
 
 // Materialize (the knn rule's k-d tree, for kKnn) + normalize + lower: CompileModel on the model
@@ -140,6 +130,7 @@ void BM_ScaleStep(benchmark::State& state, SkinGraph graph) {
     benchmark::DoNotOptimize(stream.Push(compiled.bins.data() + size_t{t++} * width, width));
   }
   SetPlanCounters(state, skin, compiled.exec->plan());
+  state.counters["state_MB"] = static_cast<double>(stream.state_bytes()) / 1e6;  // all a stream allocates
   // Seconds per (nonzero x channel) of one step: flat from 10^3 to 10^5 taxels if the step is
   // linear in the operator's size.
   state.counters["s_per_nnz_x_ch"] = benchmark::Counter(state.counters["nnz_x_ch"],

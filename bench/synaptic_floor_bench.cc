@@ -32,11 +32,10 @@ struct Floor {
   double ops_per_sample = 0;
 };
 
+// The event list of a binary value, as the executor builds it.
 std::vector<uint32_t> Nonzeros(const float* x, uint32_t n) {
-  std::vector<uint32_t> list;
-  for (uint32_t i = 0; i < n; ++i) {
-    if (x[i] != 0.f) list.push_back(i);
-  }
+  std::vector<uint32_t> list(n);
+  list.resize(kernels::GatherActive(x, n, list.data()));
   return list;
 }
 

@@ -6,9 +6,14 @@
 
 namespace taxel::compiler {
 
+bool HasAllPowers(const ir::TagConv& conv) { return conv.k < 2 || conv.propagation_powers.size() == conv.k - 1; }
+
+double PowersBytes(const ir::TagConv& conv, uint32_t nodes) {
+  return (conv.k + 1.0) * nodes * nodes * sizeof(double);
+}
+
 bool HopColumnsFit(const ir::TagConv& conv, uint32_t nodes) {
-  const bool has_powers = conv.k < 2 || conv.propagation_powers.size() == conv.k - 1;
-  return has_powers && (conv.k + 1.0) * nodes * nodes * sizeof(double) <= kMaxDenseTableBytes;
+  return HasAllPowers(conv) && PowersBytes(conv, nodes) <= kMaxDenseTableBytes;
 }
 
 ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary_input,

@@ -15,11 +15,6 @@ std::vector<float> BiasOrZeros(const ir::Tensor& bias, uint32_t size) {
   return bias.present ? bias.values : std::vector<float>(size, 0.f);
 }
 
-// Whether the normalize_graph pass kept every power of P a dense table needs.
-bool HasAllPowers(const ir::TagConv& conv) {
-  return conv.k < 2 || conv.propagation_powers.size() == conv.k - 1;
-}
-
 // Dense P^k for k = 0..K in double, [k][i][j]: from the sparse powers normalize_graph built, or
 // (a conv assembled without that pass) by dense products with P.
 std::vector<double> DensePowers(const ir::TagConv& conv) {
@@ -45,10 +40,6 @@ std::vector<double> DensePowers(const ir::TagConv& conv) {
     }
   }
   return powers;
-}
-
-double PowersBytes(const ir::TagConv& conv, uint32_t nodes) {
-  return (conv.k + 1.0) * nodes * nodes * sizeof(double);
 }
 
 plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary_input) {

@@ -45,6 +45,10 @@ ConvCosts EstimateConvCosts(const ir::TagConv& conv, uint32_t nodes, bool binary
 // Dense tables the compiler builds (P^k in double while lowering, P^k columns, event columns)
 // stay below this.
 inline constexpr double kMaxDenseTableBytes = double{uint64_t{256} << 20};
+// Whether normalize_graph kept every power P^2..P^K that a dense per-event table is built from.
+bool HasAllPowers(const ir::TagConv& conv);
+// Bytes of the dense P^0..P^K in double that lowering builds those tables from.
+double PowersBytes(const ir::TagConv& conv, uint32_t nodes);
 // Whether lowering gives a hops-on-inputs conv the dense P^k columns its event-driven kernel
 // reads (binary input); without them it propagates through the sparse P on every step.
 bool HopColumnsFit(const ir::TagConv& conv, uint32_t nodes);

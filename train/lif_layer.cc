@@ -38,15 +38,21 @@ struct LifStep {
   bool to_zero;
   float half_width;
 
+  // The membranes of neurons [first, last) at one step; previous_v null at the first step.
+  void Membrane(const float* current, const float* previous_v, const float* previous_s, size_t first, size_t last,
+                float* v) const {
+    if (previous_v == nullptr) {
+      for (size_t i = first; i < last; ++i) v[i] = current[i];  // v and s start at 0
+    } else if (to_zero) {
+      for (size_t i = first; i < last; ++i) v[i] = ((previous_v[i] * decay) * (1.f - previous_s[i])) + current[i];
+    } else {
+      for (size_t i = first; i < last; ++i) v[i] = (previous_v[i] - threshold * previous_s[i]) * decay + current[i];
+    }
+  }
+
   void Row(const float* current, const float* previous_v, const float* previous_s, uint32_t first, uint32_t last,
            float* v, float* s, uint32_t* spike_words, uint32_t* surrogate_words) const {
-    if (previous_v == nullptr) {
-      for (uint32_t i = first; i < last; ++i) v[i] = current[i];  // v and s start at 0
-    } else if (to_zero) {
-      for (uint32_t i = first; i < last; ++i) v[i] = ((previous_v[i] * decay) * (1.f - previous_s[i])) + current[i];
-    } else {
-      for (uint32_t i = first; i < last; ++i) v[i] = (previous_v[i] - threshold * previous_s[i]) * decay + current[i];
-    }
+    Membrane(current, previous_v, previous_s, first, last, v);
     for (uint32_t i = first; i < last; ++i) s[i] = v[i] > threshold ? 1.f : 0.f;
     for (uint32_t base = first; base < last; base += 32) {
       const uint32_t word = base / 32;
@@ -142,26 +148,15 @@ class LifLayer final : public TrainLayer {
   void ForwardSmooth(const Activation& in, Activation& out) {
     surrogate_.resize(in.values.size());
     const uint32_t w = in.width;
-    const float decay = lif_.decay, threshold = lif_.threshold;
-    const bool to_zero = lif_.reset != ir::LifReset::kSubtract;
+    const float threshold = lif_.threshold;
+    const LifStep step{lif_.decay, threshold, lif_.reset != ir::LifReset::kSubtract, spike_.surrogate_half_width};
     For(w, [&](size_t first, size_t last) {
       for (uint32_t b = 0; b < in.batch; ++b) {
         for (uint32_t t = 0; t < in.steps; ++t) {
           const size_t r = size_t{b} * in.steps + t;
-          const float* current = in.row(r);
           float* v = membrane_.data() + r * w;
           float* s = out.row(r);
-          if (t == 0) {
-            for (size_t i = first; i < last; ++i) v[i] = current[i];  // v and s start at 0
-          } else if (to_zero) {
-            const float* v_prev = v - w;
-            const float* s_prev = s - w;
-            for (size_t i = first; i < last; ++i) v[i] = ((v_prev[i] * decay) * (1.f - s_prev[i])) + current[i];
-          } else {
-            const float* v_prev = v - w;
-            const float* s_prev = s - w;
-            for (size_t i = first; i < last; ++i) v[i] = (v_prev[i] - threshold * s_prev[i]) * decay + current[i];
-          }
+          step.Membrane(in.row(r), t == 0 ? nullptr : v - w, s - w, first, last, v);
           float* d = surrogate_.data() + r * w;
           for (size_t i = first; i < last; ++i) {
             const double sig = 1.0 / (1.0 + std::exp(-(double{v[i]} - threshold) / spike_.smooth_width));

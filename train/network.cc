@@ -105,15 +105,10 @@ const Activation& Network::Forward(const float* samples, uint32_t batch, Mode mo
 void Network::Backward(const float* grad_output) {
   grads_.back().assign(grad_output, grad_output + values_.back().values.size());
   for (size_t i = layers_.size(); i-- > 0;) {
-    float* grad_in = nullptr;
-    if (needs_gradient_[i]) {
-      grads_[i].resize(values_[i].values.size());
-      grad_in = grads_[i].data();
-    }
     const RowBits* needed = nullptr;
     if (options_.skip_unused_input_gradients && i > 0) needed = layers_[i - 1]->output_gradient_needed();
     LinearInputGradient kernel;
-    if (options_.fuse_linear_into_lif_backward && grad_in != nullptr && needed != nullptr &&
+    if (options_.fuse_linear_into_lif_backward && needs_gradient_[i] && needed != nullptr &&
         layers_[i - 1]->takes_input_gradient_kernel() &&
         layers_[i]->InputGradientKernel(grads_[i + 1].data(), kernel)) {
       // The layer below computes grads_[i] itself as it goes (see TrainLayer): it is never filled.
@@ -122,6 +117,11 @@ void Network::Backward(const float* grad_output) {
       grads_[i].resize(values_[i].values.size());
       layers_[i]->BackwardThroughKernel(values_[i], values_[i + 1], kernel, grads_[i].data());
     } else {
+      float* grad_in = nullptr;
+      if (needs_gradient_[i]) {
+        grads_[i].resize(values_[i].values.size());
+        grad_in = grads_[i].data();
+      }
       layers_[i]->Backward(values_[i], values_[i + 1], grads_[i + 1].data(), grad_in, needed);
     }
     if (!needs_gradient_[i]) break;  // nothing below has parameters

@@ -117,8 +117,7 @@ class TagConvLayer final : public TrainLayer {
     For(in.rows(), [&](size_t first, size_t last) {
       for (size_t r = first; r < last; ++r) {
         float* z = features_.data() + r * step_features;
-        if (empty_row_[r]) {
-          std::fill(z, z + step_features, 0.f);
+        if (empty_row_[r]) {  // its hop features are never read (Backward skips empty rows)
           std::copy(bias_row_.begin(), bias_row_.end(), out.row(r));
         } else {
           ForwardRow(in.row(r), z, out.row(r));
