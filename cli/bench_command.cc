@@ -5,9 +5,9 @@
 #include <cstdio>
 
 #include "cli/commands.h"
-#include "cli/dataset.h"
-#include "cli/progress.h"
-#include "cli/synaptic_ops.h"
+#include "data/sample_set.h"
+#include "training_runs/progress.h"
+#include "tools/synaptic_ops.h"
 #include "support/tensor_io.h"
 
 namespace taxel::cli {
@@ -49,7 +49,7 @@ int RunBench(BenchArgs args) {
                                      std::to_string(args.inputs.size())));
   }
   args.input = args.inputs[0];
-  auto samples = LoadSamples(args.input);
+  auto samples = data::LoadSamples(args.input);
   if (!samples.ok()) return ReportError(samples.status());
   const plan::InputSpec& in = exec->plan().inputs[0];
   if (Status s = exec->CheckInputShape(samples->batch_shape(1)); !s.ok()) return ReportError(s.WithContext(args.input));
@@ -65,7 +65,7 @@ int RunBench(BenchArgs args) {
   options.threads = args.threads;
 
   std::vector<double> latencies;  // milliseconds per run (batch) or microseconds per bin (stream)
-  ProgressBar bar("bench", args.warmup + args.runs);
+  runs::ProgressBar bar("bench", args.warmup + args.runs);
   executor::Stream stream = exec->NewStream();
   std::vector<float> bins(per_sample);
   for (int r = 0; r < args.warmup + args.runs; ++r) {
@@ -91,9 +91,9 @@ int RunBench(BenchArgs args) {
   }
   bar.Finish();
   const Percentiles p = Summarize(latencies);
-  auto counted = CountSynapticOps(*exec, samples->data.data(), samples->batch_shape(samples->size()));
+  auto counted = tools::CountSynapticOps(*exec, samples->data.data(), samples->batch_shape(samples->size()));
   if (!counted.ok()) return ReportError(counted.status());
-  const SynapticOps& ops = *counted;
+  const tools::SynapticOps& ops = *counted;
   const char* unit = args.stream ? "us per time bin" : "ms per batch";
   nlohmann::json report = {
       {"model", exec->plan().model_name}, {"mode", args.stream ? "stream" : "batch"},

@@ -6,121 +6,15 @@
 
 #include "cli/commands.h"
 #include "compiler/pipeline.h"
-#include "ir/model_import.h"
-#include "ir/validate.h"
-#include "plan/plan_io.h"
+#include "tools/inspect.h"
 
 namespace taxel::cli {
 namespace {
 
-struct LayerFacts {
-  std::string name, kind, shape;
-  uint64_t parameters = 0;
-  double ops_per_step = 0;  // dense multiply-adds (or compares/updates) per time step
-  uint32_t steps = 0;
-};
-
-uint64_t TensorSize(const ir::Tensor& t) { return t.present ? t.values.size() : 0; }
-
-LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const ir::ValueShape& in,
-                         const ir::ValueShape& out) {
-  LayerFacts f{layer.name, ir::LayerKindName(layer.kind), out.ToString(), 0, 0, std::max(out.time_steps, in.time_steps)};
-  const double width_in = static_cast<double>(in.elements()), width_out = static_cast<double>(out.elements());
-  if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
-    for (const ir::Tensor& w : conv->hop_weights) f.parameters += TensorSize(w);
-    f.parameters += TensorSize(conv->bias);
-    double edges = 0;
-    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges = static_cast<double>(e->source.size());
-    f.ops_per_step = model.sensor.num_taxels * (conv->k + 1.0) * conv->in_channels * conv->out_channels +
-                     conv->k * edges * conv->in_channels;
-    f.steps = out.time_steps;
-  } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-    f.parameters = TensorSize(linear->weight) + TensorSize(linear->bias);
-    f.ops_per_step = static_cast<double>(linear->in_features) * linear->out_features;
-  } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
-    f.parameters = TensorSize(bn->gamma) + TensorSize(bn->beta) + TensorSize(bn->running_mean) + TensorSize(bn->running_var);
-    f.ops_per_step = 2 * width_out;
-  } else if (std::holds_alternative<ir::Lif>(layer.kind)) {
-    f.ops_per_step = 3 * width_out;
-  } else if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
-    f.ops_per_step = static_cast<double>(pool->window) * width_out;
-    f.steps = out.time_steps;
-  } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
-    f.ops_per_step = width_in;
-  } else if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) {
-    // X Theta^T, plus the factored propagation of min(in, out) channels (two incidence products).
-    f.parameters = TensorSize(h->weight) + TensorSize(h->bias);
-    uint64_t incidence = 0;
-    if (const ir::Hypergraph* g = model.sensor.FindHypergraph(h->hypergraph)) {
-      std::map<std::string, size_t> patch_size;
-      for (const ir::Patch& patch : model.sensor.patches) patch_size[patch.name] = patch.taxels.size();
-      if (g->hyperedge_per_patch) incidence += model.sensor.num_taxels;
-      for (const ir::Hyperedge& e : g->hyperedges) {
-        incidence += e.taxels.size();
-        for (const std::string& p : e.patches) incidence += patch_size[p];
-      }
-    }
-    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * h->in_channels * h->out_channels +
-                     2.0 * incidence * std::min(h->in_channels, h->out_channels);
-    f.steps = 1;
-  } else if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) {
-    f.parameters = TensorSize(g->weight) + TensorSize(g->bias);
-    double edges = model.sensor.num_taxels;
-    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges += static_cast<double>(e->source.size());
-    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * g->in_channels * g->out_channels +
-                     edges * std::min(g->in_channels, g->out_channels);
-    f.steps = 1;
-  }
-  if (model.is_static()) f.steps = 1;  // one frame per sample
-  return f;
-}
-
-struct ModelReport {
-  ir::Model model;
-  ir::ModelAnalysis analysis;
-  std::vector<LayerFacts> layers;
-  uint64_t parameters = 0;
-  double ops = 0;
-  size_t edges = 0;
-};
-
-Expected<ModelReport> AnalyzeModelFile(const std::string& path) {
-  auto model = ir::ImportModelFile(path);
-  if (!model.ok()) return model.status();
-  auto analysis = ir::ValidateModel(*model);
-  if (!analysis.ok()) return analysis.status();
-  ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0};
-  std::map<std::string, ir::ValueShape> shape_of;
-  for (size_t i = 0; i < report.model.inputs.size(); ++i) {
-    shape_of[report.model.inputs[i].name] = report.analysis.input_shapes[i];
-  }
-  for (size_t index : report.analysis.order) {
-    const ir::Layer& layer = report.model.layers[index];
-    report.layers.push_back(DescribeLayer(report.model, layer, shape_of[layer.inputs[0]], report.analysis.shapes[index]));
-    shape_of[layer.name] = report.analysis.shapes[index];
-    report.parameters += report.layers.back().parameters;
-    report.ops += report.layers.back().ops_per_step * report.layers.back().steps;
-  }
-  if (const auto* e = std::get_if<ir::EdgeList>(&report.model.sensor.graph)) report.edges = e->source.size();
-  return report;
-}
-
-nlohmann::json ModelReportJson(const std::string& path, const ModelReport& r) {
-  nlohmann::json j = {{"file", path}, {"name", r.model.name}, {"ir_version", r.model.ir_version},
-                      {"producer", r.model.producer}, {"taxels", r.model.sensor.num_taxels},
-                      {"directed_edges", r.edges}, {"input", r.analysis.input_shape.ToString()},
-                      {"execution", r.model.is_static() ? "static" : "spiking"},
-                      {"parameters", r.parameters}, {"parameter_bytes", r.parameters * 4},
-                      {"dense_ops_per_sample", r.ops}};
-  for (size_t i = 0; i < r.model.inputs.size(); ++i) {
-    j["inputs"].push_back({{"name", r.model.inputs[i].name}, {"shape", r.analysis.input_shapes[i].ToString()}});
-  }
-  for (const LayerFacts& f : r.layers) {
-    j["layers"].push_back({{"name", f.name}, {"kind", f.kind}, {"output", f.shape},
-                           {"parameters", f.parameters}, {"dense_ops_per_step", f.ops_per_step}});
-  }
-  return j;
-}
+using tools::AnalyzeModelFile;
+using tools::AnalyzePlanFile;
+using tools::InspectJson;
+using tools::LayerFacts;
 
 int InspectModel(const std::string& path) {
   auto report = AnalyzeModelFile(path);
@@ -163,97 +57,6 @@ int InspectModel(const std::string& path) {
   return 0;
 }
 
-uint64_t OpFloats(const plan::Op& op) {
-  struct Counter {
-    uint64_t operator()(const plan::GraphConvOp& c) const {
-      return c.value.size() + c.hop_weights.size() + c.hop_columns.size() + c.bias.size() + c.event_columns.size();
-    }
-    uint64_t operator()(const plan::ChannelAffineOp& a) const { return a.scale.size() + a.shift.size(); }
-    uint64_t operator()(const plan::LinearOp& l) const { return l.weight_by_input.size() + l.bias.size(); }
-    uint64_t operator()(const plan::TemporalMaxPoolOp&) const { return 0; }
-    uint64_t operator()(const plan::LifOp&) const { return 0; }
-    uint64_t operator()(const plan::SpikeRateOp&) const { return 0; }
-    uint64_t operator()(const plan::VotingOp&) const { return 0; }
-    uint64_t operator()(const plan::StaticGraphConvOp& c) const {
-      return c.left.value.size() + c.right.value.size() + c.g.value.size() + c.dense_g.size() + c.weight.size() +
-             c.bias.size();
-    }
-    uint64_t operator()(const plan::FullyConnectedOp& f) const { return uint64_t{f.in_features} * f.out_features + f.bias.size(); }
-    uint64_t operator()(const plan::ActivationOp&) const { return 0; }
-    uint64_t operator()(const plan::FeatureMaxPoolOp&) const { return 0; }
-    uint64_t operator()(const plan::ConcatOp&) const { return 0; }
-  };
-  return std::visit(Counter{}, op);
-}
-
-std::string OpDetail(const plan::Op& op) {
-  if (const auto* c = std::get_if<plan::GraphConvOp>(&op)) {
-    std::string s = std::string(plan::ConvStrategyName(c->strategy)) + ", K=" + std::to_string(c->hops);
-    if (c->pool_window > 1 || c->pool_stride > 1) {
-      s += ", pool " + std::to_string(c->pool_window) + "/" + std::to_string(c->pool_stride);
-    }
-    return s;
-  }
-  auto epilogue = [](const plan::Epilogue& e) {
-    std::string s;
-    if (e.activation == plan::Activation::kRelu) s += " +relu";
-    if (e.activation == plan::Activation::kSigmoid) s += " +sigmoid";
-    if (e.pool_ratio > 1) s += " +pool" + std::to_string(e.pool_ratio);
-    return s;
-  };
-  if (const auto* c = std::get_if<plan::StaticGraphConvOp>(&op)) {
-    return std::string(plan::PropagationFormName(c->form)) + " (" + std::to_string(c->operator_entries()) + " nz), " +
-           (c->theta_first ? "Theta first" : "Theta after") + epilogue(c->epilogue);
-  }
-  if (const auto* f = std::get_if<plan::FullyConnectedOp>(&op)) return "GEMM" + epilogue(f->epilogue);
-  if (const auto* l = std::get_if<plan::LifOp>(&op)) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l->decay, l->threshold);
-    return buf;
-  }
-  return "";
-}
-
-struct PlanReport {
-  executor::Executor exec;
-  nlohmann::json steps;
-  uint64_t floats = 0;
-  size_t state_bytes = 0;
-};
-
-Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
-  auto loaded = executor::Executor::Load(path);  // reads and checks the plan
-  if (!loaded.ok()) return loaded.status();
-  PlanReport report{std::move(loaded).value(), nlohmann::json::array(), 0, 0};
-  const plan::Plan& plan = report.exec.plan();
-  for (const plan::Step& step : plan.steps) {
-    report.floats += OpFloats(step.op);
-    report.steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
-                            {"in_width", step.in_width}, {"out_width", step.out_width},
-                            {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
-  }
-  if (plan.is_static) {
-    auto session = report.exec.NewStaticSession(1);
-    if (session.ok()) report.state_bytes = session->state_bytes();
-  } else {
-    report.state_bytes = report.exec.NewStream().state_bytes();
-  }
-  return report;
-}
-
-nlohmann::json PlanReportJson(const std::string& path, const PlanReport& r) {
-  const plan::Plan& plan = r.exec.plan();
-  nlohmann::json inputs = nlohmann::json::array();
-  for (const plan::InputSpec& in : plan.inputs) {
-    inputs.push_back({{"name", in.name}, {"taxels", in.taxels}, {"channels", in.channels},
-                      {"time_bins", in.time_bins}, {"features", in.features}, {"binary", in.binary}});
-  }
-  return {{"file", path}, {"version", plan.version}, {"model", plan.model_name}, {"producer", plan.producer},
-          {"execution", plan.is_static ? "static" : "spiking"}, {"inputs", inputs},
-          {"outputs", plan.num_outputs()}, {"steps", r.steps}, {"parameter_bytes", r.floats * 4},
-          {"stream_state_bytes", r.state_bytes}};
-}
-
 int InspectPlan(const std::string& path) {
   auto report = AnalyzePlanFile(path);
   if (!report.ok()) return ReportError(report.status());
@@ -294,17 +97,6 @@ int InspectPlan(const std::string& path) {
 }
 
 }  // namespace
-
-Expected<nlohmann::json> InspectJson(const std::string& path) {
-  if (IsPlanFile(path)) {
-    auto report = AnalyzePlanFile(path);
-    if (!report.ok()) return report.status();
-    return PlanReportJson(path, *report);
-  }
-  auto report = AnalyzeModelFile(path);
-  if (!report.ok()) return report.status();
-  return ModelReportJson(path, *report);
-}
 
 void AddInspectCommand(CLI::App& app, int& exit_code) {
   auto path = std::make_shared<std::string>();

@@ -6,8 +6,8 @@
 #include <sstream>
 
 #include "cli/commands.h"
-#include "cli/dataset.h"
-#include "cli/progress.h"
+#include "data/sample_set.h"
+#include "training_runs/progress.h"
 #include "support/tensor_io.h"
 
 namespace taxel::cli {
@@ -31,12 +31,12 @@ struct Outcome {
   double seconds = 0;
 };
 
-Expected<Outcome> RunBatches(const executor::Executor& exec, const SampleSet& samples, int threads) {
+Expected<Outcome> RunBatches(const executor::Executor& exec, const data::SampleSet& samples, int threads) {
   Outcome outcome;
   outcome.num_outputs = exec.plan().num_outputs();
   const size_t per_sample = samples.data.size() / samples.size();
   constexpr size_t kChunk = 16;  // progress granularity; every sample runs independently anyway
-  ProgressBar bar("running", samples.size());
+  runs::ProgressBar bar("running", samples.size());
   const auto start = std::chrono::steady_clock::now();
   for (size_t begin = 0; begin < samples.size(); begin += kChunk) {
     const size_t count = std::min(kChunk, samples.size() - begin);
@@ -54,14 +54,14 @@ Expected<Outcome> RunBatches(const executor::Executor& exec, const SampleSet& sa
 }
 
 // One time bin at a time through a single stream, as a control loop would feed it.
-Expected<Outcome> RunStreaming(const executor::Executor& exec, const SampleSet& samples) {
+Expected<Outcome> RunStreaming(const executor::Executor& exec, const data::SampleSet& samples) {
   Outcome outcome;
   outcome.num_outputs = exec.plan().num_outputs();
   const plan::InputSpec& in = exec.plan().inputs[0];
   TAXEL_RETURN_IF_ERROR(exec.CheckInputShape(samples.batch_shape(1)).WithContext(samples.files[0]));
   executor::Stream stream = exec.NewStream();
   std::vector<float> bins(size_t{in.width()} * in.time_bins);
-  ProgressBar bar("streaming", samples.size());
+  runs::ProgressBar bar("streaming", samples.size());
   const auto start = std::chrono::steady_clock::now();
   for (size_t b = 0; b < samples.size(); ++b) {
     const float* sample = samples.data.data() + b * in.width() * in.time_bins;
@@ -81,7 +81,7 @@ Expected<Outcome> RunStreaming(const executor::Executor& exec, const SampleSet& 
   return outcome;
 }
 
-std::string PredictionsCsv(const SampleSet& samples, const Outcome& outcome) {
+std::string PredictionsCsv(const data::SampleSet& samples, const Outcome& outcome) {
   std::ostringstream out;
   out << "file,label,predicted,correct\n";
   for (size_t b = 0; b < samples.size(); ++b) {
@@ -105,7 +105,7 @@ int RunRun(const RunArgs& args) {
                                      std::to_string(args.inputs.size()) + (args.inputs.size() == 1 ? " input" : " inputs") +
                                      (args.labels.empty() ? "" : " and --labels")));
   }
-  auto samples = LoadSamples(args.inputs[0], [&](const std::vector<int64_t>& shape) { return exec->CheckInputShape(shape); });
+  auto samples = data::LoadSamples(args.inputs[0], [&](const std::vector<int64_t>& shape) { return exec->CheckInputShape(shape); });
   if (!samples.ok()) return ReportError(samples.status());
   const uint32_t outputs = exec->plan().num_outputs();
   for (size_t b = 0; b < samples->size(); ++b) {

@@ -7,7 +7,7 @@
 #include <filesystem>
 
 #include "cli/commands.h"
-#include "cli/frame_binding.h"
+#include "data/frame_binding.h"
 #include "train/static_trainer.h"
 #include "support/tensor_io.h"
 
@@ -18,7 +18,7 @@ namespace {
 // The plan's inputs and the optional labels, from one .npy per input or from a frames folder.
 struct StaticInputs {
   std::vector<FloatTensor> arrays;  // from .npy files
-  BoundFrames frames;               // from a folder
+  data::BoundFrames frames;               // from a folder
   std::vector<executor::InputView> views;
   std::vector<float> labels;        // [samples][outputs] or empty
   std::string labels_source;
@@ -51,9 +51,9 @@ Expected<StaticInputs> GatherInputs(const executor::Executor& exec, const Static
     if (!args.labels.empty()) {
       return Status::Error("--labels: a frames folder carries its own labels; give .npy inputs to use --labels");
     }
-    auto split = LoadFrameSplit(args.inputs[0]);
+    auto split = data::LoadFrameSplit(args.inputs[0]);
     if (!split.ok()) return split.status();
-    auto bound = BindFrames(*split, BindingsOf(plan.inputs), plan.num_outputs());
+    auto bound = data::BindFrames(*split, data::BindingsOf(plan.inputs), plan.num_outputs());
     if (!bound.ok()) return bound.status();
     in.frames = std::move(bound).value();
     for (size_t k = 0; k < plan.inputs.size(); ++k) {
@@ -86,7 +86,7 @@ Expected<StaticInputs> GatherInputs(const executor::Executor& exec, const Static
   }
   samples = *batch;
   if (!args.labels.empty()) TAXEL_RETURN_IF_ERROR(ReadLabels(args.labels, samples, plan.num_outputs(), in));
-  return std::move(in);
+  return in;
 }
 
 }  // namespace

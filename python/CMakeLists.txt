@@ -1,7 +1,7 @@
 # The taxel Python package: the compiled module _taxel (pybind11) and its pure-Python part, laid
 # out in <build>/python/taxel so that PYTHONPATH=<build>/python imports it from the build tree.
 pybind11_add_module(_taxel MODULE NO_EXTRAS module.cc plan_bindings.cc tools_bindings.cc)
-target_link_libraries(_taxel PRIVATE taxel_cli_lib)
+target_link_libraries(_taxel PRIVATE taxel_runs taxel_tools)
 set(taxel_python_package ${PROJECT_BINARY_DIR}/python/taxel)
 set_target_properties(_taxel PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${taxel_python_package})
 set(taxel_python_files __init__.py _safetensors.py _taxel.pyi py.typed)

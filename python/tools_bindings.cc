@@ -6,7 +6,9 @@
 #include <optional>
 #include <string>
 
-#include "cli/commands.h"
+#include "training_runs/run_folder.h"
+#include "training_runs/train_request.h"
+#include "tools/inspect.h"
 #include "python/bindings.h"
 
 namespace py = pybind11;
@@ -17,11 +19,11 @@ namespace {
 // JSON to Python through the json module: exact for every value taxel writes (numbers
 // round-trip, bytes that are not UTF-8 were already replaced by JsonText).
 py::object ToPython(const nlohmann::json& value) {
-  return py::module_::import("json").attr("loads")(cli::JsonText(value));
+  return py::module_::import("json").attr("loads")(runs::JsonText(value));
 }
 
 py::object Inspect(const std::string& path) {
-  auto report = WithoutGil([&] { return cli::InspectJson(path); });
+  auto report = WithoutGil([&] { return tools::InspectJson(path); });
   ThrowIfError(report.status());
   return ToPython(*report);
 }
@@ -33,7 +35,7 @@ py::object Train(const std::string& model, const std::string& data, const std::o
                  const std::optional<std::string>& validation, uint64_t validation_seed, const std::string& lr_schedule,
                  double weight_decay, float surrogate_half_width, uint32_t augment_shift, uint32_t augment_jitter,
                  double augment_taxel_dropout, double augment_polarity_flip, const std::string& augment_mirror, bool learn_lif) {
-  cli::TrainRequest request;
+  runs::TrainRequest request;
   request.model = model;
   request.data = data;
   request.out = out.value_or("");
@@ -75,7 +77,7 @@ py::object Train(const std::string& model, const std::string& data, const std::o
     }
     return Status::Ok();
   };
-  auto summary = WithoutGil([&] { return cli::TrainModel(request); });
+  auto summary = WithoutGil([&] { return runs::TrainModel(request); });
   if (raised) throw std::move(*raised);
   ThrowIfError(summary.status());
   return ToPython(*summary);

@@ -5,4 +5,4 @@ add_library(taxel_sim
   grasp_objects.cc
   grasp_simulator.cc
   dataset_writer.cc)
-target_link_libraries(taxel_sim PUBLIC taxel_ir taxel_support PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(taxel_sim PUBLIC taxel_ir taxel_support taxel_data PRIVATE nlohmann_json::nlohmann_json)

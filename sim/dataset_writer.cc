@@ -11,6 +11,7 @@
 #include <set>
 #include <string>
 
+#include "data/frame_format.h"
 #include "sim/random.h"
 #include "support/tensor_io.h"
 
@@ -87,7 +88,7 @@ std::map<std::string, FloatTensor> TrialTensors(const TrialResult& r, const std:
   FloatTensor& tactile = t["tactile"];
   FloatTensor& positions = t["positions"];
   FloatTensor& joints = t["joints"];
-  FloatTensor& labels = t["labels"];
+  FloatTensor& labels = t[data::frames::kLabelsField];
   tactile.shape = positions.shape = {f, n, 3};
   joints.shape = {f, 16};
   labels.shape = {f, kNumProperties};
@@ -256,7 +257,7 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
   const fs::path tmp = parent / ("." + out.filename().string() + ".tmp-" + pid);
   fs::remove_all(tmp, ec);
   RemoveOnExit cleanup(tmp);
-  for (const char* sub : {"train", "test"}) {
+  for (const char* sub : {data::frames::kTrainDir, data::frames::kTestDir}) {
     fs::create_directories(tmp / sub, ec);
     if (ec) return FsError("create the folder", tmp / sub, ec);
   }
@@ -286,14 +287,14 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
       std::iota(all.begin(), all.end(), 0);
       if (o.split == SplitMode::kTrial) {
         const bool test = std::binary_search(test_trials.begin(), test_trials.end(), trial);
-        shares.emplace_back(test ? "test" : "train", all);
+        shares.emplace_back(test ? data::frames::kTestDir : data::frames::kTrainDir, all);
       } else {
         const std::vector<int> test = Draw(MixKeys(o.sim.seed, HashName(name), static_cast<uint64_t>(trial), 4),
                                            frames, CountFor(o.test_fraction, frames));
         std::vector<int> train;
         std::set_difference(all.begin(), all.end(), test.begin(), test.end(), std::back_inserter(train));
-        shares.emplace_back("train", train);
-        shares.emplace_back("test", test);
+        shares.emplace_back(data::frames::kTrainDir, train);
+        shares.emplace_back(data::frames::kTestDir, test);
       }
       const std::string file = TrialFileName(name, trial, trials);
       json trial_json = {{"object", name},
@@ -308,7 +309,7 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
                          {"contact_fraction", r.contact_fraction}};
       for (const auto& [split, which] : shares) {
         std::map<std::string, std::string> metadata = {
-            {"format", "taxel-frames/1"},
+            {"format", data::frames::kFormat},
             {"simulated", "true"},
             {"generator", "taxel simulate"},
             {"object", name},
@@ -324,7 +325,7 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
         const fs::path path = tmp / split / file;
         TAXEL_RETURN_IF_ERROR(WriteSafetensors(path.string(), TrialTensors(r, which), metadata));
         const int64_t count = static_cast<int64_t>(which.size());
-        if (split == "train") {
+        if (split == data::frames::kTrainDir) {
           os.train_frames += count, summary.train_frames += count, ++summary.train_files;
         } else {
           os.test_frames += count, summary.test_frames += count, ++summary.test_files;
@@ -345,7 +346,7 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
   }
 
   json manifest = json::object();
-  manifest["format"] = "taxel-frames/1";
+  manifest["format"] = data::frames::kFormat;
   manifest["simulated"] = true;
   manifest["description"] = kDescription;
   manifest["generator"] = GeneratorJson(o, names);
@@ -359,7 +360,7 @@ Expected<DatasetSummary> WriteSimulatedDataset(const std::string& out_dir, const
   manifest["test_frames"] = summary.test_frames;
   manifest["trials"] = std::move(trials_json);
   const std::string text = manifest.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
-  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((tmp / "dataset.json").string(), text));
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((tmp / data::frames::kManifestFile).string(), text));
 
   // Into place: an existing folder (empty, or replaced with --force) is moved aside first.
   if (fs::exists(out, ec)) {

@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -205,6 +206,12 @@ Status CheckRegularFile(const std::string& path) {
     return FileError(path, std::string("expected a regular file, found ") + FileKind(info.st_mode));
   }
   return Status::Ok();
+}
+
+std::string AbsolutePath(const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::path absolute = std::filesystem::absolute(path, ec);
+  return ec ? path : absolute.string();
 }
 
 }  // namespace taxel

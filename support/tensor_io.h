@@ -52,6 +52,8 @@ struct OpenedFile {
 Expected<OpenedFile> OpenRegularFile(const std::string& path);
 // Whether `path` is a regular file (what ReadFileToString would accept), without opening it.
 Status CheckRegularFile(const std::string& path);
+// `path` made absolute against the working directory (unchanged if that fails).
+std::string AbsolutePath(const std::string& path);
 
 // .npy: versions 1.0/2.0/3.0, C order, little-endian; dtypes <f4, <f8, |u1, |b1, <i4, <i8 are
 // converted to float32 (EvTouch samples are float32 0/1).

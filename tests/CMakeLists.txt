@@ -30,8 +30,8 @@ taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_e
 taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc cli/static_train_cli_test.cc
            cli/hostile_input_test.cc LIBS taxel_support taxel_plan nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
-taxel_test(training_protocol_tests SOURCES cli/validation_split_test.cc LIBS taxel_cli_lib)
-taxel_test(synaptic_ops_tests SOURCES cli/synaptic_ops_test.cc LIBS taxel_synaptic_ops taxel_compiler)
+taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc LIBS taxel_runs)
+taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc LIBS taxel_tools)
 # Its own binary: it replaces the global operator new.
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)
 
@@ -51,8 +51,8 @@ taxel_test(taxel_sim_test
     sim/hand_kinematics_test.cc
     sim/grasp_objects_test.cc
     sim/grasp_simulator_test.cc
-    sim/frame_dataset_test.cc
-  LIBS taxel_sim taxel_cli_lib nlohmann_json::nlohmann_json)
+    data/frame_dataset_test.cc
+  LIBS taxel_sim taxel_data nlohmann_json::nlohmann_json)
 add_dependencies(taxel_sim_test taxel)
 
 # Installs into a fresh prefix and builds examples/ against it as an outside project.

@@ -1,4 +1,6 @@
-#include "cli/frame_dataset.h"
+#include "data/frame_dataset.h"
+
+#include "data/frame_format.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +11,7 @@
 #include "support/tensor_io.h"
 #include "support/json_checks.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 namespace {
 
 namespace fs = std::filesystem;
@@ -48,7 +50,7 @@ Expected<FrameSplit> LoadFrameSplit(const std::string& split_dir, const FrameLoa
     const std::string path = (fs::path(split_dir) / split.files[fi]).string();
     TAXEL_ASSIGN_OR_RETURN(SafetensorsFile file, SafetensorsFile::Open(path));
     const std::vector<std::string> names = file.names();
-    if (!file.contains("labels")) {
+    if (!file.contains(frames::kLabelsField)) {
       return Status::Error(path + ": expected a field 'labels' [frames, properties] of 0/1, found none (fields: " +
                            [&] { std::string s; for (const auto& n : names) s += (s.empty() ? "" : ", ") + n; return s.empty() ? std::string("none") : s; }() + ")");
     }
@@ -92,7 +94,7 @@ Expected<FrameSplit> LoadFrameSplit(const std::string& split_dir, const FrameLoa
         field.frame_size = 1;
         for (int64_t d : frame_shape) field.frame_size *= d;
       } else if (field.frame_shape != frame_shape) {
-        if (n == "labels") {
+        if (n == frames::kLabelsField) {
           return Status::Error(path + ": field 'labels': expected " + ShapeToString(field.frame_shape) +
                                " labels per frame, as in " + split.files[0] + ", found " +
                                ShapeToString(frame_shape));
@@ -100,7 +102,7 @@ Expected<FrameSplit> LoadFrameSplit(const std::string& split_dir, const FrameLoa
         return Status::Error(path + ": field '" + n + "': expected " + FrameShapeText(field.frame_shape) +
                              ", as in " + split.files[0] + ", found " + FrameShapeText(frame_shape));
       }
-      if (n == "labels" && frame_shape.size() != 1) {
+      if (n == frames::kLabelsField && frame_shape.size() != 1) {
         return Status::Error(path + ": field 'labels': expected [frames, properties], found " + ShapeToString(t.shape));
       }
       file_floats += static_cast<int64_t>(t.data.size());
@@ -120,7 +122,7 @@ Expected<FrameSplit> LoadFrameSplit(const std::string& split_dir, const FrameLoa
         const std::string at = size > 0 ? " at frame " + std::to_string(static_cast<int64_t>(i) / size) +
                                               ", value " + std::to_string(static_cast<int64_t>(i) % size)
                                         : "";
-        if (n == "labels" && !(v == 0.f || v == 1.f)) {
+        if (n == frames::kLabelsField && !(v == 0.f || v == 1.f)) {
           return Status::Error(path + ": field 'labels'" + at + ": expected 0 or 1, found " + std::to_string(v));
         }
         if (!std::isfinite(v)) {
@@ -151,8 +153,8 @@ Expected<FrameSplit> LoadFrameSplit(const std::string& split_dir, const FrameLoa
 
 Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadOptions& options) {
   FrameDataset data;
-  TAXEL_ASSIGN_OR_RETURN(data.train, LoadFrameSplit((fs::path(dir) / "train").string(), options));
-  TAXEL_ASSIGN_OR_RETURN(data.test, LoadFrameSplit((fs::path(dir) / "test").string(), options));
+  TAXEL_ASSIGN_OR_RETURN(data.train, LoadFrameSplit((fs::path(dir) / frames::kTrainDir).string(), options));
+  TAXEL_ASSIGN_OR_RETURN(data.test, LoadFrameSplit((fs::path(dir) / frames::kTestDir).string(), options));
   for (const auto& [n, field] : data.train.fields) {
     const auto it = data.test.fields.find(n);
     if (it == data.test.fields.end()) {
@@ -169,7 +171,7 @@ Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadO
     }
   }
   const int64_t labels = data.train.num_labels();
-  const std::string manifest_path = (fs::path(dir) / "dataset.json").string();
+  const std::string manifest_path = (fs::path(dir) / frames::kManifestFile).string();
   std::error_code ec;
   if (fs::exists(manifest_path, ec)) {
     TAXEL_ASSIGN_OR_RETURN(std::string text, ReadFileToString(manifest_path));
@@ -179,8 +181,8 @@ Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadO
     if (!m.is_object()) return Status::Error(manifest_path + ": expected a JSON object, found " + DescribeJsonValue(m));
     data.has_manifest = true;
     if (const auto f = m.find("format"); f != m.end()) {
-      if (!f->is_string() || f->get<std::string>() != "taxel-frames/1") {
-        return Status::Error(manifest_path + ": field 'format': expected \"taxel-frames/1\", found " + DescribeJsonValue(*f));
+      if (!f->is_string() || f->get<std::string>() != frames::kFormat) {
+        return Status::Error(manifest_path + ": field 'format': expected \"" + std::string(frames::kFormat) + "\", found " + DescribeJsonValue(*f));
       }
     }
     if (const auto s = m.find("simulated"); s != m.end()) {
@@ -207,4 +209,4 @@ Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadO
   return data;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

@@ -1,10 +1,10 @@
-#include "cli/progress.h"
+#include "training_runs/progress.h"
 
 #include <unistd.h>
 
 #include <cstdio>
 
-namespace taxel::cli {
+namespace taxel::runs {
 
 ProgressBar::ProgressBar(std::string label, size_t total)
     : label_(std::move(label)), total_(total), enabled_(isatty(fileno(stderr)) != 0),
@@ -26,4 +26,4 @@ void ProgressBar::Finish() {
   std::fputc('\n', stderr);
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

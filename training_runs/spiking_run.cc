@@ -1,14 +1,15 @@
-#include "cli/training_run.h"
+#include "training_runs/spiking_run.h"
 
 #include <cstdio>
 #include <filesystem>
 
-#include "cli/curves_svg.h"
-#include "cli/progress.h"
-#include "cli/validation_split.h"
+#include "training_runs/curves_svg.h"
+#include "training_runs/progress.h"
+#include "training_runs/run_folder.h"
+#include "data/validation_split.h"
 #include "ir/model_export.h"
 
-namespace taxel::cli {
+namespace taxel::runs {
 namespace {
 
 namespace fs = std::filesystem;
@@ -69,57 +70,6 @@ RunSummary SummarizeHistory(const std::vector<train::EpochMetrics>& history) {
 }
 
 
-Status WriteCheckpoint(Expected<ir::Model> trained, const std::string& dir, const std::string& stem,
-                       const std::string& what) {
-  if (!trained.ok()) return trained.status();
-  ir::Model& model = *trained;
-  model.producer = "taxel train";
-  model.description = stem + " checkpoint: " + what;
-  return ir::ExportModel(model, (fs::path(dir) / (stem + ".pbtxt")).string(), stem + ".safetensors");
-}
-
-Expected<bool> OpenRunFolder(const std::string& out_dir, const std::string& config, bool restart,
-                             const std::function<Status(const std::string& state_path)>& load_state) {
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) return Status::Error(out_dir + ": cannot create the output folder: " + ec.message());
-  const std::string state_path = (fs::path(out_dir) / "state.safetensors").string();
-  const std::string config_path = (fs::path(out_dir) / "run.json").string();
-  if (!restart && fs::exists(state_path)) {
-    auto saved = ReadFileToString(config_path);
-    if (!saved.ok()) return saved.status().WithContext("resuming " + out_dir);
-    if (*saved != config) {
-      return Status::Error(out_dir + ": holds the state of a different run (" + config_path +
-                           " differs from this command's settings); use --restart or another --out folder");
-    }
-    TAXEL_RETURN_IF_ERROR(load_state(state_path).WithContext("resuming " + out_dir));
-    return true;
-  }
-  TAXEL_RETURN_IF_ERROR(WriteFileAtomically(config_path, config));
-  return false;
-}
-
-Expected<TrainingData> LoadTrainingData(const std::string& dir) {
-  TrainingData data;
-  data.dir = dir;
-  for (const char* split : {"train", "test"}) {
-    const std::string path = (fs::path(dir) / split).string();
-    std::error_code ec;
-    if (!fs::is_directory(path, ec)) {
-      return Status::Error(dir + ": expected a folder with train/ and test/ sample folders (as the EvTouch zips "
-                           "unpack), found no " + split + "/");
-    }
-    auto set = LoadSamples(path);
-    if (!set.ok()) return set.status();
-    (std::string(split) == "train" ? data.train : data.test) = std::move(set).value();
-  }
-  if (data.train.sample_shape != data.test.sample_shape) {
-    return Status::Error(dir + ": train samples have shape " + ShapeToString(data.train.sample_shape) +
-                         ", test samples " + ShapeToString(data.test.sample_shape));
-  }
-  return data;
-}
-
 nlohmann::json RunSummaryJson(const RunSummary& summary) {
   nlohmann::json json = {{"epochs", summary.epochs},
                          {"final_epoch", {{"epoch", summary.epochs}, {"test_accuracy", summary.final_accuracy}}},
@@ -133,20 +83,12 @@ nlohmann::json RunSummaryJson(const RunSummary& summary) {
   return json;
 }
 
-Status HoldOutValidation(TrainingData& data, const std::string& spec, uint64_t seed) {
-  auto choice = ChooseValidation(data.train, spec, seed);
-  if (!choice.ok()) return choice.status();
-  data.validation = SplitOff(data.train, choice->held_out);
-  data.validation_source = choice->how;
-  return Status::Ok();
-}
-
-Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& data) {
+Expected<RunSummary> RunTraining(const TrainingRun& run, const data::TrainingData& data) {
   auto created = train::Trainer::Create(run.model, run.options);
   if (!created.ok()) return created.status();
   train::Trainer& trainer = **created;
-  const train::LabeledSamples train_set = data.train_view(), test_set = data.test_view();
-  const train::LabeledSamples validation_set = data.validation_view();
+  const train::LabeledSamples train_set = SamplesView(data.train), test_set = SamplesView(data.test);
+  const train::LabeledSamples validation_set = SamplesView(data.validation);
   const bool has_validation = validation_set.count > 0;
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(train_set, trainer.network(), "training data '" + data.dir + "/train'"));
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(test_set, trainer.network(), "test data '" + data.dir + "/test'"));
@@ -225,4 +167,4 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& dat
   return summary;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

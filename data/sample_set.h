@@ -8,7 +8,7 @@
 
 #include "support/status.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 
 struct SampleSet {
   std::vector<std::string> files;   // one per sample (the .npy path; "<file>[b]" for batches)
@@ -31,4 +31,4 @@ struct SampleSet {
 using ShapeCheck = std::function<Status(const std::vector<int64_t>& shape)>;
 Expected<SampleSet> LoadSamples(const std::string& path, const ShapeCheck& check_shape = {});
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

@@ -5,8 +5,8 @@
 
 #include <map>
 
-#include "cli/training_run.h"
-#include "cli/validation_split.h"
+#include "training_runs/spiking_run.h"
+#include "data/validation_split.h"
 #include "support/tensor_io.h"
 #include "tests/temp_dir.h"
 
@@ -15,8 +15,8 @@ namespace {
 
 // `per_class` samples of each of `classes` labels, interleaved as EvTouch's files are; the
 // sample's value is its index, so that SplitOff's data movement can be checked.
-cli::SampleSet MakeSet(int classes, int per_class) {
-  cli::SampleSet set;
+data::SampleSet MakeSet(int classes, int per_class) {
+  data::SampleSet set;
   set.sample_shape = {1, 1, 2};
   for (int i = 0; i < classes * per_class; ++i) {
     set.files.push_back("/data/train/sample_" + std::to_string(i) + "_label_" + std::to_string(i % classes) + ".npy");
@@ -28,28 +28,28 @@ cli::SampleSet MakeSet(int classes, int per_class) {
 }
 
 TEST(ValidationSplit, HoldsOutTheSameShareOfEveryClassFromTheSeed) {
-  const cli::SampleSet set = MakeSet(3, 8);
-  auto choice = cli::ChooseValidation(set, "0.25", 0);
+  const data::SampleSet set = MakeSet(3, 8);
+  auto choice = data::ChooseValidation(set, "0.25", 0);
   ASSERT_TRUE(choice.ok()) << choice.status().message();
   std::map<int32_t, int> per_class;
   for (size_t i : choice->held_out) ++per_class[set.labels[i]];
   EXPECT_EQ(per_class, (std::map<int32_t, int>{{0, 2}, {1, 2}, {2, 2}})) << "round(0.25 x 8) = 2 of each class";
   EXPECT_TRUE(std::is_sorted(choice->held_out.begin(), choice->held_out.end()));
-  EXPECT_EQ(choice->held_out, cli::ChooseValidation(set, "0.25", 0)->held_out) << "the same seed, the same part";
-  EXPECT_NE(choice->held_out, cli::ChooseValidation(set, "0.25", 1)->held_out);
+  EXPECT_EQ(choice->held_out, data::ChooseValidation(set, "0.25", 0)->held_out) << "the same seed, the same part";
+  EXPECT_NE(choice->held_out, data::ChooseValidation(set, "0.25", 1)->held_out);
   EXPECT_NE(choice->how.find("stratified fraction 0.25"), std::string::npos);
   // At least one per class, at most all but one.
   for (const auto& [fraction, expected] : std::vector<std::pair<std::string, int>>{{"0.01", 1}, {"0.99", 7}}) {
-    auto c = cli::ChooseValidation(set, fraction, 0);
+    auto c = data::ChooseValidation(set, fraction, 0);
     ASSERT_TRUE(c.ok());
     EXPECT_EQ(c->held_out.size(), size_t(3 * expected)) << fraction;
   }
 }
 
 TEST(ValidationSplit, SplitOffMovesTheSamplesAndTheFileReadsBackToTheSamePart) {
-  cli::SampleSet train = MakeSet(2, 5);
+  data::SampleSet train = MakeSet(2, 5);
   const std::vector<size_t> held_out = {1, 4, 6};
-  const cli::SampleSet validation = cli::SplitOff(train, held_out);
+  const data::SampleSet validation = data::SplitOff(train, held_out);
   ASSERT_EQ(validation.size(), 3u);
   ASSERT_EQ(train.size(), 7u);
   EXPECT_EQ(validation.data, (std::vector<float>{1, -1, 4, -4, 6, -6}));
@@ -58,18 +58,18 @@ TEST(ValidationSplit, SplitOffMovesTheSamplesAndTheFileReadsBackToTheSamePart) {
   EXPECT_EQ(train.files.size(), 7u);
 
   testing::TempDir dir;
-  const std::string text = cli::ValidationFileText(validation, "by hand");
+  const std::string text = data::ValidationFileText(validation, "by hand");
   EXPECT_EQ(text.rfind("# ", 0), 0u);
   ASSERT_TRUE(WriteFileAtomically(dir.file("validation.txt"), text).ok());
-  const cli::SampleSet original = MakeSet(2, 5);
-  auto read = cli::ChooseValidation(original, dir.file("validation.txt"), 0);
+  const data::SampleSet original = MakeSet(2, 5);
+  auto read = data::ChooseValidation(original, dir.file("validation.txt"), 0);
   ASSERT_TRUE(read.ok()) << read.status().message();
   EXPECT_EQ(read->held_out, held_out);
   EXPECT_NE(read->how.find("named in"), std::string::npos);
 }
 
 TEST(ValidationSplit, MalformedSpecsAreRefusedWithWhereAndWhat) {
-  const cli::SampleSet set = MakeSet(2, 3);
+  const data::SampleSet set = MakeSet(2, 3);
   testing::TempDir dir;
   struct Case {
     std::string spec, file_text, message;
@@ -94,7 +94,7 @@ TEST(ValidationSplit, MalformedSpecsAreRefusedWithWhereAndWhat) {
     } else if (c.spec == "missing.txt") {
       spec = dir.file(c.spec);
     }
-    auto got = cli::ChooseValidation(set, spec, 0);
+    auto got = data::ChooseValidation(set, spec, 0);
     ASSERT_FALSE(got.ok()) << c.spec;
     EXPECT_NE(got.status().message().find(c.message), std::string::npos) << got.status().message();
   }
@@ -111,7 +111,7 @@ TEST(ValidationSplit, TheEpochIsChosenOnValidationAccuracyThenLossThenEarliest) 
   const std::vector<train::EpochMetrics> history = {
       Epoch(1, 0.50, 0.60, 0.30), Epoch(2, 0.90, 0.70, 0.20), Epoch(3, 0.70, 0.80, 0.10),
       Epoch(4, 0.75, 0.80, 0.05), Epoch(5, 0.80, 0.80, 0.05), Epoch(6, 0.95, 0.75, 0.01)};
-  const cli::RunSummary s = cli::SummarizeHistory(history);
+  const runs::RunSummary s = runs::SummarizeHistory(history);
   EXPECT_TRUE(s.has_validation());
   EXPECT_EQ(s.selected_epoch, 4u) << "epochs 3-5 tie on accuracy; 4 and 5 on loss; 4 is earlier";
   EXPECT_DOUBLE_EQ(s.selected_test_accuracy, 0.75);
@@ -121,8 +121,8 @@ TEST(ValidationSplit, TheEpochIsChosenOnValidationAccuracyThenLossThenEarliest) 
 
   std::vector<train::EpochMetrics> without = history;
   for (auto& m : without) m.has_validation = false;
-  EXPECT_FALSE(cli::SummarizeHistory(without).has_validation());
-  EXPECT_EQ(cli::SummarizeHistory(without).selected_epoch, 0u);
+  EXPECT_FALSE(runs::SummarizeHistory(without).has_validation());
+  EXPECT_EQ(runs::SummarizeHistory(without).selected_epoch, 0u);
 }
 
 }  // namespace

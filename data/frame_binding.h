@@ -5,12 +5,12 @@
 #include <string>
 #include <vector>
 
-#include "cli/frame_dataset.h"
+#include "data/frame_dataset.h"
 #include "ir/model.h"
 #include "plan/plan.h"
 #include "support/status.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 
 // What binding needs of a model or plan input.
 struct InputBinding {
@@ -34,4 +34,4 @@ struct BoundFrames {
 Expected<BoundFrames> BindFrames(const FrameSplit& split, const std::vector<InputBinding>& inputs,
                                  uint32_t outputs);
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

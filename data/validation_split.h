@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
-#include "cli/dataset.h"
+#include "data/sample_set.h"
 #include "support/status.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 
 // `spec`: a fraction in (0, 1): per class, round(fraction x the class's samples), at least 1 and
 // at most all but one; or the path of a file naming the held-out samples, one file name per line
@@ -28,4 +28,4 @@ SampleSet SplitOff(SampleSet& train, const std::vector<size_t>& held_out);
 // sample file name per line.
 std::string ValidationFileText(const SampleSet& validation, const std::string& how_chosen);
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

@@ -1,10 +1,10 @@
-#include "cli/curves_svg.h"
+#include "training_runs/curves_svg.h"
 
 #include <algorithm>
 #include <cstdio>
 #include <functional>
 
-namespace taxel::cli {
+namespace taxel::runs {
 namespace {
 
 constexpr double kPanelWidth = 420, kPanelHeight = 280, kMargin = 50;
@@ -88,4 +88,4 @@ std::string CurvesSvg(const std::vector<train::EpochMetrics>& history, const std
   return svg;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

@@ -1,5 +1,5 @@
 // CountSynapticOps and ConvReach against counts worked by hand on a 4-taxel path.
-#include "cli/synaptic_ops.h"
+#include "tools/synaptic_ops.h"
 
 #include <gtest/gtest.h>
 
@@ -39,9 +39,9 @@ TEST(ConvReach, TaxelsWithinKHopsThroughTheSparseOperator) {
     }
     conv.row_begin.push_back(static_cast<uint32_t>(conv.column.size()));
   }
-  EXPECT_EQ(cli::ConvReach(conv), kPathReachK2);
+  EXPECT_EQ(tools::ConvReach(conv), kPathReachK2);
   conv.hops = 1;  // 0: {0, 1}; 1: {0, 1, 2}; 2: {1, 2, 3}; 3: {2, 3}
-  EXPECT_EQ(cli::ConvReach(conv), (std::vector<uint32_t>{2, 3, 3, 2}));
+  EXPECT_EQ(tools::ConvReach(conv), (std::vector<uint32_t>{2, 3, 3, 2}));
 }
 
 // P^k's structure by boolean products of the adjacency (the path's P has no cancellations).
@@ -67,7 +67,7 @@ TEST(ConvReach, SameFromDenseHopColumnsAndFromEventColumns) {
     for (uint32_t j = 0; j < 4; ++j)
       for (uint32_t i = 0; i < 4; ++i) hops.hop_columns[(k * 4 + j) * stride + i] = power[i][j] ? 0.25f : 0.f;
   }
-  EXPECT_EQ(cli::ConvReach(hops), kPathReachK2);
+  EXPECT_EQ(tools::ConvReach(hops), kPathReachK2);
 
   // Two input channels; output taxel i is touched by input (j, q) when it is within 2 hops of
   // j: only one of the two channels and one of the three outputs carries the value.
@@ -77,7 +77,7 @@ TEST(ConvReach, SameFromDenseHopColumnsAndFromEventColumns) {
   for (uint32_t j = 0; j < 4; ++j)
     for (uint32_t i = 0; i < 4; ++i)
       if (i == j || p1[i][j] || p2[i][j]) folded.event_columns[((j * 2 + j % 2) * 4 + i) * 3 + (i % 3)] = 1.f;
-  EXPECT_EQ(cli::ConvReach(folded), kPathReachK2);
+  EXPECT_EQ(tools::ConvReach(folded), kPathReachK2);
 }
 
 // The path model: events [1 taxel channel] -> TAGConv K=2, 1 -> 3 channels, hop weights all 1 ->
@@ -118,7 +118,7 @@ TEST(CountSynapticOps, HandCountOnAPath) {
     // A threshold no current reaches (|P^k| <= 1, three hops of weight 1, no bias): no spike, so
     // the linear layer adds nothing.
     const executor::Executor exec = testing::MakeExecutor(PathModel(0.f, 1e6f));
-    const cli::SynapticOps ops = Must(cli::CountSynapticOps(exec, samples.data(), shape));
+    const tools::SynapticOps ops = Must(tools::CountSynapticOps(exec, samples.data(), shape));
     EXPECT_DOUBLE_EQ(ops.event_driven, 19.5);
     EXPECT_DOUBLE_EQ(ops.dense, 330);
     ASSERT_EQ(ops.spike_rates.size(), 2u);
@@ -129,7 +129,7 @@ TEST(CountSynapticOps, HandCountOnAPath) {
     // the 4 x 3 neurons spikes at each of the 5 steps: 60 spikes per sample, each adding 2
     // weights in the linear layer (120). 19.5 + 120 = 139.5.
     const executor::Executor exec = testing::MakeExecutor(PathModel(1.f, 0.5f));
-    const cli::SynapticOps ops = Must(cli::CountSynapticOps(exec, samples.data(), shape));
+    const tools::SynapticOps ops = Must(tools::CountSynapticOps(exec, samples.data(), shape));
     EXPECT_DOUBLE_EQ(ops.event_driven, 139.5);
     EXPECT_DOUBLE_EQ(ops.dense, 330);
     ASSERT_EQ(ops.spike_rates.size(), 2u);

@@ -1,18 +1,18 @@
-#include "cli/static_training_run.h"
+#include "training_runs/static_run.h"
 
 #include <cstdio>
 #include <filesystem>
 
-#include "cli/curves_svg.h"
-#include "cli/progress.h"
-#include "cli/training_run.h"
+#include "training_runs/curves_svg.h"
+#include "training_runs/progress.h"
+#include "training_runs/run_folder.h"
 
-namespace taxel::cli {
+namespace taxel::runs {
 namespace {
 
 namespace fs = std::filesystem;
 
-train::LabeledFrames View(const BoundFrames& frames) {
+train::LabeledFrames View(const data::BoundFrames& frames) {
   train::LabeledFrames view;
   for (const std::vector<float>& input : frames.inputs) view.inputs.push_back(input.data());
   view.targets = frames.targets.data();
@@ -72,8 +72,8 @@ nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::ve
           {"test", metrics(m.test)}, {"train_seconds", m.train_seconds}};
 }
 
-Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const BoundFrames& train_frames,
-                                             const BoundFrames& test_frames) {
+Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const data::BoundFrames& train_frames,
+                                             const data::BoundFrames& test_frames) {
   auto created = train::StaticTrainer::Create(run.model, run.options);
   if (!created.ok()) return created.status();
   train::StaticTrainer& trainer = **created;
@@ -135,4 +135,4 @@ Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const
   return summary;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

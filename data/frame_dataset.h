@@ -13,7 +13,7 @@
 
 #include "support/status.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 
 // One field over all frames of a split: values [num_frames, frame_shape...], row-major.
 struct FrameField {
@@ -59,4 +59,4 @@ struct FrameDataset {
 // (its format must be taxel-frames/1; its property names must match the label count).
 Expected<FrameDataset> LoadFrameDataset(const std::string& dir, const FrameLoadOptions& options = {});
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

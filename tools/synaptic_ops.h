@@ -12,7 +12,7 @@
 #include "plan/plan.h"
 #include "support/status.h"
 
-namespace taxel::cli {
+namespace taxel::tools {
 
 struct SynapticOps {
   double event_driven = 0, dense = 0;  // per sample
@@ -30,4 +30,4 @@ std::vector<uint32_t> ConvReach(const plan::GraphConvOp& conv);
 Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const float* samples,
                                        const std::vector<int64_t>& batch_shape);
 
-}  // namespace taxel::cli
+}  // namespace taxel::tools

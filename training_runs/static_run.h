@@ -8,12 +8,12 @@
 #include <string>
 #include <vector>
 
-#include "cli/frame_binding.h"
+#include "data/frame_binding.h"
 #include "ir/model.h"
 #include "support/status.h"
 #include "train/static_trainer.h"
 
-namespace taxel::cli {
+namespace taxel::runs {
 
 struct StaticTrainingRun {
   ir::Model model;  // every tensor present
@@ -36,8 +36,8 @@ struct StaticRunSummary {
   uint32_t resumed_after = 0;
 };
 
-Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const BoundFrames& train,
-                                             const BoundFrames& test);
+Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const data::BoundFrames& train,
+                                             const data::BoundFrames& test);
 
 // One epoch's metrics as JSON (what on_epoch receives; per-property accuracies by name).
 nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::vector<std::string>& property_names);
@@ -46,4 +46,4 @@ nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::ve
 std::string StaticMetricsCsv(const std::vector<train::StaticEpochMetrics>& history,
                              const std::vector<std::string>& property_names);
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

@@ -1,10 +1,10 @@
-#include "cli/frame_binding.h"
+#include "data/frame_binding.h"
 
 #include <algorithm>
 
 #include "support/tensor_io.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 namespace {
 
 std::string FieldNames(const FrameSplit& split) {
@@ -85,4 +85,4 @@ Expected<BoundFrames> BindFrames(const FrameSplit& split, const std::vector<Inpu
   return bound;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

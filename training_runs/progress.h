@@ -5,7 +5,7 @@
 #include <cstddef>
 #include <string>
 
-namespace taxel::cli {
+namespace taxel::runs {
 
 class ProgressBar {
  public:
@@ -20,4 +20,4 @@ class ProgressBar {
   std::chrono::steady_clock::time_point start_;
 };
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

@@ -1,4 +1,4 @@
-#include "cli/validation_split.h"
+#include "data/validation_split.h"
 
 #include <algorithm>
 #include <cerrno>
@@ -11,7 +11,7 @@
 
 #include "support/tensor_io.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 namespace {
 
 std::string BaseName(const std::string& path) { return std::filesystem::path(path).filename().string(); }
@@ -117,4 +117,4 @@ std::string ValidationFileText(const SampleSet& validation, const std::string& h
   return text;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

@@ -1,23 +1,12 @@
-#include <cstdio>
+#include "tools/load_executor.h"
+
 #include <filesystem>
 #include <fstream>
 
-#include "cli/commands.h"
 #include "compiler/pipeline.h"
 #include "support/tensor_io.h"
 
-namespace taxel::cli {
-
-int ReportError(const Status& status) {
-  std::fprintf(stderr, "taxel: error: %s\n", status.message().c_str());
-  return 1;
-}
-
-std::string AbsolutePath(const std::string& path) {
-  std::error_code ec;
-  const std::filesystem::path absolute = std::filesystem::absolute(path, ec);
-  return ec ? path : absolute.string();
-}
+namespace taxel::tools {
 
 bool IsPlanFile(const std::string& path) {
   if (std::filesystem::path(path).extension() == ".plan") return true;
@@ -28,10 +17,6 @@ bool IsPlanFile(const std::string& path) {
   return in.read(magic, sizeof magic) && std::string(magic, sizeof magic) == "TAXELPLN";
 }
 
-std::string JsonText(const nlohmann::json& value) {
-  return value.dump(1, ' ', false, nlohmann::json::error_handler_t::replace);
-}
-
 Expected<executor::Executor> LoadExecutor(const std::string& path, const std::string& weights_override) {
   if (IsPlanFile(path)) {
     if (!weights_override.empty()) {
@@ -39,11 +24,10 @@ Expected<executor::Executor> LoadExecutor(const std::string& path, const std::st
     }
     return executor::Executor::Load(path);
   }
-  const std::string weights =
-      weights_override.empty() ? "" : AbsolutePath(weights_override);
+  const std::string weights = weights_override.empty() ? "" : AbsolutePath(weights_override);
   auto compiled = compiler::CompileModelFile(path, compiler::CompileOptions{}, weights);
   if (!compiled.ok()) return compiled.status();
   return executor::Executor::Create(std::move(compiled->plan), path);
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::tools

@@ -1,4 +1,4 @@
-#include "cli/dataset.h"
+#include "data/sample_set.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -6,7 +6,7 @@
 
 #include "support/tensor_io.h"
 
-namespace taxel::cli {
+namespace taxel::data {
 namespace {
 
 Expected<SampleSet> LoadDirectory(const std::string& dir) {
@@ -94,4 +94,4 @@ Expected<SampleSet> LoadSamples(const std::string& path, const ShapeCheck& check
   return set;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::data

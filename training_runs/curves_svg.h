@@ -7,8 +7,8 @@
 
 #include "train/trainer.h"
 
-namespace taxel::cli {
+namespace taxel::runs {
 
 std::string CurvesSvg(const std::vector<train::EpochMetrics>& history, const std::string& title);
 
-}  // namespace taxel::cli
+}  // namespace taxel::runs

@@ -8,29 +8,17 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "cli/dataset.h"
+#include "data/training_data.h"
 #include "ir/model.h"
 #include "support/status.h"
 #include "train/trainer.h"
 
-namespace taxel::cli {
+namespace taxel::runs {
 
-// <dir>/train and <dir>/test, as the EvTouch zips unpack; `validation`, when not empty, is held
-// out of the training split (HoldOutValidation) and chooses the epoch.
-struct TrainingData {
-  std::string dir;
-  SampleSet train, test, validation;
-  std::string validation_source;  // how `validation` was chosen, for its file's header
-  train::LabeledSamples train_view() const { return View(train); }
-  train::LabeledSamples test_view() const { return View(test); }
-  train::LabeledSamples validation_view() const { return View(validation); }
-  static train::LabeledSamples View(const SampleSet& set) {
-    return train::LabeledSamples{set.data.data(), set.labels.data(), set.size(), set.sample_shape};
-  }
-};
-Expected<TrainingData> LoadTrainingData(const std::string& dir);
-// Moves the part `spec` names (see ChooseValidation) from data.train into data.validation.
-Status HoldOutValidation(TrainingData& data, const std::string& spec, uint64_t seed);
+// The trainer's view of a sample set (no copy).
+inline train::LabeledSamples SamplesView(const data::SampleSet& set) {
+  return train::LabeledSamples{set.data.data(), set.labels.data(), set.size(), set.sample_shape};
+}
 
 struct TrainingRun {
   ir::Model model;  // every tensor present (initialized or loaded)
@@ -59,19 +47,11 @@ struct RunSummary {
   uint32_t resumed_after = 0;  // epochs found done in out_dir
 };
 
-Expected<RunSummary> RunTraining(const TrainingRun& run, const TrainingData& data);
+Expected<RunSummary> RunTraining(const TrainingRun& run, const data::TrainingData& data);
 // The summary of a run's history (what RunTraining returns).
 RunSummary SummarizeHistory(const std::vector<train::EpochMetrics>& history);
 // Its summary.json fields: epochs, final_epoch, best_test_epoch (chosen on the test split),
 // validation_chosen_epoch (with a validation part) and mean_train_seconds_per_epoch.
 nlohmann::json RunSummaryJson(const RunSummary& summary);
 
-// Creates out_dir; if it holds the state of the same run (run.json equals `config`) and not
-// `restart`, calls load_state on it and returns true; otherwise writes run.json, returns false.
-Expected<bool> OpenRunFolder(const std::string& out_dir, const std::string& config, bool restart,
-                             const std::function<Status(const std::string& state_path)>& load_state);
-// <dir>/<stem>.pbtxt + .safetensors, described as "<stem> checkpoint: <what>".
-Status WriteCheckpoint(Expected<ir::Model> trained, const std::string& dir, const std::string& stem,
-                       const std::string& what);
-
-}  // namespace taxel::cli
+}  // namespace taxel::runs

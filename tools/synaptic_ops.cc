@@ -1,8 +1,8 @@
-#include "cli/synaptic_ops.h"
+#include "tools/synaptic_ops.h"
 
 #include <algorithm>
 
-namespace taxel::cli {
+namespace taxel::tools {
 namespace {
 
 // Taxels within `hops` of each source taxel along P's nonzeros (rows = targets), by a bounded
@@ -162,4 +162,4 @@ Expected<SynapticOps> CountSynapticOps(const executor::Executor& exec, const flo
   return ops;
 }
 
-}  // namespace taxel::cli
+}  // namespace taxel::tools

@@ -11,7 +11,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
-#include "cli/frame_dataset.h"
+#include "data/frame_dataset.h"
 #include "sim/dataset_writer.h"
 #include "support/tensor_io.h"
 #include "tests/cli/run_taxel.h"
@@ -66,7 +66,7 @@ TEST(DatasetWriterTest, RoundTripThroughTheReader) {
   EXPECT_EQ(summary->test_frames, 2 * 1 * 10);
   EXPECT_EQ(tmp.entries(), std::vector<std::string>{"data"});  // no temporary folder left
 
-  auto data = cli::LoadFrameDataset(out.string());
+  auto data = data::LoadFrameDataset(out.string());
   ASSERT_TRUE(data.ok()) << data.status().message();
   EXPECT_TRUE(data->has_manifest);
   ASSERT_TRUE(data->simulated.has_value());
@@ -74,7 +74,7 @@ TEST(DatasetWriterTest, RoundTripThroughTheReader) {
   EXPECT_EQ(data->split_kind, "trial");
   EXPECT_EQ(data->property_names,
             (std::vector<std::string>{"cuboidal", "curved", "flat", "non_flat", "irregular"}));
-  const cli::FrameSplit& train = data->train;
+  const data::FrameSplit& train = data->train;
   EXPECT_EQ(train.num_frames, 40);
   EXPECT_EQ(data->test.num_frames, 20);
   EXPECT_EQ(train.fields.at("tactile").frame_shape, (std::vector<int64_t>{384, 3}));
@@ -140,7 +140,7 @@ TEST(DatasetWriterTest, SplitByFrameSharesEveryTrial) {
   ASSERT_TRUE(summary.ok()) << summary.status().message();
   EXPECT_EQ(summary->train_frames, 2 * 3 * 8);
   EXPECT_EQ(summary->test_frames, 2 * 3 * 2);
-  auto data = cli::LoadFrameDataset(tmp.file("d"));
+  auto data = data::LoadFrameDataset(tmp.file("d"));
   ASSERT_TRUE(data.ok()) << data.status().message();
   EXPECT_EQ(data->train.files, data->test.files);  // each trial in both
   EXPECT_EQ(data->split_kind, "frame");
@@ -225,7 +225,7 @@ TEST_F(ReaderTest, ReadsRecordedDataWithItsOwnFieldNames) {
   t["pressure"] = Filled({3, 7}, 2.f);
   Write("a.safetensors", t);
   Write("b.safetensors", t);
-  auto split = cli::LoadFrameSplit(Dir());
+  auto split = data::LoadFrameSplit(Dir());
   ASSERT_TRUE(split.ok()) << split.status().message();
   EXPECT_EQ(split->num_frames, 6);
   EXPECT_EQ(split->fields.at("pressure").frame_shape, (std::vector<int64_t>{7}));
@@ -233,7 +233,7 @@ TEST_F(ReaderTest, ReadsRecordedDataWithItsOwnFieldNames) {
   EXPECT_EQ(split->frame_file, (std::vector<uint32_t>{0, 0, 0, 1, 1, 1}));
   EXPECT_TRUE(split->file_metadata[0].empty());
   Write("a.safetensors", t, "test");
-  auto data = cli::LoadFrameDataset(tmp.path().string());
+  auto data = data::LoadFrameDataset(tmp.path().string());
   ASSERT_TRUE(data.ok()) << data.status().message();
   EXPECT_FALSE(data->has_manifest);
   EXPECT_FALSE(data->simulated.has_value());
@@ -242,17 +242,17 @@ TEST_F(ReaderTest, ReadsRecordedDataWithItsOwnFieldNames) {
 
 TEST_F(ReaderTest, RefusesAnEmptySplit) {
   fs::create_directories(tmp.path() / "train");
-  ExpectError(cli::LoadFrameSplit(Dir()), {Dir(), "found none"});
+  ExpectError(data::LoadFrameSplit(Dir()), {Dir(), "found none"});
   Write("a.safetensors", Frames(0));
-  ExpectError(cli::LoadFrameSplit(Dir()), {Dir(), "at least one frame", "0 frames"});
-  ExpectError(cli::LoadFrameSplit(Dir("nowhere")), {"nowhere", "expected a folder"});
+  ExpectError(data::LoadFrameSplit(Dir()), {Dir(), "at least one frame", "0 frames"});
+  ExpectError(data::LoadFrameSplit(Dir("nowhere")), {"nowhere", "expected a folder"});
 }
 
 TEST_F(ReaderTest, RefusesAFileWithoutLabels) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t.erase("labels");
   Write("a.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "found none", "joints, tactile"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "found none", "joints, tactile"});
 }
 
 TEST_F(ReaderTest, RefusesAFileMissingAFieldOfTheFirst) {
@@ -260,7 +260,7 @@ TEST_F(ReaderTest, RefusesAFileMissingAFieldOfTheFirst) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t.erase("joints");
   Write("b.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"b.safetensors", "'joints'", "as in a.safetensors"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"b.safetensors", "'joints'", "as in a.safetensors"});
 }
 
 TEST_F(ReaderTest, RefusesAFileWithAnExtraField) {
@@ -268,7 +268,7 @@ TEST_F(ReaderTest, RefusesAFileWithAnExtraField) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t["extra"] = Filled({2, 1}, 0.f);
   Write("b.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"b.safetensors", "'extra'", "only the fields of a.safetensors"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"b.safetensors", "'extra'", "only the fields of a.safetensors"});
 }
 
 TEST_F(ReaderTest, RefusesPerFrameShapesThatDiffer) {
@@ -276,47 +276,47 @@ TEST_F(ReaderTest, RefusesPerFrameShapesThatDiffer) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t["tactile"] = Filled({2, 4, 6}, 0.f);
   Write("b.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"b.safetensors", "'tactile'", "[4, 3] per frame", "[4, 6] per frame"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"b.safetensors", "'tactile'", "[4, 3] per frame", "[4, 6] per frame"});
 }
 
 TEST_F(ReaderTest, RefusesFieldsWithDifferentFrameCounts) {
   std::map<std::string, FloatTensor> t = Frames(3);
   t["tactile"] = Filled({2, 4, 3}, 0.f);
   Write("a.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"a.safetensors", "'tactile'", "expected 3 frames", "found 2"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"a.safetensors", "'tactile'", "expected 3 frames", "found 2"});
 }
 
 TEST_F(ReaderTest, RefusesLabelsThatAreNotZeroOrOne) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t["labels"].data[7] = 0.5f;
   Write("a.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "frame 1, value 2", "0 or 1", "0.5"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "frame 1, value 2", "0 or 1", "0.5"});
   t["labels"].data[7] = std::numeric_limits<float>::quiet_NaN();
   Write("a.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "0 or 1", "nan"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"a.safetensors", "'labels'", "0 or 1", "nan"});
 }
 
 TEST_F(ReaderTest, RefusesLabelCountsThatDiffer) {
   Write("a.safetensors", Frames(2, 5));
   Write("b.safetensors", Frames(2, 4));
-  ExpectError(cli::LoadFrameSplit(Dir()), {"b.safetensors", "'labels'", "[5] labels per frame", "found [4]"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"b.safetensors", "'labels'", "[5] labels per frame", "found [4]"});
 }
 
 TEST_F(ReaderTest, RefusesNonFiniteValues) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t["joints"].data[20] = std::numeric_limits<float>::infinity();
   Write("a.safetensors", t);
-  ExpectError(cli::LoadFrameSplit(Dir()), {"a.safetensors", "'joints'", "frame 1, value 4", "finite", "inf"});
+  ExpectError(data::LoadFrameSplit(Dir()), {"a.safetensors", "'joints'", "frame 1, value 4", "finite", "inf"});
 }
 
 TEST_F(ReaderTest, RefusesMoreValuesThanTheBound) {
   Write("a.safetensors", Frames(2));  // 2 x (12 + 16 + 5) = 66 values
   Write("b.safetensors", Frames(2));
-  cli::FrameLoadOptions options;
+  data::FrameLoadOptions options;
   options.max_total_floats = 100;
-  ExpectError(cli::LoadFrameSplit(Dir(), options), {"b.safetensors", "at most 100", "found 132"});
+  ExpectError(data::LoadFrameSplit(Dir(), options), {"b.safetensors", "at most 100", "found 132"});
   options.max_total_floats = 132;
-  EXPECT_TRUE(cli::LoadFrameSplit(Dir(), options).ok());
+  EXPECT_TRUE(data::LoadFrameSplit(Dir(), options).ok());
 }
 
 TEST_F(ReaderTest, RefusesTrainAndTestThatDisagree) {
@@ -324,12 +324,12 @@ TEST_F(ReaderTest, RefusesTrainAndTestThatDisagree) {
   std::map<std::string, FloatTensor> t = Frames(2);
   t["joints"] = Filled({2, 15}, 0.f);
   Write("a.safetensors", t, "test");
-  ExpectError(cli::LoadFrameDataset(tmp.path().string()), {"test", "'joints'", "[16] per frame", "[15] per frame"});
+  ExpectError(data::LoadFrameDataset(tmp.path().string()), {"test", "'joints'", "[16] per frame", "[15] per frame"});
   Write("a.safetensors", Frames(2), "test");
   ASSERT_TRUE(WriteFileAtomically(tmp.file("dataset.json"), R"({"format": "other/2"})").ok());
-  ExpectError(cli::LoadFrameDataset(tmp.path().string()), {"dataset.json", "'format'", "taxel-frames/1"});
+  ExpectError(data::LoadFrameDataset(tmp.path().string()), {"dataset.json", "'format'", "taxel-frames/1"});
   ASSERT_TRUE(WriteFileAtomically(tmp.file("dataset.json"), R"({"properties": ["a", "b"]})").ok());
-  ExpectError(cli::LoadFrameDataset(tmp.path().string()), {"dataset.json", "'properties'", "expected 5", "found 2"});
+  ExpectError(data::LoadFrameDataset(tmp.path().string()), {"dataset.json", "'properties'", "expected 5", "found 2"});
 }
 
 TEST(SafetensorsMetadataTest, WrittenAndExposed) {

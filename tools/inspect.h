@@ -1,0 +1,49 @@
+// What `taxel inspect` reports of a model or plan file, as data: each layer's kind, shape,
+// parameters and dense operations (models), each step's op, the compiler's choices and the
+// parameter and state bytes (plans). The CLI prints it; the Python module returns its JSON.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "executor/executor.h"
+#include "ir/model.h"
+#include "ir/validate.h"
+#include "support/status.h"
+
+namespace taxel::tools {
+
+struct LayerFacts {
+  std::string name, kind, shape;
+  uint64_t parameters = 0;
+  double ops_per_step = 0;  // dense multiply-adds (or compares/updates) per time step
+  uint32_t steps = 0;
+};
+
+struct ModelReport {
+  ir::Model model;
+  ir::ModelAnalysis analysis;
+  std::vector<LayerFacts> layers;
+  uint64_t parameters = 0;
+  double ops = 0;
+  size_t edges = 0;
+};
+
+Expected<ModelReport> AnalyzeModelFile(const std::string& path);
+nlohmann::json ModelReportJson(const std::string& path, const ModelReport& report);
+
+struct PlanReport {
+  executor::Executor exec;
+  nlohmann::json steps;
+  uint64_t floats = 0;
+  size_t state_bytes = 0;
+};
+
+Expected<PlanReport> AnalyzePlanFile(const std::string& path);
+nlohmann::json PlanReportJson(const std::string& path, const PlanReport& report);
+
+// What `taxel inspect --json` prints for a model or plan file.
+Expected<nlohmann::json> InspectJson(const std::string& path);
+
+}  // namespace taxel::tools
