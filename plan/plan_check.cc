@@ -252,10 +252,7 @@ struct OpChecker {
     }
     return Width(step.in_width, step.in_width / op.ratio);
   }
-  Status operator()(const ConcatOp& op) const {
-    if (op.rows == 0) return Status::Error(where + ": expected rows >= 1, found 0");
-    return Width(step.in_width, step.in_width);
-  }
+  Status operator()(const ConcatOp&) const { return Width(step.in_width, step.in_width); }
 };
 
 }  // namespace
@@ -393,11 +390,14 @@ Status CheckStaticPlan(const Plan& plan, const std::string& name) {
     const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
                               OpName(step.op) + ")";
     if (!IsStaticOp(step.op)) return Status::Error(where + ": expected a static-plan op, found a spiking one");
-    const bool concat = std::holds_alternative<ConcatOp>(step.op);
+    const auto* concat_op = std::get_if<ConcatOp>(&step.op);
+    const bool concat = concat_op != nullptr;
     if (step.operands.empty() || step.operands.size() > 64 || (!concat && step.operands.size() != 1)) {
       return Status::Error(where + ": expected " + (concat ? "1..64 operands" : "one operand") + ", found " +
                            std::to_string(step.operands.size()));
     }
+    // Before the operands are split into the concat's rows (a zero would divide by zero).
+    if (concat && concat_op->rows == 0) return Status::Error(where + ": expected rows >= 1, found 0");
     uint64_t in_width = 0;
     for (uint32_t v : step.operands) {
       if (v >= inputs + i) {
@@ -406,7 +406,7 @@ Status CheckStaticPlan(const Plan& plan, const std::string& name) {
       }
       in_width += plan.ValueWidth(v);
       last_use[v] = std::max<uint64_t>(last_use[v], i);
-      if (concat && plan.ValueWidth(v) % std::get<ConcatOp>(step.op).rows != 0) {
+      if (concat && plan.ValueWidth(v) % concat_op->rows != 0) {
         return Status::Error(where + ": operand " + std::to_string(v) + " of width " +
                              std::to_string(plan.ValueWidth(v)) + " does not split into the concat's rows");
       }

@@ -686,6 +686,8 @@ std::vector<CheckCase> StaticCheckCases() {
        {"dense operator: expected 4 values, found 3"}},
       {"fc_weight_size", [](Plan& p) { std::get<FullyConnectedOp>(p.steps[4].op).weight.resize(3); },
        {"step 4 'fc' (fully_connected), weight: expected 8 values, found 3"}},
+      {"concat_zero_rows", [](Plan& p) { std::get<ConcatOp>(p.steps[3].op).rows = 0; },
+       {"step 3 'cat' (concat): expected rows >= 1, found 0"}},
       {"concat_rows_do_not_split", [](Plan& p) { std::get<ConcatOp>(p.steps[3].op).rows = 3; },
        {"does not split into the concat's rows"}},
       {"spiking_op_in_static_plan", [](Plan& p) { p.steps[1].op = LifOp{0.5f, 1.f, LifReset::kToZero}; },
