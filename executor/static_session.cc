@@ -4,6 +4,7 @@
 
 #include "executor/executor.h"
 #include "executor/static_kernels.h"
+#include "support/overloaded.h"
 #include "support/tensor_io.h"
 
 namespace taxel::executor {
@@ -105,23 +106,37 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
     const plan::Step& step = p.steps[i];
     const float* x = value(step.operands[0]);
     float* out = step_out_[i];
-    if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
-      kernels::StaticGraphConv(*conv, x, batch, out, scratch_);
-    } else if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
-      kernels::PackedFullyConnected(*fc, (*packed_)[i], x, batch, out, scratch_);
-    } else if (const auto* act = std::get_if<plan::ActivationOp>(&step.op)) {
-      std::copy(x, x + size_t{batch} * step.in_width, out);
-      kernels::Activate(act->activation, out, size_t{batch} * step.in_width);
-    } else if (const auto* pool = std::get_if<plan::FeatureMaxPoolOp>(&step.op)) {
-      kernels::FeatureMaxPool(x, size_t{batch} * step.in_width / pool->channels, pool->channels, pool->ratio, out);
-    } else if (const auto* concat = std::get_if<plan::ConcatOp>(&step.op)) {
-      for (size_t k = 0; k < step.operands.size(); ++k) {
-        operand_ptrs_[k] = value(step.operands[k]);
-        operand_widths_[k] = p.ValueWidth(step.operands[k]);
-      }
-      kernels::Concat(operand_ptrs_.data(), operand_widths_.data(), step.operands.size(), concat->rows, batch, out);
-    }
-    // CheckPlan admits only the static ops above into a static plan.
+    std::visit(Overloaded{
+                   [&](const plan::StaticGraphConvOp& conv) { kernels::StaticGraphConv(conv, x, batch, out, scratch_); },
+                   [&](const plan::FullyConnectedOp& fc) {
+                     kernels::PackedFullyConnected(fc, (*packed_)[i], x, batch, out, scratch_);
+                   },
+                   [&](const plan::ActivationOp& act) {
+                     std::copy(x, x + size_t{batch} * step.in_width, out);
+                     kernels::Activate(act.activation, out, size_t{batch} * step.in_width);
+                   },
+                   [&](const plan::FeatureMaxPoolOp& pool) {
+                     kernels::FeatureMaxPool(x, size_t{batch} * step.in_width / pool.channels, pool.channels,
+                                             pool.ratio, out);
+                   },
+                   [&](const plan::ConcatOp& concat) {
+                     for (size_t k = 0; k < step.operands.size(); ++k) {
+                       operand_ptrs_[k] = value(step.operands[k]);
+                       operand_widths_[k] = p.ValueWidth(step.operands[k]);
+                     }
+                     kernels::Concat(operand_ptrs_.data(), operand_widths_.data(), step.operands.size(), concat.rows,
+                                     batch, out);
+                   },
+                   // CheckPlan admits no spiking op into a static plan.
+                   [](const plan::TemporalMaxPoolOp&) {},
+                   [](const plan::GraphConvOp&) {},
+                   [](const plan::ChannelAffineOp&) {},
+                   [](const plan::LifOp&) {},
+                   [](const plan::LinearOp&) {},
+                   [](const plan::SpikeRateOp&) {},
+                   [](const plan::VotingOp&) {},
+               },
+               step.op);
   }
   const float* result = value(p.output);
   std::copy(result, result + size_t{batch} * p.num_outputs(), scores);

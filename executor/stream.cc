@@ -2,7 +2,9 @@
 #include <string>
 
 #include "executor/executor.h"
+
 #include "executor/kernels.h"
+#include "support/overloaded.h"
 
 namespace taxel::executor {
 namespace {
@@ -131,73 +133,84 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
   // the model input unless the first step pools it and lists the pooled events itself).
   const plan::Step& step = plan_->steps[index];
   StepState& s = states_[index];
-  if (const auto* pool = std::get_if<plan::TemporalMaxPoolOp>(&step.op)) {
-    if (!PushWindow(x, step.in_width, pool->window, pool->stride, s.window, s.raw_steps, s.out.data())) {
-      return false;
-    }
-    if (step.binary_input) s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
-    return true;
-  }
-  if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-    if (Pools(*conv)) {
-      if (!PushWindow(x, step.in_width, conv->pool_window, conv->pool_stride, s.window, s.raw_steps,
-                      s.pooled.data())) {
-        return false;
-      }
-      x = s.pooled.data();
-      if (step.binary_input) {
-        active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
-        active = s.pooled_active.data();
-      }
-    }
-    switch (conv->strategy) {
-      case plan::ConvStrategy::kEventColumns:  // binary input only (CheckPlan)
-        kernels::GraphConvEventColumns(*conv, active, active_count, s.out.data());
-        break;
-      case plan::ConvStrategy::kHopsOnInputs:
-        if (step.binary_input && !conv->hop_columns.empty()) {
-          kernels::GraphConvHopsOnInputsEvents(*conv, active, active_count, s.out.data(), s.scratch.data());
-        } else {
-          kernels::GraphConvHopsOnInputs(*conv, x, s.out.data(), s.scratch.data());
-        }
-        break;
-      case plan::ConvStrategy::kHopsOnOutputs:
-        if (step.binary_input) {
-          kernels::GraphConvHopsOnOutputsEvents(*conv, active, active_count, s.out.data(), s.scratch.data());
-        } else {
-          kernels::GraphConvHopsOnOutputs(*conv, x, s.out.data(), s.scratch.data());
-        }
-        break;
-    }
-    return true;
-  }
-  if (const auto* affine = std::get_if<plan::ChannelAffineOp>(&step.op)) {
-    kernels::ChannelAffine(*affine, x, step.in_width, s.out.data());
-    return true;
-  }
-  if (const auto* lif = std::get_if<plan::LifOp>(&step.op)) {
-    s.active_count = kernels::LifStep(*lif, x, step.in_width, s.membrane.data(), s.out.data(), s.active.data());
-    return true;
-  }
-  if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
-    if (step.binary_input) {
-      std::copy(linear->bias.begin(), linear->bias.end(), s.out.begin());
-      kernels::AddRows(linear->weight_by_input.data(), linear->out_features, active, active_count, s.out.data());
-    } else {
-      kernels::LinearDense(*linear, x, s.out.data());
-    }
-    return true;
-  }
-  if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
-    if (step.binary_input) {
-      for (uint32_t a = 0; a < active_count; ++a) s.rate_sums[active[a]] += x[active[a]];
-    } else {
-      for (uint32_t i = 0; i < step.in_width; ++i) s.rate_sums[i] += x[i];
-    }
-    ++s.rate_steps;
-    return true;
-  }
-  return false;  // voting works on the readout, in scores()
+  return std::visit(
+      Overloaded{
+          [&](const plan::TemporalMaxPoolOp& pool) {
+            if (!PushWindow(x, step.in_width, pool.window, pool.stride, s.window, s.raw_steps, s.out.data())) {
+              return false;
+            }
+            if (step.binary_input) s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
+            return true;
+          },
+          [&](const plan::GraphConvOp& conv) {
+            if (Pools(conv)) {
+              if (!PushWindow(x, step.in_width, conv.pool_window, conv.pool_stride, s.window, s.raw_steps,
+                              s.pooled.data())) {
+                return false;
+              }
+              x = s.pooled.data();
+              if (step.binary_input) {
+                active_count = kernels::GatherActive(x, step.in_width, s.pooled_active.data());
+                active = s.pooled_active.data();
+              }
+            }
+            switch (conv.strategy) {
+              case plan::ConvStrategy::kEventColumns:  // binary input only (CheckPlan)
+                kernels::GraphConvEventColumns(conv, active, active_count, s.out.data());
+                break;
+              case plan::ConvStrategy::kHopsOnInputs:
+                if (step.binary_input && !conv.hop_columns.empty()) {
+                  kernels::GraphConvHopsOnInputsEvents(conv, active, active_count, s.out.data(), s.scratch.data());
+                } else {
+                  kernels::GraphConvHopsOnInputs(conv, x, s.out.data(), s.scratch.data());
+                }
+                break;
+              case plan::ConvStrategy::kHopsOnOutputs:
+                if (step.binary_input) {
+                  kernels::GraphConvHopsOnOutputsEvents(conv, active, active_count, s.out.data(), s.scratch.data());
+                } else {
+                  kernels::GraphConvHopsOnOutputs(conv, x, s.out.data(), s.scratch.data());
+                }
+                break;
+            }
+            return true;
+          },
+          [&](const plan::ChannelAffineOp& affine) {
+            kernels::ChannelAffine(affine, x, step.in_width, s.out.data());
+            return true;
+          },
+          [&](const plan::LifOp& lif) {
+            s.active_count = kernels::LifStep(lif, x, step.in_width, s.membrane.data(), s.out.data(), s.active.data());
+            return true;
+          },
+          [&](const plan::LinearOp& linear) {
+            if (step.binary_input) {
+              std::copy(linear.bias.begin(), linear.bias.end(), s.out.begin());
+              kernels::AddRows(linear.weight_by_input.data(), linear.out_features, active, active_count, s.out.data());
+            } else {
+              kernels::LinearDense(linear, x, s.out.data());
+            }
+            return true;
+          },
+          [&](const plan::SpikeRateOp&) {
+            if (step.binary_input) {
+              for (uint32_t a = 0; a < active_count; ++a) s.rate_sums[active[a]] += x[active[a]];
+            } else {
+              for (uint32_t i = 0; i < step.in_width; ++i) s.rate_sums[i] += x[i];
+            }
+            ++s.rate_steps;
+            return true;
+          },
+          // Voting works on the readout, in scores(): the stream stops before it.
+          [](const plan::VotingOp&) { return false; },
+          // CheckPlan admits no static op into a spiking plan.
+          [](const plan::StaticGraphConvOp&) { return false; },
+          [](const plan::FullyConnectedOp&) { return false; },
+          [](const plan::ActivationOp&) { return false; },
+          [](const plan::FeatureMaxPoolOp&) { return false; },
+          [](const plan::ConcatOp&) { return false; },
+      },
+      step.op);
 }
 
 const std::vector<float>& Stream::scores() {

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <random>
 
+#include "support/overloaded.h"
+
 namespace taxel::train {
 namespace {
 
@@ -42,33 +44,54 @@ void Constant(ir::Tensor& tensor, uint32_t size, float value) {
 void InitializeParameters(ir::Model& model, uint64_t seed) {
   Uniform draw(seed);
   for (ir::Layer& layer : model.layers) {
-    if (auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
-      const double bound = 1.0 / std::sqrt(static_cast<double>(conv->in_channels) * (conv->k + 1));
-      conv->hop_weights.resize(conv->k + 1);
-      for (ir::Tensor& w : conv->hop_weights) Fill(w, {conv->out_channels, conv->in_channels}, draw, bound);
-      // An authored conv without a bias keeps none; one whose bias lives in a weights file not
-      // read (architecture only) gets one.
-      if (conv->bias.present || !conv->bias.origin.empty()) Fill(conv->bias, {conv->out_channels}, draw, bound);
-    } else if (auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      const double bound = 1.0 / std::sqrt(static_cast<double>(linear->in_features));
-      Fill(linear->weight, {linear->out_features, linear->in_features}, draw, bound);
-      if (linear->bias.present || !linear->bias.origin.empty()) Fill(linear->bias, {linear->out_features}, draw, bound);
-    } else if (auto* hconv = std::get_if<ir::HypergraphConv>(&layer.kind)) {
-      // As the HGCN reference's nn.Linear: U(+-1/sqrt(in)) for Theta and bias.
-      const double bound = 1.0 / std::sqrt(static_cast<double>(hconv->in_channels));
-      Fill(hconv->weight, {hconv->out_channels, hconv->in_channels}, draw, bound);
-      if (hconv->bias.present || !hconv->bias.origin.empty()) Fill(hconv->bias, {hconv->out_channels}, draw, bound);
-    } else if (auto* gcn = std::get_if<ir::GcnConv>(&layer.kind)) {
-      // As torch_geometric's GCNConv: Glorot-uniform Theta, zero bias.
-      const double bound = std::sqrt(6.0 / (static_cast<double>(gcn->in_channels) + gcn->out_channels));
-      Fill(gcn->weight, {gcn->out_channels, gcn->in_channels}, draw, bound);
-      if (gcn->bias.present || !gcn->bias.origin.empty()) Constant(gcn->bias, gcn->out_channels, 0.f);
-    } else if (auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
-      Constant(bn->gamma, bn->channels, 1.f);
-      Constant(bn->beta, bn->channels, 0.f);
-      Constant(bn->running_mean, bn->channels, 0.f);
-      Constant(bn->running_var, bn->channels, 1.f);
-    }
+    std::visit(
+        Overloaded{
+            [&](ir::TagConv& conv) {
+              const double bound = 1.0 / std::sqrt(static_cast<double>(conv.in_channels) * (conv.k + 1));
+              conv.hop_weights.resize(conv.k + 1);
+              for (ir::Tensor& w : conv.hop_weights) Fill(w, {conv.out_channels, conv.in_channels}, draw, bound);
+              // An authored conv without a bias keeps none; one whose bias lives in a weights file
+              // not read (architecture only) gets one.
+              if (conv.bias.present || !conv.bias.origin.empty()) Fill(conv.bias, {conv.out_channels}, draw, bound);
+            },
+            [&](ir::Linear& linear) {
+              const double bound = 1.0 / std::sqrt(static_cast<double>(linear.in_features));
+              Fill(linear.weight, {linear.out_features, linear.in_features}, draw, bound);
+              if (linear.bias.present || !linear.bias.origin.empty()) {
+                Fill(linear.bias, {linear.out_features}, draw, bound);
+              }
+            },
+            [&](ir::HypergraphConv& hconv) {
+              // As the HGCN reference's nn.Linear: U(+-1/sqrt(in)) for Theta and bias.
+              const double bound = 1.0 / std::sqrt(static_cast<double>(hconv.in_channels));
+              Fill(hconv.weight, {hconv.out_channels, hconv.in_channels}, draw, bound);
+              if (hconv.bias.present || !hconv.bias.origin.empty()) Fill(hconv.bias, {hconv.out_channels}, draw, bound);
+            },
+            [&](ir::GcnConv& gcn) {
+              // As torch_geometric's GCNConv: Glorot-uniform Theta, zero bias.
+              const double bound = std::sqrt(6.0 / (static_cast<double>(gcn.in_channels) + gcn.out_channels));
+              Fill(gcn.weight, {gcn.out_channels, gcn.in_channels}, draw, bound);
+              if (gcn.bias.present || !gcn.bias.origin.empty()) Constant(gcn.bias, gcn.out_channels, 0.f);
+            },
+            [&](ir::BatchNorm& bn) {
+              Constant(bn.gamma, bn.channels, 1.f);
+              Constant(bn.beta, bn.channels, 0.f);
+              Constant(bn.running_mean, bn.channels, 0.f);
+              Constant(bn.running_var, bn.channels, 1.f);
+            },
+            // No tensors to draw (a LIF layer's decay and threshold are authored values).
+            [](std::monostate&) {},
+            [](ir::TemporalMaxPool&) {},
+            [](ir::Lif&) {},
+            [](ir::Flatten&) {},
+            [](ir::SpikeRate&) {},
+            [](ir::Voting&) {},
+            [](ir::Relu&) {},
+            [](ir::Sigmoid&) {},
+            [](ir::FeatureMaxPool&) {},
+            [](ir::Concat&) {},
+        },
+        layer.kind);
   }
 }
 
