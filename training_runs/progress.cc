@@ -26,4 +26,16 @@ void ProgressBar::Finish() {
   std::fputc('\n', stderr);
 }
 
+EpochProgress::EpochProgress(const std::string& label, uint32_t epoch, uint32_t epochs, size_t samples, bool verbose)
+    : bar_(label + " epoch " + std::to_string(epoch) + "/" + std::to_string(epochs), samples), verbose_(verbose) {}
+
+std::function<void(size_t, size_t)> EpochProgress::callback() {
+  if (!verbose_) return nullptr;
+  return [this](size_t done, size_t) { bar_.Update(done); };
+}
+
+void EpochProgress::Finish() {
+  if (verbose_) bar_.Finish();
+}
+
 }  // namespace taxel::runs

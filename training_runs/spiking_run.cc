@@ -112,13 +112,10 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const data::TrainingDat
 
   while (trainer.epochs_done() < run.options.epochs) {
     const uint32_t epoch = trainer.epochs_done() + 1;
-    ProgressBar bar(run.label + " epoch " + std::to_string(epoch) + "/" + std::to_string(run.options.epochs),
-                    train_set.count);
-    train::ProgressCallback progress;
-    if (run.verbose) progress = [&bar](size_t done, size_t) { bar.Update(done); };
+    EpochProgress progress(run.label, epoch, run.options.epochs, train_set.count, run.verbose);
     const train::EpochMetrics metrics =
-        trainer.RunEpoch(train_set, test_set, progress, has_validation ? &validation_set : nullptr);
-    if (run.verbose) bar.Finish();
+        trainer.RunEpoch(train_set, test_set, progress.callback(), has_validation ? &validation_set : nullptr);
+    progress.Finish();
     const RunSummary so_far = SummarizeHistory(trainer.history());
     // Checkpoints first and the state last: a run stopped in between redoes this epoch, which
     // is deterministic, and rewrites the same files.

@@ -98,12 +98,9 @@ Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const
   };
   while (trainer.epochs_done() < run.options.epochs) {
     const uint32_t epoch = trainer.epochs_done() + 1;
-    ProgressBar bar(run.label + " epoch " + std::to_string(epoch) + "/" + std::to_string(run.options.epochs),
-                    train_set.count);
-    train::ProgressCallback progress;
-    if (run.verbose) progress = [&bar](size_t done, size_t) { bar.Update(done); };
-    const train::StaticEpochMetrics m = trainer.RunEpoch(train_set, test_set, progress);
-    if (run.verbose) bar.Finish();
+    EpochProgress progress(run.label, epoch, run.options.epochs, train_set.count, run.verbose);
+    const train::StaticEpochMetrics m = trainer.RunEpoch(train_set, test_set, progress.callback());
+    progress.Finish();
     const train::StaticEpochMetrics best = best_of(trainer.history());
     // Checkpoints first and the state last: a run stopped in between redoes this epoch, which
     // is deterministic, and rewrites the same files.
