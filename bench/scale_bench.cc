@@ -31,7 +31,8 @@ double PlanBytes(const plan::Plan& plan) {
   double bytes = 0;
   for (const plan::Step& step : plan.steps) {
     if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) {
-      bytes += Bytes(conv->row_begin) + Bytes(conv->column) + Bytes(conv->value) + Bytes(conv->hop_weights) +
+      const plan::CsrMatrix& p = conv->propagation;
+      bytes += Bytes(p.row_begin) + Bytes(p.column) + Bytes(p.value) + Bytes(conv->hop_weights) +
                Bytes(conv->hop_columns) + Bytes(conv->bias) + Bytes(conv->event_columns);
     } else if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
       bytes += Bytes(linear->weight_by_input) + Bytes(linear->bias);
@@ -43,7 +44,7 @@ double PlanBytes(const plan::Plan& plan) {
 }
 
 void SetPlanCounters(benchmark::State& state, const SyntheticSkin& skin, const plan::Plan& plan) {
-  const double nnz = static_cast<double>(FirstConv(plan).column.size());
+  const double nnz = static_cast<double>(FirstConv(plan).propagation.column.size());
   state.counters["taxels"] = skin.taxels;
   state.counters["nnz"] = nnz;  // P's nonzeros (the first conv's operator)
   state.counters["nnz_x_ch"] = nnz * skin.channels;

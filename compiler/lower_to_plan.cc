@@ -63,9 +63,7 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
     return op;
   }
   const ir::PropagationOperator& p = *conv.propagation;
-  op.row_begin = p.row_begin;
-  op.column = p.column;
-  op.value.assign(p.value.begin(), p.value.end());
+  op.propagation = plan::CsrMatrix{p.size, p.size, p.row_begin, p.column, std::vector<float>(p.value.begin(), p.value.end())};
   const uint32_t in = conv.in_channels, out = conv.out_channels;
   op.hop_weights.resize((conv.k + 1) * in * out);
   for (uint32_t k = 0; k <= conv.k; ++k) {

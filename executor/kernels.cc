@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cstring>
 
+#include "executor/csr_kernels.h"
+#include "executor/lif_update.h"
+
 #if defined(__AVX512F__) || defined(__AVX2__)
 #include <immintrin.h>
 #endif
@@ -175,13 +178,7 @@ void GraphConvHopsOnInputs(const plan::GraphConvOp& op, const float* x, float* _
   }
   for (uint32_t k = 1; k <= op.hops; ++k) {
     for (uint32_t q = 0; q < in; ++q) {
-      const float* __restrict prev = z + (size_t{k - 1} * in + q) * n;
-      float* __restrict cur = z + (size_t{k} * in + q) * n;
-      for (uint32_t i = 0; i < n; ++i) {
-        float sum = 0.f;
-        for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) sum += op.value[e] * prev[op.column[e]];
-        cur[i] = sum;
-      }
+      CsrTimesDenseFixed<1>(op.propagation, z + (size_t{k - 1} * in + q) * n, z + (size_t{k} * in + q) * n);
     }
   }
   ProjectHops(op, z, n, out);
@@ -218,11 +215,14 @@ void HopsOnOutputs(const plan::GraphConvOp& op, Project project, float* __restri
   for (uint32_t k = op.hops; k-- > 0;) {
     std::fill(next, next + size_t{n} * co, 0.f);
     project(k, next);
+    // CsrTimesDenseAdd's loop, written out: inlined here GCC vectorizes it differently, measured
+    // 11-13% slower (BM_GraphConv/hops_on_outputs, alternating builds).
+    const plan::CsrMatrix& p = op.propagation;
     for (uint32_t i = 0; i < n; ++i) {
       float* __restrict dst = next + size_t{i} * co;
-      for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) {
-        const float v = op.value[e];
-        const float* __restrict src = acc + size_t{op.column[e]} * co;
+      for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
+        const float v = p.value[e];
+        const float* __restrict src = acc + size_t{p.column[e]} * co;
         for (uint32_t c = 0; c < co; ++c) dst[c] += v * src[c];
       }
     }
@@ -303,14 +303,13 @@ uint32_t LifStep(const plan::LifOp& op, const float* __restrict current, uint32_
   // data still in L1 (measured faster than listing spikes inside the update loop).
   if (op.reset == plan::LifReset::kToZero) {
     for (uint32_t i = 0; i < n; ++i) {
-      // (v*decay)*(1-s) + I is exactly (s ? 0 : v*decay) + I for s in {0,1}: the same rounding.
-      const float v = (spikes[i] != 0.f ? 0.f : membrane[i] * decay) + current[i];
+      const float v = LifToZero(membrane[i], spikes[i], current[i], decay);
       membrane[i] = v;
       spikes[i] = v > threshold ? 1.f : 0.f;
     }
   } else {
     for (uint32_t i = 0; i < n; ++i) {
-      const float v = (membrane[i] - threshold * spikes[i]) * decay + current[i];
+      const float v = LifSubtract(membrane[i], spikes[i], current[i], decay, threshold);
       membrane[i] = v;
       spikes[i] = v > threshold ? 1.f : 0.f;
     }

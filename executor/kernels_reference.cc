@@ -15,8 +15,8 @@ void GraphConv(const plan::GraphConvOp& op, const float* x, float* out) {
       for (uint32_t i = 0; i < n; ++i) {
         for (uint32_t q = 0; q < in; ++q) {
           float sum = 0.f;
-          for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) {
-            sum += op.value[e] * z[op.column[e] * in + q];
+          for (uint32_t e = op.propagation.row_begin[i]; e < op.propagation.row_begin[i + 1]; ++e) {
+            sum += op.propagation.value[e] * z[op.propagation.column[e] * in + q];
           }
           next[i * in + q] = sum;
         }

@@ -36,6 +36,18 @@ struct TemporalMaxPoolOp {
 enum class ConvStrategy : uint32_t { kHopsOnInputs = 1, kHopsOnOutputs = 2, kEventColumns = 3 };
 const char* ConvStrategyName(ConvStrategy strategy);
 
+// The one sparse operator type of plans, the executor and the trainers: float CSR, rows x cols,
+// each row's columns ascending (graph propagation P, hypergraph factors, G).
+struct CsrMatrix {
+  uint32_t rows = 0, cols = 0;
+  std::vector<uint32_t> row_begin;  // rows + 1
+  std::vector<uint32_t> column;
+  std::vector<float> value;
+  size_t nonzeros() const { return column.size(); }
+};
+// The transpose, each of its rows listing its columns ascending.
+CsrMatrix Transposed(const CsrMatrix& m);
+
 // TAGConv, optionally reading through a fused temporal max-pool of its input (compression).
 struct GraphConvOp {
   uint32_t nodes = 0;
@@ -45,10 +57,7 @@ struct GraphConvOp {
   uint32_t pool_window = 1;  // 1/1: no fused pooling
   uint32_t pool_stride = 1;
   ConvStrategy strategy = ConvStrategy::kHopsOnInputs;
-  // P in CSR form (rows = targets), for the hop strategies.
-  std::vector<uint32_t> row_begin;
-  std::vector<uint32_t> column;
-  std::vector<float> value;
+  CsrMatrix propagation;  // P, nodes x nodes (rows = targets), for the hop strategies
   std::vector<float> hop_weights;  // [K+1][in][out]
   // Binary input, hops on inputs: column j of P^k, [K+1][nodes j][padded_nodes() i] = P^k[i][j],
   // each column zero-padded to a multiple of 16 floats so that adding one is whole vectors.
@@ -94,14 +103,6 @@ enum class Activation : uint32_t { kNone = 0, kRelu = 1, kSigmoid = 2 };
 struct Epilogue {
   Activation activation = Activation::kNone;
   uint32_t pool_ratio = 1;
-};
-
-// A float CSR matrix, rows x cols.
-struct CsrMatrix {
-  uint32_t rows = 0, cols = 0;
-  std::vector<uint32_t> row_begin;  // rows + 1
-  std::vector<uint32_t> column;
-  std::vector<float> value;
 };
 
 enum class PropagationForm : uint32_t { kFactored = 1, kSparse = 2, kDense = 3 };

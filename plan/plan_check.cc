@@ -95,7 +95,7 @@ struct OpChecker {
                            " order, found " + std::to_string(op.event_columns.size()) + " values");
     }
     TAXEL_RETURN_IF_ERROR(CheckFinite(where, "bias", op.bias));
-    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "value", op.value));
+    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "value", op.propagation.value));
     TAXEL_RETURN_IF_ERROR(CheckFinite(where, "hop weights", op.hop_weights));
     TAXEL_RETURN_IF_ERROR(CheckFinite(where, "hop columns", op.hop_columns));
     TAXEL_RETURN_IF_ERROR(CheckFinite(where, "event columns", op.event_columns));
@@ -111,15 +111,20 @@ struct OpChecker {
     if (!op.hop_columns.empty()) {
       TAXEL_RETURN_IF_ERROR(Size("hop columns", (op.hops + 1) * n * op.padded_nodes(), op.hop_columns.size()));
     }
-    TAXEL_RETURN_IF_ERROR(Size("row_begin", n + 1, op.row_begin.size()));
-    TAXEL_RETURN_IF_ERROR(Size("value", op.column.size(), op.value.size()));
-    if (op.row_begin[0] != 0 || op.row_begin[n] != op.column.size()) {
+    const CsrMatrix& p = op.propagation;
+    if (p.rows != n || p.cols != n) {
+      return Status::Error(where + ": propagation: expected " + std::to_string(n) + " x " + std::to_string(n) +
+                           ", found " + std::to_string(p.rows) + " x " + std::to_string(p.cols));
+    }
+    TAXEL_RETURN_IF_ERROR(Size("row_begin", n + 1, p.row_begin.size()));
+    TAXEL_RETURN_IF_ERROR(Size("value", p.column.size(), p.value.size()));
+    if (p.row_begin[0] != 0 || p.row_begin[n] != p.column.size()) {
       return Status::Error(where + ": row_begin does not span the column array");
     }
     for (uint64_t i = 0; i < n; ++i) {
-      if (op.row_begin[i] > op.row_begin[i + 1]) return Status::Error(where + ": row_begin decreases");
+      if (p.row_begin[i] > p.row_begin[i + 1]) return Status::Error(where + ": row_begin decreases");
     }
-    for (uint32_t c : op.column) {
+    for (uint32_t c : p.column) {
       if (c >= n) return Status::Error(where + ": column index " + std::to_string(c) + " out of range");
     }
     return Status::Ok();

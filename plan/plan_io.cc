@@ -208,9 +208,9 @@ struct OpWriter {
                        op.pool_stride, static_cast<uint32_t>(op.strategy)}) {
       w.U32(v);
     }
-    w.Vec(op.row_begin);
-    w.Vec(op.column);
-    w.Vec(op.value);
+    w.Vec(op.propagation.row_begin);
+    w.Vec(op.propagation.column);
+    w.Vec(op.propagation.value);
     w.Vec(op.hop_weights);
     w.Vec(op.hop_columns);
     w.Vec(op.bias);
@@ -259,8 +259,8 @@ bool ReadOp(Reader& r, Op& op) {
       if (!r.U32(c.nodes, "nodes") || !r.U32(c.in_channels, "in_channels") ||
           !r.U32(c.out_channels, "out_channels") || !r.U32(c.hops, "hops") ||
           !r.U32(c.pool_window, "pool_window") || !r.U32(c.pool_stride, "pool_stride") ||
-          !r.U32(strategy, "strategy") || !r.Vec(c.row_begin, "row_begin") ||
-          !r.Vec(c.column, "column") || !r.Vec(c.value, "value") ||
+          !r.U32(strategy, "strategy") || !r.Vec(c.propagation.row_begin, "row_begin") ||
+          !r.Vec(c.propagation.column, "column") || !r.Vec(c.propagation.value, "value") ||
           !r.Vec(c.hop_weights, "hop_weights") || !r.Vec(c.hop_columns, "hop_columns") ||
           !r.Vec(c.bias, "bias") ||
           !r.Vec(c.event_columns, "event_columns")) {
@@ -270,6 +270,8 @@ bool ReadOp(Reader& r, Op& op) {
         return r.Fail("expected a conv strategy 1..3, found " + std::to_string(strategy));
       }
       c.strategy = static_cast<ConvStrategy>(strategy);
+      // P is nodes x nodes where it is stored (the event-columns order stores none).
+      if (!c.propagation.row_begin.empty()) c.propagation.rows = c.propagation.cols = c.nodes;
       op = std::move(c);
       return true;
     }

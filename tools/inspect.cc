@@ -68,7 +68,7 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
 uint64_t OpFloats(const plan::Op& op) {
   struct Counter {
     uint64_t operator()(const plan::GraphConvOp& c) const {
-      return c.value.size() + c.hop_weights.size() + c.hop_columns.size() + c.bias.size() + c.event_columns.size();
+      return c.propagation.value.size() + c.hop_weights.size() + c.hop_columns.size() + c.bias.size() + c.event_columns.size();
     }
     uint64_t operator()(const plan::ChannelAffineOp& a) const { return a.scale.size() + a.shift.size(); }
     uint64_t operator()(const plan::LinearOp& l) const { return l.weight_by_input.size() + l.bias.size(); }

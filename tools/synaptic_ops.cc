@@ -13,16 +13,16 @@ std::vector<uint32_t> ReachThroughSparseP(const plan::GraphConvOp& conv) {
   // Columns of P (targets of each source), skipping stored zeros (a taxel of degree 0).
   std::vector<uint32_t> column_begin(n + 1, 0), targets;
   for (uint32_t i = 0; i < n; ++i) {
-    for (uint32_t e = conv.row_begin[i]; e < conv.row_begin[i + 1]; ++e) {
-      if (conv.value[e] != 0.f) ++column_begin[conv.column[e] + 1];
+    for (uint32_t e = conv.propagation.row_begin[i]; e < conv.propagation.row_begin[i + 1]; ++e) {
+      if (conv.propagation.value[e] != 0.f) ++column_begin[conv.propagation.column[e] + 1];
     }
   }
   for (uint32_t j = 0; j < n; ++j) column_begin[j + 1] += column_begin[j];
   targets.resize(column_begin[n]);
   std::vector<uint32_t> fill(column_begin.begin(), column_begin.end() - 1);
   for (uint32_t i = 0; i < n; ++i) {
-    for (uint32_t e = conv.row_begin[i]; e < conv.row_begin[i + 1]; ++e) {
-      if (conv.value[e] != 0.f) targets[fill[conv.column[e]]++] = i;
+    for (uint32_t e = conv.propagation.row_begin[i]; e < conv.propagation.row_begin[i + 1]; ++e) {
+      if (conv.propagation.value[e] != 0.f) targets[fill[conv.propagation.column[e]]++] = i;
     }
   }
   std::vector<uint32_t> reach(n), seen_by(n, UINT32_MAX), frontier, next;
@@ -103,7 +103,7 @@ std::vector<double> EventsPerInput(const float* samples, const std::vector<int64
 }  // namespace
 
 std::vector<uint32_t> ConvReach(const plan::GraphConvOp& conv) {
-  if (conv.row_begin.size() == size_t{conv.nodes} + 1) return ReachThroughSparseP(conv);
+  if (conv.propagation.row_begin.size() == size_t{conv.nodes} + 1) return ReachThroughSparseP(conv);
   if (!conv.hop_columns.empty()) return ReachThroughHopColumns(conv);
   if (!conv.event_columns.empty()) return ReachThroughEventColumns(conv);
   return std::vector<uint32_t>(conv.nodes, conv.nodes);  // no operator stored: assume every taxel

@@ -21,7 +21,7 @@ add_library(taxel_train
   static_training_state.cc
   worker_pool.cc)
 # Eigen is header-only and in no installed header: it stays out of the installed link interface.
-target_link_libraries(taxel_train PUBLIC taxel_ir Threads::Threads $<BUILD_INTERFACE:Eigen3::Eigen> PRIVATE taxel_compiler)
+target_link_libraries(taxel_train PUBLIC taxel_ir taxel_plan taxel_executor Threads::Threads $<BUILD_INTERFACE:Eigen3::Eigen> PRIVATE taxel_compiler)
 # Training has no float32 reference to match bit for bit (the golden forward is checked at the
 # spike-count level, with margins of 1e-6), so its kernels may fuse multiply-adds. A plan and
 # input still give the same numbers every run: the same instructions run in the same order.

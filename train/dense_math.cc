@@ -58,47 +58,8 @@ void AccumulateAtB(WorkerPool* pool, const float* a, const float* b, float* c, u
   });
 }
 
-FloatCsr ToFloatCsr(const ir::SparseMatrix& m) {
-  FloatCsr out;
-  out.rows = m.rows;
-  out.cols = m.cols;
-  out.row_begin = m.row_begin;
-  out.column = m.column;
-  out.value.assign(m.value.begin(), m.value.end());
-  return out;
-}
-
-FloatCsr Transposed(const FloatCsr& m) {
-  FloatCsr t;
-  t.rows = m.cols;
-  t.cols = m.rows;
-  t.row_begin.assign(size_t{t.rows} + 1, 0);
-  for (uint32_t c : m.column) ++t.row_begin[c + 1];
-  for (uint32_t r = 0; r < t.rows; ++r) t.row_begin[r + 1] += t.row_begin[r];
-  t.column.resize(m.column.size());
-  t.value.resize(m.value.size());
-  std::vector<uint32_t> next(t.row_begin.begin(), t.row_begin.end() - 1);
-  // Rows of m in order, so each row of the transpose lists its columns ascending.
-  for (uint32_t r = 0; r < m.rows; ++r) {
-    for (uint32_t e = m.row_begin[r]; e < m.row_begin[r + 1]; ++e) {
-      const uint32_t slot = next[m.column[e]]++;
-      t.column[slot] = r;
-      t.value[slot] = m.value[e];
-    }
-  }
-  return t;
-}
-
-void SparseTimesDense(const FloatCsr& m, const float* x, uint32_t width, float* y) {
-  for (uint32_t r = 0; r < m.rows; ++r) {
-    float* yr = y + size_t{r} * width;
-    std::fill(yr, yr + width, 0.f);
-    for (uint32_t e = m.row_begin[r]; e < m.row_begin[r + 1]; ++e) {
-      const float g = m.value[e];
-      const float* xr = x + size_t{m.column[e]} * width;
-      for (uint32_t c = 0; c < width; ++c) yr[c] += g * xr[c];
-    }
-  }
+plan::CsrMatrix ToFloatCsr(const ir::SparseMatrix& m) {
+  return plan::CsrMatrix{m.rows, m.cols, m.row_begin, m.column, std::vector<float>(m.value.begin(), m.value.end())};
 }
 
 }  // namespace taxel::train

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "ir/model.h"
+#include "plan/plan.h"
 #include "train/worker_pool.h"
 
 namespace taxel::train {
@@ -30,16 +31,7 @@ void ProductAB(WorkerPool* pool, const float* a, const float* b, float* c, uint3
 // the batch, runs whole inside each tile).
 void AccumulateAtB(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t k, uint32_t m, uint32_t n);
 
-// A sparse matrix in CSR form with float values, for the propagation operators.
-struct FloatCsr {
-  uint32_t rows = 0, cols = 0;
-  std::vector<uint32_t> row_begin;  // rows + 1
-  std::vector<uint32_t> column;
-  std::vector<float> value;
-};
-FloatCsr ToFloatCsr(const ir::SparseMatrix& m);
-FloatCsr Transposed(const FloatCsr& m);
-// Y[rows x width] = M * X[cols x width], row by row in a fixed order.
-void SparseTimesDense(const FloatCsr& m, const float* x, uint32_t width, float* y);
+// An IR operator (double values, from the compiler's passes) as the one float CSR type.
+plan::CsrMatrix ToFloatCsr(const ir::SparseMatrix& m);
 
 }  // namespace taxel::train

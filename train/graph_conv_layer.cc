@@ -4,6 +4,7 @@
 // hyperedges x nodes) keeps every product at the incidence's size.
 #include <algorithm>
 
+#include "executor/csr_kernels.h"
 #include "train/dense_math.h"
 #include "train/static_layers.h"
 
@@ -36,11 +37,11 @@ class GraphConvLayer final : public TrainLayer {
       factored_ = true;
       left_ = ToFloatCsr(f.op->left);
       right_ = ToFloatCsr(f.op->right);
-      left_t_ = Transposed(left_);
-      right_t_ = Transposed(right_);
+      left_t_ = plan::Transposed(left_);
+      right_t_ = plan::Transposed(right_);
     } else {
       g_ = ToFloatCsr(f.op->g);
-      g_t_ = Transposed(g_);
+      g_t_ = plan::Transposed(g_);
     }
     weight_.name = name + ".weight";
     weight_.value = f.weight->values;
@@ -120,20 +121,20 @@ class GraphConvLayer final : public TrainLayer {
 
  private:
   // y = first * x, or first * (second * x) through sample s's hidden scratch.
-  void Propagate(const FloatCsr* first, const FloatCsr* second, const float* x, size_t s, float* y) {
+  void Propagate(const plan::CsrMatrix* first, const plan::CsrMatrix* second, const float* x, size_t s, float* y) {
     if (second == nullptr) {
-      SparseTimesDense(*first, x, out_, y);
+      kernels::CsrTimesDense(*first, x, out_, y);
       return;
     }
     float* hidden = hidden_.data() + s * size_t{second->rows} * out_;
-    SparseTimesDense(*second, x, out_, hidden);
-    SparseTimesDense(*first, hidden, out_, y);
+    kernels::CsrTimesDense(*second, x, out_, hidden);
+    kernels::CsrTimesDense(*first, hidden, out_, y);
   }
 
   uint32_t in_, out_, nodes_;
   bool has_bias_, needs_input_gradient_;
   bool factored_ = false;
-  FloatCsr g_, g_t_, left_, right_, left_t_, right_t_;
+  plan::CsrMatrix g_, g_t_, left_, right_, left_t_, right_t_;
   Parameter weight_, bias_;
   std::vector<float> z_, hidden_;
 };

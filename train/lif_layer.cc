@@ -8,6 +8,7 @@
 #include <immintrin.h>
 #endif
 
+#include "executor/lif_update.h"
 #include "train/layers.h"
 
 namespace taxel::train {
@@ -49,9 +50,11 @@ struct LifStep {
     if (previous_v == nullptr) {
       for (size_t i = first; i < last; ++i) v[i] = current[i];  // v and s start at 0
     } else if (to_zero) {
-      for (size_t i = first; i < last; ++i) v[i] = ((previous_v[i] * decay) * (1.f - previous_s[i])) + current[i];
+      for (size_t i = first; i < last; ++i) v[i] = kernels::LifToZero(previous_v[i], previous_s[i], current[i], decay);
     } else {
-      for (size_t i = first; i < last; ++i) v[i] = (previous_v[i] - threshold * previous_s[i]) * decay + current[i];
+      for (size_t i = first; i < last; ++i) {
+        v[i] = kernels::LifSubtract(previous_v[i], previous_s[i], current[i], decay, threshold);
+      }
     }
   }
 

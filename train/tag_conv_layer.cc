@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cassert>
 
+#include "executor/csr_kernels.h"
 #include "train/layers.h"
 #include "train/tag_conv_kernels.h"
 #include "train/vector_math.h"
@@ -11,65 +12,8 @@
 namespace taxel::train {
 namespace {
 
-struct SparseRows {
-  std::vector<uint32_t> begin, column;
-  std::vector<float> value;
-};
-
-SparseRows FromOperator(const ir::PropagationOperator& p) {
-  SparseRows rows;
-  rows.begin = p.row_begin;
-  rows.column = p.column;
-  rows.value.assign(p.value.begin(), p.value.end());
-  return rows;
-}
-
-SparseRows Transpose(const SparseRows& a, uint32_t n) {
-  SparseRows t;
-  t.begin.assign(n + 1, 0);
-  for (uint32_t c : a.column) ++t.begin[c + 1];
-  for (uint32_t i = 0; i < n; ++i) t.begin[i + 1] += t.begin[i];
-  t.column.resize(a.column.size());
-  t.value.resize(a.value.size());
-  std::vector<uint32_t> fill(t.begin.begin(), t.begin.end() - 1);
-  for (uint32_t r = 0; r < n; ++r) {
-    for (uint32_t e = a.begin[r]; e < a.begin[r + 1]; ++e) {
-      const uint32_t at = fill[a.column[e]]++;
-      t.column[at] = r;
-      t.value[at] = a.value[e];
-    }
-  }
-  return t;
-}
-
-// Propagate for a channel count known at compile time (the inner loop unrolled): the same
-// operations in the same order.
-template <uint32_t kChannels>
-void PropagateChannels(const SparseRows& p, uint32_t nodes, const float* x, float* y) {
-  for (uint32_t n = 0; n < nodes; ++n) {
-    float out[kChannels] = {};
-    for (uint32_t e = p.begin[n]; e < p.begin[n + 1]; ++e) {
-      const float w = p.value[e];
-      const float* in = x + size_t{p.column[e]} * kChannels;
-      for (uint32_t c = 0; c < kChannels; ++c) out[c] += w * in[c];
-    }
-    for (uint32_t c = 0; c < kChannels; ++c) y[size_t{n} * kChannels + c] = out[c];
-  }
-}
-
-// y[n][c] = sum over row n of P: value * x[column][c].
-void Propagate(const SparseRows& p, uint32_t nodes, uint32_t channels, const float* x, float* y) {
-  if (channels == 2) return PropagateChannels<2>(p, nodes, x, y);  // the EvTouch models' input
-  if (channels == 1) return PropagateChannels<1>(p, nodes, x, y);
-  for (uint32_t n = 0; n < nodes; ++n) {
-    float* out = y + size_t{n} * channels;
-    for (uint32_t c = 0; c < channels; ++c) out[c] = 0.f;
-    for (uint32_t e = p.begin[n]; e < p.begin[n + 1]; ++e) {
-      const float w = p.value[e];
-      const float* in = x + size_t{p.column[e]} * channels;
-      for (uint32_t c = 0; c < channels; ++c) out[c] += w * in[c];
-    }
-  }
+plan::CsrMatrix FromOperator(const ir::PropagationOperator& p) {
+  return plan::CsrMatrix{p.size, p.size, p.row_begin, p.column, std::vector<float>(p.value.begin(), p.value.end())};
 }
 
 class TagConvLayer final : public TrainLayer {
@@ -86,7 +30,7 @@ class TagConvLayer final : public TrainLayer {
         needs_input_gradient_(needs_input_gradient) {
     assert(conv.propagation.has_value());
     p_ = FromOperator(*conv.propagation);
-    p_transposed_ = Transpose(p_, nodes_);
+    p_transposed_ = plan::Transposed(p_);
     weight_.name = name + ".hop_weights";
     weight_.decays = true;
     weight_.value.resize(size_t{hops_} * in_ * out_);
@@ -139,7 +83,7 @@ class TagConvLayer final : public TrainLayer {
   void ForwardRow(const float* x, float* z, float* y) const {
     std::copy(x, x + size_t{nodes_} * in_, z);
     for (uint32_t k = 1; k < hops_; ++k) {
-      Propagate(p_, nodes_, in_, z + size_t{k - 1} * nodes_ * in_, z + size_t{k} * nodes_ * in_);
+      kernels::CsrTimesDense(p_, z + size_t{k - 1} * nodes_ * in_, in_, z + size_t{k} * nodes_ * in_);
     }
     if (RegisterKernels()) {
       for (uint32_t n = 0; n < nodes_; ++n) {
@@ -241,7 +185,7 @@ class TagConvLayer final : public TrainLayer {
         // dL/dZ_{k-1} gains P^T dL/dZ_k: walk the hops from the farthest back to the input.
         std::copy(hop_grad.end() - plane, hop_grad.end(), carried.begin());
         for (uint32_t k = hops_ - 1; k >= 1; --k) {
-          Propagate(p_transposed_, nodes_, in_, carried.data(), propagated.data());
+          kernels::CsrTimesDense(p_transposed_, carried.data(), in_, propagated.data());
           const float* own = hop_grad.data() + size_t{k - 1} * plane;
           for (size_t i = 0; i < plane; ++i) carried[i] = own[i] + propagated[i];
         }
@@ -277,7 +221,7 @@ class TagConvLayer final : public TrainLayer {
   uint32_t nodes_, in_, out_, hops_;
   bool has_bias_;
   bool needs_input_gradient_;
-  SparseRows p_, p_transposed_;
+  plan::CsrMatrix p_, p_transposed_;
   Parameter weight_, bias_;
   std::vector<float> features_;  // [rows][hop][node][in]: P^k X of the last forward
   std::vector<bool> empty_row_;  // by row of the last forward: the input row is all 0

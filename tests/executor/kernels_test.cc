@@ -59,9 +59,8 @@ plan::GraphConvOp ToOp(const ir::TagConv& conv, uint32_t nodes) {
   op.in_channels = conv.in_channels;
   op.out_channels = conv.out_channels;
   op.hops = conv.k;
-  op.row_begin = conv.propagation->row_begin;
-  op.column = conv.propagation->column;
-  op.value.assign(conv.propagation->value.begin(), conv.propagation->value.end());
+  op.propagation = plan::CsrMatrix{nodes, nodes, conv.propagation->row_begin, conv.propagation->column,
+                                   std::vector<float>(conv.propagation->value.begin(), conv.propagation->value.end())};
   op.bias = conv.bias.values;
   op.hop_weights.resize(size_t{conv.k + 1} * conv.in_channels * conv.out_channels);
   for (uint32_t k = 0; k <= conv.k; ++k) {
@@ -122,8 +121,9 @@ std::vector<float> HopColumns(const plan::GraphConvOp& op) {
     if (k > 0) {  // power = P * power
       std::fill(next.begin(), next.end(), 0.0);
       for (size_t i = 0; i < n; ++i) {
-        for (uint32_t e = op.row_begin[i]; e < op.row_begin[i + 1]; ++e) {
-          for (size_t j = 0; j < n; ++j) next[i * n + j] += double{op.value[e]} * power[op.column[e] * n + j];
+        const plan::CsrMatrix& p = op.propagation;
+        for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
+          for (size_t j = 0; j < n; ++j) next[i * n + j] += double{p.value[e]} * power[p.column[e] * n + j];
         }
       }
       power.swap(next);

@@ -42,9 +42,10 @@ Plan SmallPlan() {
   conv1.out_channels = 4;
   conv1.hops = 1;
   conv1.strategy = ConvStrategy::kHopsOnInputs;
-  conv1.row_begin = {0, 2, 3, 5};
-  conv1.column = {1, 2, 0, 0, 1};
-  conv1.value = {0.5f, -0.f, 1.f, 1e-40f, 3e38f};  // a negative zero and a subnormal, kept exactly
+  conv1.propagation.rows = conv1.propagation.cols = 3;
+  conv1.propagation.row_begin = {0, 2, 3, 5};
+  conv1.propagation.column = {1, 2, 0, 0, 1};
+  conv1.propagation.value = {0.5f, -0.f, 1.f, 1e-40f, 3e38f};  // a negative zero and a subnormal, kept exactly
   conv1.hop_weights = Pattern(2 * 2 * 4, -1);
   conv1.bias = {0.1f, 0.2f, 0.3f, 0.4f};
 
@@ -181,9 +182,11 @@ struct SameOp {
     EXPECT_EQ(a.pool_window, b->pool_window) << what;
     EXPECT_EQ(a.pool_stride, b->pool_stride) << what;
     EXPECT_EQ(a.strategy, b->strategy) << what;
-    EXPECT_EQ(a.row_begin, b->row_begin) << what;
-    EXPECT_EQ(a.column, b->column) << what;
-    EXPECT_EQ(Bits(a.value), Bits(b->value)) << what;
+    EXPECT_EQ(a.propagation.rows, b->propagation.rows) << what;
+    EXPECT_EQ(a.propagation.cols, b->propagation.cols) << what;
+    EXPECT_EQ(a.propagation.row_begin, b->propagation.row_begin) << what;
+    EXPECT_EQ(a.propagation.column, b->propagation.column) << what;
+    EXPECT_EQ(Bits(a.propagation.value), Bits(b->propagation.value)) << what;
     EXPECT_EQ(Bits(a.hop_weights), Bits(b->hop_weights)) << what;
     EXPECT_EQ(Bits(a.bias), Bits(b->bias)) << what;
     EXPECT_EQ(Bits(a.event_columns), Bits(b->event_columns)) << what;
@@ -446,17 +449,19 @@ std::vector<CheckCase> CheckCases() {
        {conv1 + ", bias: expected 4 values, found 3"}},
       {"conv_hop_weights_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).hop_weights.push_back(0); },
        {conv1 + ", hop weights: expected 16 values, found 17"}},
-      {"csr_row_begin_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin.pop_back(); },
+      {"propagation_not_nodes_square", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.cols = 2; },
+       {conv1 + ": propagation: expected 3 x 3, found 3 x 2"}},
+      {"csr_row_begin_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.row_begin.pop_back(); },
        {conv1 + ", row_begin: expected 4 values, found 3"}},
-      {"csr_value_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).value.pop_back(); },
+      {"csr_value_size", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.value.pop_back(); },
        {conv1 + ", value: expected 5 values, found 4"}},
-      {"csr_not_starting_at_zero", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin[0] = 1; },
+      {"csr_not_starting_at_zero", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.row_begin[0] = 1; },
        {conv1 + ": row_begin does not span the column array"}},
-      {"csr_not_ending_at_columns", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin[3] = 4; },
+      {"csr_not_ending_at_columns", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.row_begin[3] = 4; },
        {conv1 + ": row_begin does not span the column array"}},
-      {"csr_row_begin_decreasing", [](Plan& p) { OpAt<GraphConvOp>(p, 1).row_begin = {0, 3, 2, 5}; },
+      {"csr_row_begin_decreasing", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.row_begin = {0, 3, 2, 5}; },
        {conv1 + ": row_begin decreases"}},
-      {"csr_column_out_of_range", [](Plan& p) { OpAt<GraphConvOp>(p, 1).column[4] = 3; },
+      {"csr_column_out_of_range", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.column[4] = 3; },
        {conv1 + ": column index 3 out of range"}},
       {"fused_pool_stride_zero", [](Plan& p) { OpAt<GraphConvOp>(p, 4).pool_stride = 0; },
        {"step 4 'conv2' (pool+graph_conv): expected a window of 1..4 steps and a stride >= 1, found window 2, stride 0"}},
@@ -509,7 +514,7 @@ std::vector<CheckCase> CheckCases() {
        {"step 6 'fc' (linear), weight[5]: expected a finite number, found nan"}},
       {"infinite_hop_weight", [](Plan& p) { OpAt<GraphConvOp>(p, 1).hop_weights[0] = -INFINITY; },
        {conv1 + ", hop weights[0]: expected a finite number, found -inf"}},
-      {"nan_graph_value", [](Plan& p) { OpAt<GraphConvOp>(p, 1).value[2] = std::nanf(""); },
+      {"nan_graph_value", [](Plan& p) { OpAt<GraphConvOp>(p, 1).propagation.value[2] = std::nanf(""); },
        {conv1 + ", value[2]: expected a finite number, found nan"}},
       {"nan_event_column", [](Plan& p) { OpAt<GraphConvOp>(p, 4).event_columns[7] = std::nanf(""); },
        {"step 4 'conv2' (pool+graph_conv), event columns[7]: expected a finite number"}},

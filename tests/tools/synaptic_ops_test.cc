@@ -29,15 +29,17 @@ plan::GraphConvOp PathConv(uint32_t in_channels, uint32_t out_channels) {
 
 TEST(ConvReach, TaxelsWithinKHopsThroughTheSparseOperator) {
   plan::GraphConvOp conv = PathConv(1, 3);
-  conv.row_begin = {0};
+  plan::CsrMatrix& p = conv.propagation;
+  p.rows = p.cols = 4;
+  p.row_begin = {0};
   for (uint32_t i = 0; i < 4; ++i) {
     for (uint32_t j = 0; j < 4; ++j) {
       if (kPathAdjacency[i][j]) {
-        conv.column.push_back(j);
-        conv.value.push_back(0.5f);
+        p.column.push_back(j);
+        p.value.push_back(0.5f);
       }
     }
-    conv.row_begin.push_back(static_cast<uint32_t>(conv.column.size()));
+    p.row_begin.push_back(static_cast<uint32_t>(p.column.size()));
   }
   EXPECT_EQ(tools::ConvReach(conv), kPathReachK2);
   conv.hops = 1;  // 0: {0, 1}; 1: {0, 1, 2}; 2: {1, 2, 3}; 3: {2, 3}
