@@ -1,6 +1,7 @@
 #include <cmath>
 
 #include "compiler/passes.h"
+#include "ir/graph_edit.h"
 
 namespace taxel::compiler {
 
@@ -8,12 +9,10 @@ Status FoldBatchNorm(ir::Model& model, PassLog& log) {
   for (size_t i = 0; i < model.layers.size(); ++i) {
     auto* bn = std::get_if<ir::BatchNorm>(&model.layers[i].kind);
     if (!bn) continue;
-    ir::Layer* producer = nullptr;
-    for (ir::Layer& l : model.layers) {
-      if (l.name == model.layers[i].inputs[0]) producer = &l;
-    }
+    ir::Layer* producer = ir::FindLayer(model, model.layers[i].inputs[0]);
     auto* conv = producer ? std::get_if<ir::TagConv>(&producer->kind) : nullptr;
-    if (!conv) continue;
+    // Folding changes what the conv outputs: only where the tdBN is all that reads it.
+    if (!conv || !ir::HasSingleReader(model, producer->name)) continue;
     // y = s * (conv(x) - mean) + beta with s = alpha*V_th*gamma/sqrt(var+eps): scaling every
     // hop's weights by s and mapping the bias gives the same y; computed in double.
     const uint32_t channels = conv->out_channels;
@@ -33,10 +32,7 @@ Status FoldBatchNorm(ir::Model& model, PassLog& log) {
     }
     conv->folded_batch_norm = true;
     const std::string bn_name = model.layers[i].name, conv_name = producer->name;
-    for (ir::Layer& l : model.layers) {
-      if (l.inputs[0] == bn_name) l.inputs[0] = conv_name;
-    }
-    if (model.output == bn_name) model.output = conv_name;
+    ir::ReplaceAllUses(model, bn_name, conv_name);
     model.layers.erase(model.layers.begin() + static_cast<long>(i));
     --i;
     log.push_back("fold_batch_norm: " + bn_name + " folded into " + conv_name);

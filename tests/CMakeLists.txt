@@ -11,7 +11,7 @@ endfunction()
 
 taxel_test(support_tests SOURCES support/tensor_io_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 taxel_test(golden_tests SOURCES golden_parity_test.cc static_golden_test.cc LIBS taxel_compiler taxel_executor nlohmann_json::nlohmann_json)
-taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc ir/static_validate_test.cc LIBS taxel_ir)
+taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc ir/static_validate_test.cc ir/graph_edit_test.cc LIBS taxel_ir)
 taxel_test(plan_tests SOURCES plan/plan_io_test.cc LIBS taxel_plan)
 taxel_test(compiler_tests
   SOURCES

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "data/training_data.h"
+#include "ir/graph_edit.h"
 #include "ir/validate.h"
 #include "training_runs/run_folder.h"
 #include "training_runs/spiking_run.h"
@@ -60,10 +61,7 @@ Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
   if (!v.tdbn && bn_at != model.layers.end()) {
     const std::string removed = bn_at->name, feeds = bn_at->inputs[0];
     model.layers.erase(bn_at);
-    for (ir::Layer& layer : model.layers) {
-      if (layer.inputs[0] == removed) layer.inputs[0] = feeds;
-    }
-    if (model.output == removed) model.output = feeds;
+    ir::ReplaceAllUses(model, removed, feeds);
   } else if (v.tdbn && bn_at == model.layers.end()) {
     auto conv_at = std::find_if(model.layers.begin(), model.layers.end(), [](const ir::Layer& layer) {
       return std::holds_alternative<ir::TagConv>(layer.kind);
@@ -72,11 +70,12 @@ Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
     ir::BatchNorm bn;
     bn.channels = std::get<ir::TagConv>(conv_at->kind).out_channels;
     bn.eps = 1e-5f, bn.alpha = 1.f, bn.v_th = 0.5f;
+    // Named bn1 as in the shipped tdBN models (so their state keys match), unless that is taken.
+    std::string bn_name = "bn1";
+    while (ir::FindLayer(model, bn_name) != nullptr) bn_name += "_";
     const std::string conv_name = conv_at->name;
-    for (ir::Layer& layer : model.layers) {
-      if (layer.inputs[0] == conv_name) layer.inputs[0] = "bn1";
-    }
-    model.layers.insert(conv_at + 1, ir::Layer{"bn1", {conv_name}, bn});
+    ir::ReplaceAllUses(model, conv_name, bn_name);
+    model.layers.insert(conv_at + 1, ir::Layer{bn_name, {conv_name}, bn});
   }
   train::InitializeParameters(model, v.seed);
   auto valid = ir::ValidateModel(model);

@@ -51,6 +51,19 @@ TEST(FoldBatchNormPass, LeavesABatchNormNotAfterAConv) {
   EXPECT_TRUE(log.empty());
 }
 
+TEST(FoldBatchNormPass, LeavesAConvThatAnotherLayerAlsoReads) {
+  // A second reader of conv1 would see the tdBN's scaling if it were folded into the conv.
+  ir::Model model = ConvBnModel();
+  const ir::TagConv before = *FindLayer<ir::TagConv>(model);
+  model.layers.push_back(ir::Layer{"side", {"conv1"}, ir::Lif{0.5f, 1.f, ir::LifReset::kToZero}});
+  compiler::PassLog log;
+  ASSERT_TRUE(compiler::FoldBatchNorm(model, log).ok());
+  EXPECT_NE(FindLayer<ir::BatchNorm>(model), nullptr) << "the tdBN was folded into a conv with two readers";
+  EXPECT_FALSE(FindLayer<ir::TagConv>(model)->folded_batch_norm);
+  EXPECT_EQ(FindLayer<ir::TagConv>(model)->hop_weights[0].values, before.hop_weights[0].values);
+  EXPECT_TRUE(log.empty());
+}
+
 // A one-channel K=1 conv, weights w0 = 2, w1 = -1, bias 0.5, then BN gamma 3, beta 0.25,
 // mean 1, var 3, eps 1, alpha 1, v_th 0.5:
 //   s = alpha * v_th * gamma / sqrt(var + eps) = 0.5 * 3 / 2 = 0.75

@@ -57,6 +57,22 @@ TEST(FusePoolIntoConvPass, OnlyThePoolRightBeforeTheConvIsFused) {
   EXPECT_TRUE(ir::ValidateModel(model).ok());
 }
 
+TEST(FusePoolIntoConvPass, LeavesAPoolThatAnotherLayerAlsoReads) {
+  // Fusing would drop the pooled tensor that the second reader needs.
+  ir::Model model = PoolConvModel(true);
+  const ir::Layer* pool = nullptr;
+  for (const ir::Layer& l : model.layers) {
+    if (std::holds_alternative<ir::TemporalMaxPool>(l.kind)) pool = &l;
+  }
+  ASSERT_NE(pool, nullptr);
+  model.layers.push_back(ir::Layer{"side", {pool->name}, ir::Lif{0.5f, 1.f, ir::LifReset::kToZero}});
+  compiler::PassLog log;
+  ASSERT_TRUE(compiler::FusePoolIntoConv(model, log).ok());
+  EXPECT_NE(FindLayer<ir::TemporalMaxPool>(model), nullptr) << "the pool was fused although another layer reads it";
+  EXPECT_FALSE(FindLayer<ir::TagConv>(model)->fused_input_pool.has_value());
+  EXPECT_TRUE(log.empty());
+}
+
 TEST(FusePoolIntoConv, PooledTimeSteps) {
   for (auto [t, w, s] : {std::tuple{23u, 5u, 2u}, {24u, 5u, 2u}, {20u, 4u, 4u}, {9u, 9u, 3u}, {10u, 1u, 3u}}) {
     SCOPED_TRACE("T=" + std::to_string(t) + " w=" + std::to_string(w) + " s=" + std::to_string(s));
