@@ -2,6 +2,7 @@
 #include <string>
 
 #include "ir/model.h"
+#include "support/overloaded.h"
 
 namespace taxel::ir {
 
@@ -51,17 +52,37 @@ const char* LayerKindName(const LayerKind& kind) {
   return std::visit(Namer{}, kind);
 }
 
-bool IsStaticOnly(const LayerKind& kind) {
-  return std::holds_alternative<HypergraphConv>(kind) || std::holds_alternative<GcnConv>(kind) ||
-         std::holds_alternative<Relu>(kind) || std::holds_alternative<Sigmoid>(kind) ||
-         std::holds_alternative<FeatureMaxPool>(kind) || std::holds_alternative<Concat>(kind);
+namespace {
+
+enum class Family { kSpiking, kStatic, kBoth, kNone };
+
+// Which models a layer kind belongs to, one case per kind.
+Family FamilyOf(const LayerKind& kind) {
+  return std::visit(Overloaded{
+                        [](const std::monostate&) { return Family::kNone; },
+                        [](const TemporalMaxPool&) { return Family::kSpiking; },
+                        [](const TagConv&) { return Family::kSpiking; },
+                        [](const BatchNorm&) { return Family::kSpiking; },
+                        [](const Lif&) { return Family::kSpiking; },
+                        [](const SpikeRate&) { return Family::kSpiking; },
+                        [](const Voting&) { return Family::kSpiking; },
+                        [](const Linear&) { return Family::kBoth; },
+                        [](const Flatten&) { return Family::kBoth; },
+                        [](const HypergraphConv&) { return Family::kStatic; },
+                        [](const GcnConv&) { return Family::kStatic; },
+                        [](const Relu&) { return Family::kStatic; },
+                        [](const Sigmoid&) { return Family::kStatic; },
+                        [](const FeatureMaxPool&) { return Family::kStatic; },
+                        [](const Concat&) { return Family::kStatic; },
+                    },
+                    kind);
 }
 
-bool IsSpikingOnly(const LayerKind& kind) {
-  return std::holds_alternative<TemporalMaxPool>(kind) || std::holds_alternative<TagConv>(kind) ||
-         std::holds_alternative<BatchNorm>(kind) || std::holds_alternative<Lif>(kind) ||
-         std::holds_alternative<SpikeRate>(kind) || std::holds_alternative<Voting>(kind);
-}
+}  // namespace
+
+bool IsStaticOnly(const LayerKind& kind) { return FamilyOf(kind) == Family::kStatic; }
+
+bool IsSpikingOnly(const LayerKind& kind) { return FamilyOf(kind) == Family::kSpiking; }
 
 const char* ActivationName(Activation activation) {
   switch (activation) {

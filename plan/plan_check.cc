@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "plan/plan_io.h"
+#include "support/overloaded.h"
 
 namespace taxel::plan {
 namespace {
@@ -31,15 +32,27 @@ Status CheckFinite(const std::string& where, const char* what, const std::vector
 
 // Floats one Stream allocates for a step (Stream::Stream's buffers; doubles count twice).
 uint64_t StreamFloats(const Step& step) {
-  uint64_t floats = 2 * uint64_t{step.out_width};  // output and its event list
-  if (std::holds_alternative<LifOp>(step.op)) floats += step.out_width;
-  if (const auto* pool = std::get_if<TemporalMaxPoolOp>(&step.op)) floats += uint64_t{pool->window} * step.in_width;
-  if (const auto* conv = std::get_if<GraphConvOp>(&step.op)) {
-    floats += (uint64_t{conv->pool_window} + 2) * step.in_width +
-              (uint64_t{conv->hops} + 1) * conv->in_channels * conv->padded_nodes() + uint64_t{conv->nodes} * conv->out_channels;
-  }
-  if (std::holds_alternative<SpikeRateOp>(step.op)) floats += 2 * uint64_t{step.out_width};
-  return floats;
+  const uint64_t output = 2 * uint64_t{step.out_width};  // output and its event list
+  return output + std::visit(Overloaded{
+                                 [&](const LifOp&) { return uint64_t{step.out_width}; },  // membranes
+                                 [&](const TemporalMaxPoolOp& pool) { return uint64_t{pool.window} * step.in_width; },
+                                 [&](const GraphConvOp& conv) {
+                                   return (uint64_t{conv.pool_window} + 2) * step.in_width +
+                                          (uint64_t{conv.hops} + 1) * conv.in_channels * conv.padded_nodes() +
+                                          uint64_t{conv.nodes} * conv.out_channels;
+                                 },
+                                 [&](const SpikeRateOp&) { return 2 * uint64_t{step.out_width}; },  // double sums
+                                 [](const ChannelAffineOp&) { return uint64_t{0}; },
+                                 [](const LinearOp&) { return uint64_t{0}; },
+                                 [](const VotingOp&) { return uint64_t{0}; },
+                                 // Not in a spiking plan (CheckPlan): no stream state.
+                                 [](const StaticGraphConvOp&) { return uint64_t{0}; },
+                                 [](const FullyConnectedOp&) { return uint64_t{0}; },
+                                 [](const ActivationOp&) { return uint64_t{0}; },
+                                 [](const FeatureMaxPoolOp&) { return uint64_t{0}; },
+                                 [](const ConcatOp&) { return uint64_t{0}; },
+                             },
+                             step.op);
 }
 
 // Steps a 1-D max pool of `window` and `stride` emits from `steps` inputs (0 if none).

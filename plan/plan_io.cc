@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <limits>
 
+#include "support/overloaded.h"
 #include "support/tensor_io.h"
 
 namespace taxel::plan {
@@ -393,9 +394,21 @@ const char* OpName(const Op& op) {
 }
 
 bool IsStaticOp(const Op& op) {
-  return std::holds_alternative<StaticGraphConvOp>(op) || std::holds_alternative<FullyConnectedOp>(op) ||
-         std::holds_alternative<ActivationOp>(op) || std::holds_alternative<FeatureMaxPoolOp>(op) ||
-         std::holds_alternative<ConcatOp>(op);
+  return std::visit(Overloaded{
+                        [](const TemporalMaxPoolOp&) { return false; },
+                        [](const GraphConvOp&) { return false; },
+                        [](const ChannelAffineOp&) { return false; },
+                        [](const LifOp&) { return false; },
+                        [](const LinearOp&) { return false; },
+                        [](const SpikeRateOp&) { return false; },
+                        [](const VotingOp&) { return false; },
+                        [](const StaticGraphConvOp&) { return true; },
+                        [](const FullyConnectedOp&) { return true; },
+                        [](const ActivationOp&) { return true; },
+                        [](const FeatureMaxPoolOp&) { return true; },
+                        [](const ConcatOp&) { return true; },
+                    },
+                    op);
 }
 
 const char* PropagationFormName(PropagationForm form) {

@@ -5,6 +5,7 @@
 
 #include "ir/model_import.h"
 #include "plan/plan.h"
+#include "support/overloaded.h"
 #include "tools/load_executor.h"
 
 namespace taxel::tools {
@@ -16,51 +17,68 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
                          const ir::ValueShape& out) {
   LayerFacts f{layer.name, ir::LayerKindName(layer.kind), out.ToString(), 0, 0, std::max(out.time_steps, in.time_steps)};
   const double width_in = static_cast<double>(in.elements()), width_out = static_cast<double>(out.elements());
-  if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
-    for (const ir::Tensor& w : conv->hop_weights) f.parameters += TensorSize(w);
-    f.parameters += TensorSize(conv->bias);
-    double edges = 0;
-    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges = static_cast<double>(e->source.size());
-    f.ops_per_step = model.sensor.num_taxels * (conv->k + 1.0) * conv->in_channels * conv->out_channels +
-                     conv->k * edges * conv->in_channels;
-    f.steps = out.time_steps;
-  } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-    f.parameters = TensorSize(linear->weight) + TensorSize(linear->bias);
-    f.ops_per_step = static_cast<double>(linear->in_features) * linear->out_features;
-  } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
-    f.parameters = TensorSize(bn->gamma) + TensorSize(bn->beta) + TensorSize(bn->running_mean) + TensorSize(bn->running_var);
-    f.ops_per_step = 2 * width_out;
-  } else if (std::holds_alternative<ir::Lif>(layer.kind)) {
-    f.ops_per_step = 3 * width_out;
-  } else if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
-    f.ops_per_step = static_cast<double>(pool->window) * width_out;
-    f.steps = out.time_steps;
-  } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
-    f.ops_per_step = width_in;
-  } else if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) {
-    // X Theta^T, plus the factored propagation of min(in, out) channels (two incidence products).
-    f.parameters = TensorSize(h->weight) + TensorSize(h->bias);
-    uint64_t incidence = 0;
-    if (const ir::Hypergraph* g = model.sensor.FindHypergraph(h->hypergraph)) {
-      std::map<std::string, size_t> patch_size;
-      for (const ir::Patch& patch : model.sensor.patches) patch_size[patch.name] = patch.taxels.size();
-      if (g->hyperedge_per_patch) incidence += model.sensor.num_taxels;
-      for (const ir::Hyperedge& e : g->hyperedges) {
-        incidence += e.taxels.size();
-        for (const std::string& p : e.patches) incidence += patch_size[p];
-      }
-    }
-    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * h->in_channels * h->out_channels +
-                     2.0 * incidence * std::min(h->in_channels, h->out_channels);
-    f.steps = 1;
-  } else if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) {
-    f.parameters = TensorSize(g->weight) + TensorSize(g->bias);
-    double edges = model.sensor.num_taxels;
-    if (const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph)) edges += static_cast<double>(e->source.size());
-    f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * g->in_channels * g->out_channels +
-                     edges * std::min(g->in_channels, g->out_channels);
-    f.steps = 1;
-  }
+  auto graph_edges = [&] {
+    const auto* e = std::get_if<ir::EdgeList>(&model.sensor.graph);
+    return e ? static_cast<double>(e->source.size()) : 0.0;
+  };
+  std::visit(
+      Overloaded{
+          [&](const ir::TagConv& conv) {
+            for (const ir::Tensor& w : conv.hop_weights) f.parameters += TensorSize(w);
+            f.parameters += TensorSize(conv.bias);
+            f.ops_per_step = model.sensor.num_taxels * (conv.k + 1.0) * conv.in_channels * conv.out_channels +
+                             conv.k * graph_edges() * conv.in_channels;
+            f.steps = out.time_steps;
+          },
+          [&](const ir::Linear& linear) {
+            f.parameters = TensorSize(linear.weight) + TensorSize(linear.bias);
+            f.ops_per_step = static_cast<double>(linear.in_features) * linear.out_features;
+          },
+          [&](const ir::BatchNorm& bn) {
+            f.parameters = TensorSize(bn.gamma) + TensorSize(bn.beta) + TensorSize(bn.running_mean) +
+                           TensorSize(bn.running_var);
+            f.ops_per_step = 2 * width_out;
+          },
+          [&](const ir::Lif&) { f.ops_per_step = 3 * width_out; },
+          [&](const ir::TemporalMaxPool& pool) {
+            f.ops_per_step = static_cast<double>(pool.window) * width_out;
+            f.steps = out.time_steps;
+          },
+          [&](const ir::SpikeRate&) { f.ops_per_step = width_in; },
+          [&](const ir::HypergraphConv& h) {
+            // X Theta^T, plus the factored propagation of min(in, out) channels (two incidence products).
+            f.parameters = TensorSize(h.weight) + TensorSize(h.bias);
+            uint64_t incidence = 0;
+            if (const ir::Hypergraph* g = model.sensor.FindHypergraph(h.hypergraph)) {
+              std::map<std::string, size_t> patch_size;
+              for (const ir::Patch& patch : model.sensor.patches) patch_size[patch.name] = patch.taxels.size();
+              if (g->hyperedge_per_patch) incidence += model.sensor.num_taxels;
+              for (const ir::Hyperedge& e : g->hyperedges) {
+                incidence += e.taxels.size();
+                for (const std::string& p : e.patches) incidence += patch_size[p];
+              }
+            }
+            f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * h.in_channels * h.out_channels +
+                             2.0 * incidence * std::min(h.in_channels, h.out_channels);
+            f.steps = 1;
+          },
+          [&](const ir::GcnConv& g) {
+            f.parameters = TensorSize(g.weight) + TensorSize(g.bias);
+            const double edges = model.sensor.num_taxels + graph_edges();  // with the self-loops
+            f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * g.in_channels * g.out_channels +
+                             edges * std::min(g.in_channels, g.out_channels);
+            f.steps = 1;
+          },
+          // No parameters and no arithmetic worth counting.
+          [](const std::monostate&) {},
+          [](const ir::Flatten&) {},
+          [](const ir::Voting&) {},
+          [](const ir::Relu&) {},
+          [](const ir::Sigmoid&) {},
+          [](const ir::FeatureMaxPool&) {},
+          [](const ir::Concat&) {},
+      },
+      layer.kind);
   if (model.is_static()) f.steps = 1;  // one frame per sample
   return f;
 }
@@ -89,13 +107,6 @@ uint64_t OpFloats(const plan::Op& op) {
 }
 
 std::string OpDetail(const plan::Op& op) {
-  if (const auto* c = std::get_if<plan::GraphConvOp>(&op)) {
-    std::string s = std::string(plan::ConvStrategyName(c->strategy)) + ", K=" + std::to_string(c->hops);
-    if (c->pool_window > 1 || c->pool_stride > 1) {
-      s += ", pool " + std::to_string(c->pool_window) + "/" + std::to_string(c->pool_stride);
-    }
-    return s;
-  }
   auto epilogue = [](const plan::Epilogue& e) {
     std::string s;
     if (e.activation == plan::Activation::kRelu) s += " +relu";
@@ -103,17 +114,36 @@ std::string OpDetail(const plan::Op& op) {
     if (e.pool_ratio > 1) s += " +pool" + std::to_string(e.pool_ratio);
     return s;
   };
-  if (const auto* c = std::get_if<plan::StaticGraphConvOp>(&op)) {
-    return std::string(plan::PropagationFormName(c->form)) + " (" + std::to_string(c->operator_entries()) + " nz), " +
-           (c->theta_first ? "Theta first" : "Theta after") + epilogue(c->epilogue);
-  }
-  if (const auto* f = std::get_if<plan::FullyConnectedOp>(&op)) return "GEMM" + epilogue(f->epilogue);
-  if (const auto* l = std::get_if<plan::LifOp>(&op)) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l->decay, l->threshold);
-    return buf;
-  }
-  return "";
+  return std::visit(
+      Overloaded{
+          [](const plan::GraphConvOp& c) {
+            std::string s = std::string(plan::ConvStrategyName(c.strategy)) + ", K=" + std::to_string(c.hops);
+            if (c.pool_window > 1 || c.pool_stride > 1) {
+              s += ", pool " + std::to_string(c.pool_window) + "/" + std::to_string(c.pool_stride);
+            }
+            return s;
+          },
+          [&](const plan::StaticGraphConvOp& c) {
+            return std::string(plan::PropagationFormName(c.form)) + " (" + std::to_string(c.operator_entries()) +
+                   " nz), " + (c.theta_first ? "Theta first" : "Theta after") + epilogue(c.epilogue);
+          },
+          [&](const plan::FullyConnectedOp& f) { return "GEMM" + epilogue(f.epilogue); },
+          [](const plan::LifOp& l) {
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l.decay, l.threshold);
+            return std::string(buf);
+          },
+          // The op's name says it all.
+          [](const plan::TemporalMaxPoolOp&) { return std::string(); },
+          [](const plan::ChannelAffineOp&) { return std::string(); },
+          [](const plan::LinearOp&) { return std::string(); },
+          [](const plan::SpikeRateOp&) { return std::string(); },
+          [](const plan::VotingOp&) { return std::string(); },
+          [](const plan::ActivationOp&) { return std::string(); },
+          [](const plan::FeatureMaxPoolOp&) { return std::string(); },
+          [](const plan::ConcatOp&) { return std::string(); },
+      },
+      op);
 }
 
 }  // namespace
