@@ -9,6 +9,7 @@
 #include "ir/model_import.h"
 #include "tests/evtouch_data.h"
 #include "tests/test_paths.h"
+#include "train/network.h"
 #include "train/init.h"
 #include "train/linear_input_gradient.h"
 #include "train/trainer.h"

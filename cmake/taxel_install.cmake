@@ -17,8 +17,8 @@ set(taxel_train_targets taxel_train)
 set(taxel_executor_headers support/status.h support/tensor_io.h plan/plan.h plan/plan_io.h executor/executor.h)
 set(taxel_compiler_headers ir/model.h ir/model_import.h ir/model_export.h ir/validate.h
     compiler/pipeline.h compiler/passes.h)
-set(taxel_train_headers train/trainer.h train/static_trainer.h train/adam.h train/network.h train/layers.h
-    train/static_network.h train/worker_pool.h train/init.h)
+# The trainers' public face only: their layers, networks and optimizer stay internal.
+set(taxel_train_headers train/trainer.h train/static_trainer.h train/train_options.h train/init.h)
 
 foreach(component executor compiler train)
   string(SUBSTRING ${component} 0 1 first)

@@ -9,28 +9,10 @@
 #include <vector>
 
 #include "support/status.h"
+#include "train/train_options.h"
 
 namespace taxel::train {
 
-struct Augmentation {
-  uint32_t max_shift = 0;       // the whole sample moved by s in [-max_shift, max_shift] bins, zero-filled
-  uint32_t jitter = 0;          // each spike moved by d in [-jitter, jitter] bins on its own
-  double taxel_dropout = 0.0;   // each taxel silenced for the whole sample with this probability
-  double polarity_flip = 0.0;   // each spike moved to the other channel (2-channel inputs) with this probability
-  // Half of the samples mirrored across this axis of the sensor layout ('x' or 'y'; 0: none).
-  // Trainer::Create resolves it into `mirror` with MirrorPermutation.
-  char mirror_axis = 0;
-  // A taxel permutation (taxel i's events go to mirror[i]), applied to half of the samples; empty:
-  // none.
-  std::vector<uint32_t> mirror;
-
-  bool enabled() const {
-    return max_shift > 0 || jitter > 0 || taxel_dropout > 0 || polarity_flip > 0 || mirror_axis != 0 ||
-           !mirror.empty();
-  }
-  // The options as one line, for run identities and model descriptions ("none" when disabled).
-  std::string Describe() const;
-};
 
 // Checks the probabilities and the permutation against the sample shape.
 Status CheckAugmentation(const Augmentation& augmentation, uint32_t taxels, uint32_t channels, uint32_t time_bins);

@@ -13,6 +13,7 @@
 #include "ir/model.h"
 #include "train/linear_input_gradient.h"
 #include "train/worker_pool.h"
+#include "train/train_options.h"
 
 namespace taxel::train {
 
@@ -58,11 +59,6 @@ enum class Mode { kTrain, kEval };
 
 // How LIF layers turn membranes into spikes. kSmooth replaces the step by a sigmoid of slope 1/width
 // with its exact derivative, so that finite differences can check the backward pass.
-struct SpikeFunction {
-  enum Kind { kStepWithRectangularSurrogate, kSmooth } kind = kStepWithRectangularSurrogate;
-  float surrogate_half_width = 0.5f;  // |v - threshold| < this passes gradient 1
-  float smooth_width = 0.1f;
-};
 
 class TrainLayer {
  public:

@@ -10,28 +10,10 @@
 #include "ir/model.h"
 #include "support/status.h"
 #include "train/layers.h"
+#include "train/train_options.h"
 
 namespace taxel::train {
 
-struct NetworkOptions {
-  SpikeFunction spike;
-  float batch_norm_momentum = 0.1f;
-  // Train each LIF layer's decay and threshold along with the weights (PLIF-style).
-  bool learn_lif_parameters = false;
-  // Compute input gradients of linear layers only where the LIF below uses them (its surrogate
-  // is nonzero). Off gives the plain dense computation, for tests of the skip.
-  bool skip_unused_input_gradients = true;
-  // Let a LIF layer take a linear layer's input gradient block by block instead of as an array
-  // (TrainLayer::BackwardThroughKernel). The same bits either way; off is the plain layer-by-layer
-  // pass, for tests and the benchmarks' reference.
-  bool fuse_linear_into_lif_backward = true;
-  // Register-accumulator kernels where the shape has them: the graph conv's per-node products
-  // (tag_conv_kernels.h) and the linear layers' binary forward and weight gradient at widths 128
-  // and 256; off: the plain loops. The same bits either way.
-  bool register_kernels = true;
-  // Threads for one step. Every layer cuts its work by outputs, so any count gives the same bits.
-  unsigned threads = 1;
-};
 
 // `options` with every fast path off (the bits stay the same): the reference the fast paths are
 // tested and benchmarked against.

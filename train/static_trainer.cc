@@ -1,4 +1,6 @@
 #include "train/static_trainer.h"
+#include "train/adam.h"
+#include "train/static_network.h"
 
 #include <algorithm>
 #include <chrono>
@@ -99,6 +101,10 @@ Status CheckLabeledFrames(const LabeledFrames& frames, const StaticNetwork& netw
   }
   return Status::Ok();
 }
+
+StaticTrainer::~StaticTrainer() = default;
+
+StaticNetwork& StaticTrainer::network() { return *network_; }
 
 Expected<std::unique_ptr<StaticTrainer>> StaticTrainer::Create(const ir::Model& model,
                                                                const StaticTrainOptions& options) {

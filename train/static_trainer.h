@@ -12,11 +12,12 @@
 #include "ir/model.h"
 #include "support/status.h"
 #include "support/tensor_io.h"
-#include "train/adam.h"
-#include "train/static_network.h"
 #include "train/trainer.h"
 
 namespace taxel::train {
+
+class StaticNetwork;
+struct Activation;
 
 // Frames and their 0/1 targets, which the caller owns.
 struct LabeledFrames {
@@ -85,6 +86,7 @@ Status CheckLabeledFrames(const LabeledFrames& frames, const StaticNetwork& netw
 class StaticTrainer {
  public:
   static Expected<std::unique_ptr<StaticTrainer>> Create(const ir::Model& model, const StaticTrainOptions& options);
+  ~StaticTrainer();
 
   StaticEpochMetrics RunEpoch(const LabeledFrames& train, const LabeledFrames& test,
                               const ProgressCallback& progress = nullptr);
@@ -98,7 +100,7 @@ class StaticTrainer {
   uint32_t epochs_done() const { return epochs_done_; }
   const std::vector<StaticEpochMetrics>& history() const { return history_; }
   const StaticTrainOptions& options() const { return options_; }
-  StaticNetwork& network() { return *network_; }
+  StaticNetwork& network();
 
   Expected<ir::Model> TrainedModel() const;
   // Parameters, optimizer moments and history in one safetensors file, written atomically.

@@ -3,6 +3,8 @@
 #include <map>
 
 #include "train/state_tensors.h"
+#include "train/adam.h"
+#include "train/static_network.h"
 #include "train/static_trainer.h"
 
 namespace taxel::train {

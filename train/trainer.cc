@@ -6,6 +6,9 @@
 #include <random>
 
 #include "compiler/passes.h"
+#include "train/adam.h"
+#include "train/augment.h"
+#include "train/network.h"
 
 namespace taxel::train {
 namespace {
@@ -92,6 +95,10 @@ std::vector<uint32_t> EpochOrder(size_t count, uint64_t seed, uint32_t epoch, bo
   for (size_t i = count; i > 1; --i) std::swap(order[i - 1], order[engine() % i]);
   return order;
 }
+
+Trainer::~Trainer() = default;
+
+Network& Trainer::network() { return *network_; }
 
 Expected<std::unique_ptr<Trainer>> Trainer::Create(const ir::Model& model, const TrainOptions& options) {
   if (options.batch_size == 0) return Status::Error("batch size must be at least 1, found 0");

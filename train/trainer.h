@@ -13,11 +13,12 @@
 #include "ir/model.h"
 #include "support/status.h"
 #include "support/tensor_io.h"
-#include "train/adam.h"
-#include "train/augment.h"
-#include "train/network.h"
+#include "train/train_options.h"
 
 namespace taxel::train {
+
+class Adam;
+class Network;
 
 // Samples and labels the caller owns.
 struct LabeledSamples {
@@ -78,6 +79,7 @@ class Trainer {
  public:
   // `model` must have every tensor present (see InitializeParameters).
   static Expected<std::unique_ptr<Trainer>> Create(const ir::Model& model, const TrainOptions& options);
+  ~Trainer();
 
   // Trains epoch epochs_done() + 1 and evaluates on `test`, and on `validation` when given.
   EpochMetrics RunEpoch(const LabeledSamples& train, const LabeledSamples& test,
@@ -93,7 +95,7 @@ class Trainer {
   uint32_t epochs_done() const { return epochs_done_; }
   const std::vector<EpochMetrics>& history() const { return history_; }
   const TrainOptions& options() const { return options_; }
-  Network& network() { return *network_; }
+  Network& network();
 
   // The model with the trained values, ready for ir::ExportModel.
   Expected<ir::Model> TrainedModel() const;

@@ -3,6 +3,8 @@
 #include <map>
 
 #include "train/state_tensors.h"
+#include "train/adam.h"
+#include "train/network.h"
 #include "train/trainer.h"
 
 namespace taxel::train {

@@ -17,6 +17,13 @@ if grep -rlE '#include [<"](google/protobuf|cs\.h|suitesparse|Eigen)' "$prefix/i
   fail "installed headers include protobuf, SuiteSparse or Eigen"
 fi
 
+# Every installed header is whole on its own: it compiles alone against the install (so no
+# internal header is missing from the package).
+for header in $(cd "$prefix/include/taxel" && find . -name '*.h' | sort); do
+  echo "#include \"${header#./}\"" | g++ -std=c++17 -fsyntax-only -I "$prefix/include/taxel" -x c++ - \
+    2> "$work/header.log" || { cat "$work/header.log"; fail "installed header ${header#./} does not compile alone"; }
+done
+
 # The executor's package files name no compiler dependency: find_package(taxel COMPONENTS executor)
 # works without protobuf, SuiteSparse or Eigen installed.
 if grep -liE 'protobuf|cxsparse|eigen' "$prefix"/lib/cmake/taxel/taxelExecutorTargets*.cmake; then

@@ -9,6 +9,8 @@
 #include "tests/golden_case.h"
 #include "tests/static_golden_models.h"
 #include "tests/test_models.h"
+#include "train/network.h"
+#include "train/static_network.h"
 #include "train/static_trainer.h"
 
 namespace taxel {

@@ -9,6 +9,8 @@
 #include "tests/compiler/static_builder.h"
 #include "tests/temp_dir.h"
 #include "tests/test_models.h"
+#include "train/network.h"
+#include "train/static_network.h"
 #include "train/init.h"
 #include "train/static_trainer.h"
 
