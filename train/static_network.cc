@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "compiler/passes.h"
+#include "executor/static_kernels.h"
 #include "ir/validate.h"
 #include "train/static_layers.h"
 
@@ -82,6 +83,9 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
       node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
     } else if (std::holds_alternative<ir::Concat>(layer.kind)) {
       node.kind = NodeKind::kConcat;
+      // Each operand's rows (a taxel's channels, or one feature vector) end to end, row by row.
+      const ir::ValueShape& shape = analysis->shapes[index];
+      node.concat_rows = static_cast<uint32_t>(shape.elements() / shape.dims.back());
     } else {
       return Refuse(layer, "it has no backward pass for static models").WithContext(where);
     }
@@ -120,10 +124,10 @@ void StaticNetwork::RunNode(const Node& node, Mode mode) {
       for (size_t v : node.operands) width += values_[v].width;
       const uint32_t batch = values_[node.operands[0]].batch;
       out.Resize(batch, 1, width);
-      for (uint32_t b = 0; b < batch; ++b) {
-        float* row = out.row(b);
-        for (size_t v : node.operands) row = std::copy_n(values_[v].row(b), values_[v].width, row);
-      }
+      std::vector<const float*> operands;
+      std::vector<uint32_t> widths;
+      for (size_t v : node.operands) operands.push_back(values_[v].values.data()), widths.push_back(values_[v].width);
+      kernels::Concat(operands.data(), widths.data(), operands.size(), node.concat_rows, batch, out.values.data());
       break;
     }
   }
@@ -175,22 +179,27 @@ void StaticNetwork::BackwardNode(const Node& node) {
       if (needs_gradient_[node.operands[0]]) receive(node.operands[0], grad_out.data());
       break;
     case NodeKind::kConcat: {
+      // The forward's layout backwards: row r of operand k sits at offset (within row r of the
+      // output) of the operands before it.
       const uint32_t batch = values_[node.value].batch, width = values_[node.value].width;
+      const uint32_t rows = node.concat_rows, out_row = width / rows;
       uint32_t offset = 0;
       for (size_t v : node.operands) {
-        const uint32_t w = values_[v].width;
+        const uint32_t w = values_[v].width, len = w / rows;
         if (needs_gradient_[v]) {
           for (uint32_t b = 0; b < batch; ++b) {
-            const float* from = grad_out.data() + size_t{b} * width + offset;
-            float* to = grads_[v].data() + size_t{b} * w;
-            if (consumers_[v] == 1) {
-              std::copy_n(from, w, to);
-            } else {
-              for (uint32_t i = 0; i < w; ++i) to[i] += from[i];
+            for (uint32_t r = 0; r < rows; ++r) {
+              const float* from = grad_out.data() + size_t{b} * width + size_t{r} * out_row + offset;
+              float* to = grads_[v].data() + size_t{b} * w + size_t{r} * len;
+              if (consumers_[v] == 1) {
+                std::copy_n(from, len, to);
+              } else {
+                for (uint32_t i = 0; i < len; ++i) to[i] += from[i];
+              }
             }
           }
         }
-        offset += w;
+        offset += len;
       }
       break;
     }

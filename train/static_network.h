@@ -63,6 +63,7 @@ class StaticNetwork {
     std::string name;
     std::vector<size_t> operands;  // value indices
     size_t value = 0;              // the value it writes
+    uint32_t concat_rows = 1;      // kConcat: rows joined per sample (the product of the leading axes)
   };
   StaticNetwork() = default;
   void RunNode(const Node& node, Mode mode);

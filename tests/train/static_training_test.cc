@@ -61,6 +61,17 @@ ir::Model FeedForwardModel(uint32_t seed) {
   return b.Build();
 }
 
+// A per-taxel concat ([8, 6] and [8, 2] into [8, 8]) joins each taxel's rows, as the plan's
+// concat does: the training forward and the executor must agree on that layout.
+ir::Model PerTaxelConcatModel(uint32_t seed) {
+  StaticBuilder b = Sensor(2, seed);
+  b.HConv("c1", "x", "P", 2, 6, ir::HypergraphNormalization::kSymmetric).Add("r1", {"c1"}, ir::Relu{});
+  b.Add("cat", {"r1", "x"}, ir::Concat{}).Add("flat", {"cat"}, ir::Flatten{});
+  b.Add("cat2", {"flat", "joints"}, ir::Concat{});
+  b.Fc("f1", "cat2", kTaxels * 8 + kJoints, 2).Add("out", {"f1"}, ir::Sigmoid{}).Output("out");
+  return b.Build();
+}
+
 struct Frames {
   std::vector<float> x, joints, targets;
   size_t count = 0;
@@ -152,7 +163,8 @@ INSTANTIATE_TEST_SUITE_P(
                      train::StaticLoss::kMeanSquaredError},
         GradientCase{"gcn_bce", GraphModel(true, ir::HypergraphNormalization::kSymmetric, 9),
                      train::StaticLoss::kBinaryCrossEntropy},
-        GradientCase{"fnn_bce", FeedForwardModel(11), train::StaticLoss::kBinaryCrossEntropy}),
+        GradientCase{"fnn_bce", FeedForwardModel(11), train::StaticLoss::kBinaryCrossEntropy},
+        GradientCase{"per_taxel_concat_bce", PerTaxelConcatModel(13), train::StaticLoss::kBinaryCrossEntropy}),
     [](const auto& info) { return std::string(info.param.name); });
 
 // The training forward computes what the compiled plan computes (fused epilogues, chosen
@@ -169,6 +181,18 @@ TEST(StaticTrainingForward, MatchesTheCompiledExecutor) {
     ASSERT_EQ(run->scores.size(), out.values.size());
     for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << i;
   }
+}
+
+TEST(StaticTrainingForward, PerTaxelConcatMatchesTheCompiledExecutor) {
+  const ir::Model model = PerTaxelConcatModel(23);
+  auto net = testing::Must(train::StaticNetwork::Build(model), "build");
+  const Frames frames = RandomFrames(3, 2, 8);
+  const train::Activation& out = net->Forward({frames.x.data(), frames.joints.data()}, 3, train::Mode::kEval);
+  const executor::Executor exec = testing::MakeExecutor(model);
+  auto run = exec.RunStatic({{frames.x.data(), {3, kTaxels, 2}}, {frames.joints.data(), {3, kJoints}}});
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  ASSERT_EQ(run->scores.size(), out.values.size());
+  for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << i;
 }
 
 TEST(StaticLosses, BinaryCrossEntropyAndMseByHand) {
