@@ -1,7 +1,8 @@
 // ReLU, sigmoid and feature max-pool for training static models. None has parameters, so
 // WriteBack leaves the IR layer as it is.
-#include <cmath>
+#include <algorithm>
 
+#include "executor/static_kernels.h"
 #include "train/static_layers.h"
 
 namespace taxel::train {
@@ -13,7 +14,8 @@ class ReluLayer final : public TrainLayer {
   void Forward(const Activation& in, Activation& out, Mode) override {
     out.Resize(in.batch, 1, in.width);
     const size_t n = in.values.size();
-    for (size_t i = 0; i < n; ++i) out.values[i] = in.values[i] > 0.f ? in.values[i] : 0.f;
+    std::copy_n(in.values.begin(), n, out.values.begin());
+    kernels::Activate(plan::Activation::kRelu, out.values.data(), n);  // the executor's ReLU
   }
   void Backward(const Activation&, const Activation& out, const float* grad_out, float* grad_in,
                 const RowBits*) override {
@@ -31,7 +33,8 @@ class SigmoidLayer final : public TrainLayer {
   void Forward(const Activation& in, Activation& out, Mode) override {
     out.Resize(in.batch, 1, in.width);
     const size_t n = in.values.size();
-    for (size_t i = 0; i < n; ++i) out.values[i] = 1.f / (1.f + std::exp(-in.values[i]));
+    std::copy_n(in.values.begin(), n, out.values.begin());
+    kernels::Activate(plan::Activation::kSigmoid, out.values.data(), n);  // the executor's sigmoid
   }
   void Backward(const Activation&, const Activation& out, const float* grad_out, float* grad_in,
                 const RowBits*) override {
