@@ -1,4 +1,5 @@
 add_library(taxel_compiler
+  cxsparse.cc
   materialize_graph.cc
   kd_tree_graphs.cc
   normalize_graph.cc

@@ -7,49 +7,14 @@
 #include <map>
 #include <memory>
 
+#include "compiler/cxsparse.h"
 #include "compiler/passes.h"
-
-#include <cs.h>  // CXSparse; declares its own extern "C"
 
 namespace taxel::compiler {
 namespace {
 
-struct CsFree {
-  void operator()(cs_di* m) const { cs_di_spfree(m); }
-};
-using CsMatrix = std::unique_ptr<cs_di, CsFree>;
-
 // 1/x, with 1/0 -> 0: a taxel in no hyperedge (or an empty hyperedge) passes nothing on.
 double InverseOrZero(double x) { return x > 0 ? 1.0 / x : 0.0; }
-
-// Compressed columns (CXSparse's form) to compressed rows.
-Expected<ir::SparseMatrix> ToRows(const cs_di* columns) {
-  CsMatrix by_rows(cs_di_transpose(columns, 1));  // the transpose's columns are the rows
-  if (!by_rows) return Status::Error("out of memory transposing a sparse operator");
-  ir::SparseMatrix m;
-  m.rows = static_cast<uint32_t>(columns->m);
-  m.cols = static_cast<uint32_t>(columns->n);
-  m.row_begin.assign(by_rows->p, by_rows->p + m.rows + 1);
-  m.column.assign(by_rows->i, by_rows->i + by_rows->p[m.rows]);
-  m.value.assign(by_rows->x, by_rows->x + by_rows->p[m.rows]);
-  return m;
-}
-
-// Entries (row, col, value) into a compressed-column matrix, duplicates summed.
-Expected<CsMatrix> Compress(uint32_t rows, uint32_t cols,
-                            const std::vector<std::tuple<uint32_t, uint32_t, double>>& entries) {
-  CsMatrix triplets(cs_di_spalloc(static_cast<int>(rows), static_cast<int>(cols),
-                                  static_cast<int>(std::max<size_t>(entries.size(), 1)), 1, 1));
-  if (!triplets) return Status::Error("out of memory building a sparse operator");
-  for (const auto& [r, c, v] : entries) {
-    if (!cs_di_entry(triplets.get(), static_cast<int>(r), static_cast<int>(c), v)) {
-      return Status::Error("out of memory building a sparse operator");
-    }
-  }
-  CsMatrix m(cs_di_compress(triplets.get()));
-  if (!m || !cs_di_dupl(m.get())) return Status::Error("out of memory compressing a sparse operator");
-  return m;
-}
 
 Expected<ir::GraphOperator> HypergraphOperator(const ir::Hypergraph& graph, uint32_t n,
                                                ir::HypergraphNormalization normalization) {

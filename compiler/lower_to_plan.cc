@@ -18,14 +18,14 @@ std::vector<float> BiasOrZeros(const ir::Tensor& bias, uint32_t size) {
 // Dense P^k for k = 0..K in double, [k][i][j]: from the sparse powers normalize_graph built, or
 // (a conv assembled without that pass) by dense products with P.
 std::vector<double> DensePowers(const ir::TagConv& conv) {
-  const ir::PropagationOperator& p = *conv.propagation;
-  const size_t n = p.size;
+  const ir::SparseMatrix& p = *conv.propagation;
+  const size_t n = p.rows;
   std::vector<double> powers((conv.k + 1) * n * n, 0.0);
   for (size_t i = 0; i < n; ++i) powers[i * n + i] = 1.0;
   for (uint32_t k = 1; k <= conv.k; ++k) {
     double* dense = &powers[k * n * n];
     if (k == 1 || k - 2 < conv.propagation_powers.size()) {
-      const ir::PropagationOperator& pk = k == 1 ? p : conv.propagation_powers[k - 2];
+      const ir::SparseMatrix& pk = k == 1 ? p : conv.propagation_powers[k - 2];
       for (size_t i = 0; i < n; ++i) {
         for (uint32_t e = pk.row_begin[i]; e < pk.row_begin[i + 1]; ++e) dense[i * n + pk.column[e]] = pk.value[e];
       }
@@ -62,8 +62,8 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
     op.event_columns = BuildEventColumns(conv, nodes);
     return op;
   }
-  const ir::PropagationOperator& p = *conv.propagation;
-  op.propagation = plan::CsrMatrix{p.size, p.size, p.row_begin, p.column, std::vector<float>(p.value.begin(), p.value.end())};
+  const ir::SparseMatrix& p = *conv.propagation;
+  op.propagation = LowerCsr(p);
   const uint32_t in = conv.in_channels, out = conv.out_channels;
   op.hop_weights.resize((conv.k + 1) * in * out);
   for (uint32_t k = 0; k <= conv.k; ++k) {
@@ -126,10 +126,6 @@ plan::Epilogue LowerEpilogue(const ir::Epilogue& e) {
   return out;
 }
 
-plan::CsrMatrix LowerCsr(const ir::SparseMatrix& m) {
-  return plan::CsrMatrix{m.rows, m.cols, m.row_begin, m.column, std::vector<float>(m.value.begin(), m.value.end())};
-}
-
 plan::StaticGraphConvOp LowerStaticGraphConv(const ir::GraphOperator& g, uint32_t in, uint32_t out,
                                              const ir::Tensor& weight, const ir::Tensor& bias,
                                              const ir::Epilogue& epilogue) {
@@ -166,6 +162,10 @@ plan::StaticGraphConvOp LowerStaticGraphConv(const ir::GraphOperator& g, uint32_
 }
 
 }  // namespace
+
+plan::CsrMatrix LowerCsr(const ir::SparseMatrix& m) {
+  return plan::CsrMatrix{m.rows, m.cols, m.row_begin, m.column, std::vector<float>(m.value.begin(), m.value.end())};
+}
 
 std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes) {
   const size_t n = nodes, in = conv.in_channels, out = conv.out_channels;

@@ -8,6 +8,9 @@
 namespace taxel::compiler {
 
 Expected<plan::Plan> LowerToPlan(const ir::Model& model);
+// An IR operator (double, as the passes compute it) rounded to float, as plans and the trainers
+// hold it.
+plan::CsrMatrix LowerCsr(const ir::SparseMatrix& m);
 
 // plan_memory.cc: gives every step of a static plan a buffer, reusing a buffer once the value in
 // it has been read for the last time (the output is kept), so the peak is about the two

@@ -1,35 +1,17 @@
 #include <cmath>
 #include <memory>
 
+#include "compiler/cxsparse.h"
 #include "compiler/passes.h"
-
-#include <cs.h>  // CXSparse; declares its own extern "C"
 
 namespace taxel::compiler {
 namespace {
 
-struct CsFree {
-  void operator()(cs_di* m) const { cs_di_spfree(m); }
-};
-using CsMatrix = std::unique_ptr<cs_di, CsFree>;
-
-// A compressed-column matrix as compressed rows (rows = targets).
-ir::PropagationOperator ToRows(const cs_di* columns, uint32_t n) {
-  ir::PropagationOperator op;
-  op.size = n;
-  CsMatrix by_rows(cs_di_transpose(columns, 1));  // the transpose's columns are the rows
-  if (!by_rows) return op;
-  op.row_begin.assign(by_rows->p, by_rows->p + n + 1);
-  op.column.assign(by_rows->i, by_rows->i + by_rows->p[n]);
-  op.value.assign(by_rows->x, by_rows->x + by_rows->p[n]);
-  return op;
-}
-
 // P = D^-1/2 A D^-1/2 (or A), rows = targets, as PyG's gcn_norm: the degree of a taxel counts
 // its incoming edges (with self loops when asked), duplicate edges add up, and a taxel of
 // degree 0 gets no messages.
-Expected<ir::PropagationOperator> BuildOperator(const ir::EdgeList& edges, uint32_t n,
-                                                bool symmetric, bool self_loops) {
+Expected<ir::SparseMatrix> BuildOperator(const ir::EdgeList& edges, uint32_t n, bool symmetric,
+                                         bool self_loops) {
   const size_t nnz = edges.source.size() + (self_loops ? n : 0);
   CsMatrix triplets(cs_di_spalloc(n, n, static_cast<int>(nnz), 1, 1));
   if (!triplets) return Status::Error("out of memory building the adjacency matrix");
@@ -56,34 +38,26 @@ Expected<ir::PropagationOperator> BuildOperator(const ir::EdgeList& edges, uint3
       }
     }
   }
-  ir::PropagationOperator op = ToRows(a, n);
-  if (op.row_begin.empty()) return Status::Error("out of memory transposing the adjacency matrix");
-  return op;
+  return ToRows(a);
 }
 
 // P^2 .. P^K by repeated sparse products, while their nonzeros stay within a budget (on a
 // large, well-connected skin P^K fills in towards n^2, and then nothing downstream wants it).
-std::vector<ir::PropagationOperator> BuildPowers(const ir::PropagationOperator& p, uint32_t hops) {
+std::vector<ir::SparseMatrix> BuildPowers(const ir::SparseMatrix& p, uint32_t hops) {
   constexpr uint64_t kMaxPowerNonzeros = uint64_t{1} << 24;
-  std::vector<ir::PropagationOperator> powers;
+  std::vector<ir::SparseMatrix> powers;
   if (hops < 2) return powers;
-  // Back to compressed columns: CXSparse multiplies in that form.
-  const uint32_t n = p.size;
-  CsMatrix triplets(cs_di_spalloc(n, n, static_cast<int>(p.column.size()), 1, 1));
-  if (!triplets) return powers;
-  for (uint32_t i = 0; i < n; ++i) {
-    for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) {
-      cs_di_entry(triplets.get(), static_cast<int>(i), static_cast<int>(p.column[e]), p.value[e]);
-    }
-  }
-  CsMatrix base(cs_di_compress(triplets.get()));
+  const uint32_t n = p.rows;
+  CsMatrix base = ToColumns(p);
   if (!base) return powers;
   CsMatrix current(cs_di_multiply(base.get(), base.get()));
   uint64_t nonzeros = 0;
   for (uint32_t k = 2; k <= hops && current; ++k) {
     nonzeros += static_cast<uint64_t>(current->p[n]);
     if (nonzeros > kMaxPowerNonzeros) return {};
-    powers.push_back(ToRows(current.get(), n));
+    auto power = ToRows(current.get());
+    if (!power.ok()) return {};
+    powers.push_back(std::move(power).value());
     if (k < hops) current.reset(cs_di_multiply(current.get(), base.get()));
   }
   if (powers.size() != hops - 1) return {};  // out of memory on the way
@@ -101,14 +75,14 @@ Status NormalizeGraph(ir::Model& model, PassLog& log) {
     auto op = BuildOperator(*edges, model.sensor.num_taxels, conv->symmetric_normalization,
                             conv->add_self_loops);
     if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
-    log.push_back("normalize_graph: " + layer.name + ": P " + std::to_string(op->size) + "x" +
-                  std::to_string(op->size) + ", " + std::to_string(op->column.size()) +
+    log.push_back("normalize_graph: " + layer.name + ": P " + std::to_string(op->rows) + "x" +
+                  std::to_string(op->cols) + ", " + std::to_string(op->column.size()) +
                   " nonzeros" + (conv->symmetric_normalization ? ", D^-1/2 A D^-1/2" : ", A") +
                   (conv->add_self_loops ? " with self loops" : ""));
     conv->propagation_powers = BuildPowers(*op, conv->k);
     if (conv->k >= 2) {
       size_t nonzeros = 0;
-      for (const ir::PropagationOperator& power : conv->propagation_powers) nonzeros += power.column.size();
+      for (const ir::SparseMatrix& power : conv->propagation_powers) nonzeros += power.column.size();
       log.back() += conv->propagation_powers.empty()
                         ? "; P^2..P^K not kept (over the size budget)"
                         : "; P^2..P^" + std::to_string(conv->k) + ": " + std::to_string(nonzeros) + " nonzeros";

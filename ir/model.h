@@ -106,13 +106,15 @@ struct TemporalMaxPool {
   uint32_t output_steps(uint32_t steps) const { return steps < window ? 0 : (steps - window) / stride + 1; }
 };
 
-// Sparse normalized propagation operator P (out = P x), rows = target taxels. Computed by the
-// normalize_graph pass; absent in an authored model.
-struct PropagationOperator {
-  uint32_t size = 0;
-  std::vector<uint32_t> row_begin;  // size + 1
+// A sparse matrix in CSR form (double values), rows x cols, each row's columns ascending: the
+// operators the compiler's passes compute (graph propagation P and its powers, hypergraph
+// factors and G); lowering rounds them into plan::CsrMatrix.
+struct SparseMatrix {
+  uint32_t rows = 0, cols = 0;
+  std::vector<uint32_t> row_begin;  // rows + 1
   std::vector<uint32_t> column;
   std::vector<double> value;
+  size_t nonzeros() const { return column.size(); }
 };
 
 enum class ConvOrder {
@@ -134,9 +136,9 @@ struct TagConv {
   Tensor bias;                      // [out] or absent
 
   // Filled in by compiler passes.
-  std::optional<PropagationOperator> propagation;
+  std::optional<SparseMatrix> propagation;  // P (out = P x), n x n, rows = target taxels
   // P^2 .. P^K, for the dense per-event tables; empty when K < 2 or they would be too large.
-  std::vector<PropagationOperator> propagation_powers;
+  std::vector<SparseMatrix> propagation_powers;
   std::optional<TemporalMaxPool> fused_input_pool;  // fuse_pool_into_conv
   bool folded_batch_norm = false;                   // fold_batch_norm
   ConvOrder order = ConvOrder::kUnchosen;           // choose_conv_order
@@ -188,14 +190,6 @@ struct Voting {
   uint32_t group_size = 0;
 };
 
-// A sparse matrix in CSR form (double values), rows x cols.
-struct SparseMatrix {
-  uint32_t rows = 0, cols = 0;
-  std::vector<uint32_t> row_begin;  // rows + 1
-  std::vector<uint32_t> column;
-  std::vector<double> value;
-  size_t nonzeros() const { return column.size(); }
-};
 
 // How a static graph conv propagates: G = left * right (two sparse products), G explicit and
 // sparse, or G dense. Chosen by choose_propagation.

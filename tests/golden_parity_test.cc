@@ -196,7 +196,7 @@ TEST(GoldenGraph, NormalizedOperatorMatchesReference) {
     auto expected = SafetensorsFile::Open(dir + "/expected.safetensors");
     ASSERT_TRUE(expected.ok());
     const FloatTensor p = testing::MustGet(*expected, "graph_P");
-    const uint32_t n = conv->propagation->size;
+    const uint32_t n = conv->propagation->rows;
     std::vector<float> dense(n * n, 0.f);
     for (uint32_t i = 0; i < n; ++i) {
       for (uint32_t e = conv->propagation->row_begin[i]; e < conv->propagation->row_begin[i + 1]; ++e) {

@@ -58,8 +58,4 @@ void AccumulateAtB(WorkerPool* pool, const float* a, const float* b, float* c, u
   });
 }
 
-plan::CsrMatrix ToFloatCsr(const ir::SparseMatrix& m) {
-  return plan::CsrMatrix{m.rows, m.cols, m.row_begin, m.column, std::vector<float>(m.value.begin(), m.value.end())};
-}
-
 }  // namespace taxel::train

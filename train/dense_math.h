@@ -8,7 +8,6 @@
 #include <vector>
 
 #include "ir/model.h"
-#include "plan/plan.h"
 #include "train/worker_pool.h"
 
 namespace taxel::train {
@@ -30,8 +29,5 @@ void ProductAB(WorkerPool* pool, const float* a, const float* b, float* c, uint3
 // C[m x n] += A^T * B, A is [k x m], B is [k x n]: tiles over the rows of C (the sum over k,
 // the batch, runs whole inside each tile).
 void AccumulateAtB(WorkerPool* pool, const float* a, const float* b, float* c, uint32_t k, uint32_t m, uint32_t n);
-
-// An IR operator (double values, from the compiler's passes) as the one float CSR type.
-plan::CsrMatrix ToFloatCsr(const ir::SparseMatrix& m);
 
 }  // namespace taxel::train

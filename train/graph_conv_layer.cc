@@ -4,6 +4,7 @@
 // hyperedges x nodes) keeps every product at the incidence's size.
 #include <algorithm>
 
+#include "compiler/lower_to_plan.h"
 #include "executor/csr_kernels.h"
 #include "train/dense_math.h"
 #include "train/static_layers.h"
@@ -35,12 +36,12 @@ class GraphConvLayer final : public TrainLayer {
         needs_input_gradient_(needs_input_gradient) {
     if (f.op->factorable) {
       factored_ = true;
-      left_ = ToFloatCsr(f.op->left);
-      right_ = ToFloatCsr(f.op->right);
+      left_ = compiler::LowerCsr(f.op->left);
+      right_ = compiler::LowerCsr(f.op->right);
       left_t_ = plan::Transposed(left_);
       right_t_ = plan::Transposed(right_);
     } else {
-      g_ = ToFloatCsr(f.op->g);
+      g_ = compiler::LowerCsr(f.op->g);
       g_t_ = plan::Transposed(g_);
     }
     weight_.name = name + ".weight";

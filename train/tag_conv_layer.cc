@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cassert>
 
+#include "compiler/lower_to_plan.h"
 #include "executor/csr_kernels.h"
 #include "train/layers.h"
 #include "train/tag_conv_kernels.h"
@@ -11,10 +12,6 @@
 
 namespace taxel::train {
 namespace {
-
-plan::CsrMatrix FromOperator(const ir::PropagationOperator& p) {
-  return plan::CsrMatrix{p.size, p.size, p.row_begin, p.column, std::vector<float>(p.value.begin(), p.value.end())};
-}
 
 class TagConvLayer final : public TrainLayer {
  public:
@@ -29,7 +26,7 @@ class TagConvLayer final : public TrainLayer {
         has_bias_(conv.bias.present),
         needs_input_gradient_(needs_input_gradient) {
     assert(conv.propagation.has_value());
-    p_ = FromOperator(*conv.propagation);
+    p_ = compiler::LowerCsr(*conv.propagation);
     p_transposed_ = plan::Transposed(p_);
     weight_.name = name + ".hop_weights";
     weight_.decays = true;

@@ -18,15 +18,15 @@ ir::TagConv HandConv() {
   conv.k = 2;
   conv.in_channels = 2;
   conv.out_channels = 3;
-  ir::PropagationOperator p;
-  p.size = 4;
+  ir::SparseMatrix p;
+  p.rows = p.cols = 4;
   p.row_begin = {0, 1, 3, 5, 6};
   p.column = {1, 0, 2, 1, 3, 2};
   p.value.assign(6, 0.5);
   conv.propagation = p;
   // P^2 of the path 0-1-2-3 with weights 0.5, as normalize_graph keeps it for the dense tables.
-  ir::PropagationOperator p2;
-  p2.size = 4;
+  ir::SparseMatrix p2;
+  p2.rows = p2.cols = 4;
   p2.row_begin = {0, 2, 4, 6, 8};
   p2.column = {0, 2, 1, 3, 0, 2, 1, 3};
   p2.value = {0.25, 0.25, 0.5, 0.25, 0.25, 0.5, 0.25, 0.25};

@@ -25,8 +25,9 @@ ir::TagConv& ConvOf(ir::Model& model) { return std::get<ir::TagConv>(model.layer
 
 // Checks P's CSR arrays are consistent: n+1 row starts spanning the columns, columns in range
 // and strictly ascending within a row (so no duplicate entries).
-void ExpectValidCsr(const ir::PropagationOperator& p, uint32_t n) {
-  EXPECT_EQ(p.size, n);
+void ExpectValidCsr(const ir::SparseMatrix& p, uint32_t n) {
+  EXPECT_EQ(p.rows, n);
+  EXPECT_EQ(p.cols, n);
   ASSERT_EQ(p.row_begin.size(), n + 1u);
   EXPECT_EQ(p.row_begin.front(), 0u);
   EXPECT_EQ(p.row_begin.back(), p.column.size());
@@ -42,9 +43,9 @@ void ExpectValidCsr(const ir::PropagationOperator& p, uint32_t n) {
   }
 }
 
-Dense ToDense(const ir::PropagationOperator& p) {
-  Dense d(p.size, std::vector<double>(p.size, 0.0));
-  for (uint32_t i = 0; i < p.size; ++i) {
+Dense ToDense(const ir::SparseMatrix& p) {
+  Dense d(p.rows, std::vector<double>(p.cols, 0.0));
+  for (uint32_t i = 0; i < p.rows; ++i) {
     for (uint32_t e = p.row_begin[i]; e < p.row_begin[i + 1]; ++e) d[i][p.column[e]] += p.value[e];
   }
   return d;
@@ -123,7 +124,7 @@ TEST(NormalizeGraph, IsolatedTaxelGetsAZeroRow) {
   ir::Model model = ConvModel(3, edges, Norm::kSymmetric, false);
   compiler::PassLog log;
   ASSERT_TRUE(compiler::NormalizeGraph(model, log).ok());
-  const ir::PropagationOperator& p = *ConvOf(model).propagation;
+  const ir::SparseMatrix& p = *ConvOf(model).propagation;
   EXPECT_EQ(p.row_begin[2], p.row_begin[3]) << "taxel 2 has no entries";
   ExpectDenseNear(ToDense(p), {{0, 1, 0}, {1, 0, 0}, {0, 0, 0}});
   // With self loops it hears only itself.
@@ -136,7 +137,7 @@ TEST(NormalizeGraphPass, IrBeforeAndAfter) {
   compiler::PassLog log;
   ASSERT_TRUE(compiler::NormalizeGraph(model, log).ok());
   ASSERT_TRUE(ConvOf(model).propagation.has_value());
-  const ir::PropagationOperator& p = *ConvOf(model).propagation;
+  const ir::SparseMatrix& p = *ConvOf(model).propagation;
   ExpectValidCsr(p, 10);
   const auto& edges = std::get<ir::EdgeList>(model.sensor.graph);
   EXPECT_EQ(p.column.size(), edges.source.size()) << "one entry per (distinct) edge";

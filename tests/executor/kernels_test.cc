@@ -22,12 +22,12 @@ struct ConvShape {
 // A random sparse propagation operator: each entry present with probability `density`, every
 // fifth row empty, values scaled so that row sums stay below 1 in magnitude (as a normalized
 // operator's, so that P^K stays of order 1 and 1e-5 is a meaningful tolerance).
-ir::PropagationOperator RandomOperator(uint32_t n, double density, std::mt19937& rng) {
+ir::SparseMatrix RandomOperator(uint32_t n, double density, std::mt19937& rng) {
   std::bernoulli_distribution present(density);
   const double scale = 1.0 / (1.0 + density * n);
   std::uniform_real_distribution<double> value(-scale, scale);
-  ir::PropagationOperator p;
-  p.size = n;
+  ir::SparseMatrix p;
+  p.rows = p.cols = n;
   p.row_begin.push_back(0);
   for (uint32_t i = 0; i < n; ++i) {
     for (uint32_t j = 0; j < n && i % 5 != 4; ++j) {  // every fifth row empty
@@ -195,7 +195,7 @@ TEST(GraphConvKernels, EventColumnsHandWorked) {
   conv.in_channels = conv.out_channels = 1;
   conv.hop_weights = {testing::MakeTensor({1, 1}, {2.f}), testing::MakeTensor({1, 1}, {3.f})};
   conv.bias = testing::MakeTensor({1}, {0.5f});
-  conv.propagation = ir::PropagationOperator{2, {0, 1, 2}, {1, 0}, {1.0, 1.0}};
+  conv.propagation = ir::SparseMatrix{2, 2, {0, 1, 2}, {1, 0}, {1.0, 1.0}};
   EXPECT_EQ(compiler::BuildEventColumns(conv, 2), (std::vector<float>{2.f, 3.f, 3.f, 2.f}));
   const plan::GraphConvOp op = ToOp(conv, 2);
   const uint32_t active[] = {0};

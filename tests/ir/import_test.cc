@@ -639,7 +639,7 @@ TEST(ExportModel, RoundTripOfGraphRulesAndRealInput) {
 
 TEST(ExportModel, CompiledLayerIsRefusedAndNothingIsWritten) {
   ir::Model model = Import(testing::TinyModelText());
-  std::get<ir::TagConv>(model.layers[0].kind).propagation = ir::PropagationOperator{};
+  std::get<ir::TagConv>(model.layers[0].kind).propagation = ir::SparseMatrix{};
   TempDir dir;
   const Status status = ir::ExportModel(model, dir.file("out.pbtxt"), "out.safetensors");
   ASSERT_FALSE(status.ok());
