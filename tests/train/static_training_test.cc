@@ -167,32 +167,28 @@ INSTANTIATE_TEST_SUITE_P(
         GradientCase{"per_taxel_concat_bce", PerTaxelConcatModel(13), train::StaticLoss::kBinaryCrossEntropy}),
     [](const auto& info) { return std::string(info.param.name); });
 
+// The training forward of `model` against its compiled plan on the same random frames.
+void ExpectForwardMatchesExecutor(const ir::Model& model, uint32_t count) {
+  auto net = testing::Must(train::StaticNetwork::Build(model), "build");
+  const Frames frames = RandomFrames(count, 2, 8);
+  const train::Activation& out = net->Forward({frames.x.data(), frames.joints.data()}, count, train::Mode::kEval);
+  const executor::Executor exec = testing::MakeExecutor(model);
+  auto run = exec.RunStatic({{frames.x.data(), {count, kTaxels, 2}}, {frames.joints.data(), {count, kJoints}}});
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  ASSERT_EQ(run->scores.size(), out.values.size());
+  for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << i;
+}
+
 // The training forward computes what the compiled plan computes (fused epilogues, chosen
 // propagation forms): the same model, the same frames.
 TEST(StaticTrainingForward, MatchesTheCompiledExecutor) {
   for (bool gcn : {false, true}) {
-    const ir::Model model = GraphModel(gcn, ir::HypergraphNormalization::kSymmetric, 21);
-    auto net = testing::Must(train::StaticNetwork::Build(model), "build");
-    const Frames frames = RandomFrames(5, 2, 8);
-    const train::Activation& out = net->Forward({frames.x.data(), frames.joints.data()}, 5, train::Mode::kEval);
-    const executor::Executor exec = testing::MakeExecutor(model);
-    auto run = exec.RunStatic({{frames.x.data(), {5, kTaxels, 2}}, {frames.joints.data(), {5, kJoints}}});
-    ASSERT_TRUE(run.ok()) << run.status().message();
-    ASSERT_EQ(run->scores.size(), out.values.size());
-    for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << i;
+    ExpectForwardMatchesExecutor(GraphModel(gcn, ir::HypergraphNormalization::kSymmetric, 21), 5);
   }
 }
 
 TEST(StaticTrainingForward, PerTaxelConcatMatchesTheCompiledExecutor) {
-  const ir::Model model = PerTaxelConcatModel(23);
-  auto net = testing::Must(train::StaticNetwork::Build(model), "build");
-  const Frames frames = RandomFrames(3, 2, 8);
-  const train::Activation& out = net->Forward({frames.x.data(), frames.joints.data()}, 3, train::Mode::kEval);
-  const executor::Executor exec = testing::MakeExecutor(model);
-  auto run = exec.RunStatic({{frames.x.data(), {3, kTaxels, 2}}, {frames.joints.data(), {3, kJoints}}});
-  ASSERT_TRUE(run.ok()) << run.status().message();
-  ASSERT_EQ(run->scores.size(), out.values.size());
-  for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << i;
+  ExpectForwardMatchesExecutor(PerTaxelConcatModel(23), 3);
 }
 
 TEST(StaticLosses, BinaryCrossEntropyAndMseByHand) {
