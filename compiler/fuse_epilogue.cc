@@ -3,34 +3,10 @@
 // from the accumulator through bias, activation and pooling to their buffer in one pass.
 // Activation and max-pool commute (both activations are monotone), so either order fuses.
 #include "compiler/passes.h"
+#include "ir/graph_edit.h"
 
 namespace taxel::compiler {
 namespace {
-
-ir::Epilogue* EpilogueOf(ir::LayerKind& kind) {
-  if (auto* h = std::get_if<ir::HypergraphConv>(&kind)) return &h->epilogue;
-  if (auto* g = std::get_if<ir::GcnConv>(&kind)) return &g->epilogue;
-  if (auto* l = std::get_if<ir::Linear>(&kind)) return &l->epilogue;
-  return nullptr;
-}
-
-// The layers that read `name`.
-std::vector<size_t> Consumers(const ir::Model& model, const std::string& name) {
-  std::vector<size_t> out;
-  for (size_t i = 0; i < model.layers.size(); ++i) {
-    for (const std::string& in : model.layers[i].inputs) {
-      if (in == name) out.push_back(i);
-    }
-  }
-  return out;
-}
-
-void ReplaceAllUses(ir::Model& model, const std::string& from, const std::string& to) {
-  for (ir::Layer& layer : model.layers) {
-    for (std::string& in : layer.inputs) if (in == from) in = to;
-  }
-  if (model.output == from) model.output = to;
-}
 
 // Whether `next` can become part of `epilogue`, and does so.
 bool Absorb(const ir::LayerKind& next, ir::Epilogue& epilogue) {
@@ -52,20 +28,19 @@ bool Absorb(const ir::LayerKind& next, ir::Epilogue& epilogue) {
 Status FuseEpilogue(ir::Model& model, PassLog& log) {
   if (!model.is_static()) return Status::Ok();
   for (size_t p = 0; p < model.layers.size(); ++p) {
-    ir::Epilogue* epilogue = EpilogueOf(model.layers[p].kind);
+    ir::Epilogue* epilogue = ir::EpilogueOf(model.layers[p].kind);
     if (epilogue == nullptr) continue;
     for (;;) {
       const std::string producer = model.layers[p].name;
-      const std::vector<size_t> consumers = Consumers(model, producer);
-      if (consumers.size() != 1 || model.output == producer) break;
-      const size_t c = consumers[0];
+      if (!ir::HasSingleReader(model, producer)) break;
+      const size_t c = ir::Consumers(model, producer)[0];
       if (model.layers[c].inputs.size() != 1 || !Absorb(model.layers[c].kind, *epilogue)) break;
       const std::string absorbed = model.layers[c].name;
-      ReplaceAllUses(model, absorbed, producer);
+      ir::ReplaceAllUses(model, absorbed, producer);
       epilogue->fused_layers.push_back(absorbed);
       model.layers.erase(model.layers.begin() + static_cast<long>(c));
       if (c < p) --p;
-      epilogue = EpilogueOf(model.layers[p].kind);
+      epilogue = ir::EpilogueOf(model.layers[p].kind);
       log.push_back("fuse_epilogue: " + absorbed + " into " + producer);
     }
   }

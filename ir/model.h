@@ -245,6 +245,9 @@ const char* LayerKindName(const LayerKind& kind);
 bool IsStaticOnly(const LayerKind& kind);
 // Layers that only spiking (time-stepped) models have.
 bool IsSpikingOnly(const LayerKind& kind);
+// The epilogue of a layer that has one (hypergraph conv, GCN conv, linear), else null.
+Epilogue* EpilogueOf(LayerKind& kind);
+const Epilogue* EpilogueOf(const LayerKind& kind);
 
 struct Layer {
   std::string name;

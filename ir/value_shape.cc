@@ -80,6 +80,31 @@ Family FamilyOf(const LayerKind& kind) {
 
 }  // namespace
 
+const Epilogue* EpilogueOf(const LayerKind& kind) {
+  return std::visit(Overloaded{
+                        [](const HypergraphConv& h) -> const Epilogue* { return &h.epilogue; },
+                        [](const GcnConv& g) -> const Epilogue* { return &g.epilogue; },
+                        [](const Linear& l) -> const Epilogue* { return &l.epilogue; },
+                        [](const std::monostate&) -> const Epilogue* { return nullptr; },
+                        [](const TemporalMaxPool&) -> const Epilogue* { return nullptr; },
+                        [](const TagConv&) -> const Epilogue* { return nullptr; },
+                        [](const BatchNorm&) -> const Epilogue* { return nullptr; },
+                        [](const Lif&) -> const Epilogue* { return nullptr; },
+                        [](const Flatten&) -> const Epilogue* { return nullptr; },
+                        [](const SpikeRate&) -> const Epilogue* { return nullptr; },
+                        [](const Voting&) -> const Epilogue* { return nullptr; },
+                        [](const Relu&) -> const Epilogue* { return nullptr; },
+                        [](const Sigmoid&) -> const Epilogue* { return nullptr; },
+                        [](const FeatureMaxPool&) -> const Epilogue* { return nullptr; },
+                        [](const Concat&) -> const Epilogue* { return nullptr; },
+                    },
+                    kind);
+}
+
+Epilogue* EpilogueOf(LayerKind& kind) {
+  return const_cast<Epilogue*>(EpilogueOf(static_cast<const LayerKind&>(kind)));
+}
+
 bool IsStaticOnly(const LayerKind& kind) { return FamilyOf(kind) == Family::kStatic; }
 
 bool IsSpikingOnly(const LayerKind& kind) { return FamilyOf(kind) == Family::kSpiking; }

@@ -4,6 +4,7 @@
 
 #include "compiler/passes.h"
 #include "ir/validate.h"
+#include "support/overloaded.h"
 
 namespace taxel::train {
 namespace {
@@ -34,46 +35,70 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   for (size_t position = 0; position < analysis->order.size(); ++position) {
     const size_t index = analysis->order[position];
     const ir::Layer& layer = graph.layers[index];
-    std::unique_ptr<TrainLayer> made;
     bool has_parameters = false;
-    if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
-      made = MakeTemporalMaxPool(layer.name, *pool);
-    } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
-      if (conv->fused_input_pool || conv->folded_batch_norm) {
-        return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
-      }
-      made = MakeTagConv(layer.name, *conv, graph.sensor.num_taxels, has_parameters_below,
-                         options.register_kernels);
-      has_parameters = true;
-    } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
-      made = MakeBatchNorm(layer.name, *bn, options.batch_norm_momentum);
-      has_parameters = true;
-    } else if (const auto* lif = std::get_if<ir::Lif>(&layer.kind)) {
-      made = MakeLif(layer.name, *lif, options.spike, options.learn_lif_parameters);
-      has_parameters = options.learn_lif_parameters;
-    } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      made = MakeLinear(layer.name, *linear, has_parameters_below, options.register_kernels);
-      has_parameters = true;
-    } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
-      continue;  // rows are node-major already: flatten changes nothing
-    } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
-      const bool last = position + 1 == analysis->order.size();
-      const bool voted_last = position + 2 == analysis->order.size() &&
-                              std::holds_alternative<ir::Voting>(graph.layers[analysis->order[position + 1]].kind);
-      if (!last && !voted_last) {
-        return Refuse(layer, "the spike-rate readout must be the output, or feed only a voting output (found another "
-                             "layer after it)")
-            .WithContext(where);
-      }
-      made = MakeSpikeRate(layer.name);
-    } else if (const auto* voting = std::get_if<ir::Voting>(&layer.kind)) {
-      if (position == 0 || !std::holds_alternative<ir::SpikeRate>(graph.layers[analysis->order[position - 1]].kind)) {
-        return Refuse(layer, "a voting readout must take the spike-rate readout's rates").WithContext(where);
-      }
-      made = MakeVoting(layer.name, *voting);
-    } else {
+    const auto no_backward = [&] {
       return Refuse(layer, "it has no backward pass; the output must be a spike_rate readout").WithContext(where);
-    }
+    };
+    // One case per layer kind; a null layer (flatten) adds nothing.
+    Expected<std::unique_ptr<TrainLayer>> built = std::visit(
+        Overloaded{
+            [&](const ir::TemporalMaxPool& pool) -> Expected<std::unique_ptr<TrainLayer>> {
+              return MakeTemporalMaxPool(layer.name, pool);
+            },
+            [&](const ir::TagConv& conv) -> Expected<std::unique_ptr<TrainLayer>> {
+              if (conv.fused_input_pool || conv.folded_batch_norm) {
+                return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
+              }
+              has_parameters = true;
+              return MakeTagConv(layer.name, conv, graph.sensor.num_taxels, has_parameters_below,
+                                 options.register_kernels);
+            },
+            [&](const ir::BatchNorm& bn) -> Expected<std::unique_ptr<TrainLayer>> {
+              has_parameters = true;
+              return MakeBatchNorm(layer.name, bn, options.batch_norm_momentum);
+            },
+            [&](const ir::Lif& lif) -> Expected<std::unique_ptr<TrainLayer>> {
+              has_parameters = options.learn_lif_parameters;
+              return MakeLif(layer.name, lif, options.spike, options.learn_lif_parameters);
+            },
+            [&](const ir::Linear& linear) -> Expected<std::unique_ptr<TrainLayer>> {
+              has_parameters = true;
+              return MakeLinear(layer.name, linear, has_parameters_below, options.register_kernels);
+            },
+            [&](const ir::Flatten&) -> Expected<std::unique_ptr<TrainLayer>> {
+              return std::unique_ptr<TrainLayer>();  // rows are node-major already: flatten changes nothing
+            },
+            [&](const ir::SpikeRate&) -> Expected<std::unique_ptr<TrainLayer>> {
+              const bool last = position + 1 == analysis->order.size();
+              const bool voted_last = position + 2 == analysis->order.size() &&
+                                      std::holds_alternative<ir::Voting>(graph.layers[analysis->order[position + 1]].kind);
+              if (!last && !voted_last) {
+                return Refuse(layer, "the spike-rate readout must be the output, or feed only a voting output (found "
+                                     "another layer after it)")
+                    .WithContext(where);
+              }
+              return MakeSpikeRate(layer.name);
+            },
+            [&](const ir::Voting& voting) -> Expected<std::unique_ptr<TrainLayer>> {
+              if (position == 0 ||
+                  !std::holds_alternative<ir::SpikeRate>(graph.layers[analysis->order[position - 1]].kind)) {
+                return Refuse(layer, "a voting readout must take the spike-rate readout's rates").WithContext(where);
+              }
+              return MakeVoting(layer.name, voting);
+            },
+            // Static-model layers (and an empty kind) have no spiking training layer.
+            [&](const std::monostate&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::HypergraphConv&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::GcnConv&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::Relu&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::Sigmoid&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::FeatureMaxPool&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+            [&](const ir::Concat&) -> Expected<std::unique_ptr<TrainLayer>> { return no_backward(); },
+        },
+        layer.kind);
+    if (!built.ok()) return built.status();
+    std::unique_ptr<TrainLayer> made = std::move(built).value();
+    if (!made) continue;
     net->needs_gradient_.push_back(has_parameters_below);
     has_parameters_below = has_parameters_below || has_parameters;
     made->set_pool(net->pool_.get());

@@ -5,6 +5,7 @@
 #include "compiler/passes.h"
 #include "executor/static_kernels.h"
 #include "ir/validate.h"
+#include "support/overloaded.h"
 #include "train/static_layers.h"
 
 namespace taxel::train {
@@ -16,10 +17,8 @@ Status Refuse(const ir::Layer& layer, const std::string& why) {
 }
 
 bool HasFusedEpilogue(const ir::LayerKind& kind) {
-  if (const auto* h = std::get_if<ir::HypergraphConv>(&kind)) return !h->epilogue.fused_layers.empty();
-  if (const auto* g = std::get_if<ir::GcnConv>(&kind)) return !g->epilogue.fused_layers.empty();
-  if (const auto* l = std::get_if<ir::Linear>(&kind)) return !l->epilogue.fused_layers.empty();
-  return false;
+  const ir::Epilogue* epilogue = ir::EpilogueOf(kind);
+  return epilogue != nullptr && !epilogue->fused_layers.empty();
 }
 
 }  // namespace
@@ -67,28 +66,48 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
     bool operand_gradient = false;
     for (size_t v : node.operands) operand_gradient = operand_gradient || net->needs_gradient_[v];
     bool has_parameters = false;
-    if (std::holds_alternative<ir::HypergraphConv>(layer.kind) || std::holds_alternative<ir::GcnConv>(layer.kind)) {
-      node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
-      has_parameters = true;
-    } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      node.layer = MakeDenseLinear(layer.name, *linear, operand_gradient);
-      has_parameters = true;
-    } else if (std::holds_alternative<ir::Relu>(layer.kind)) {
-      node.layer = MakeRelu(layer.name);
-    } else if (std::holds_alternative<ir::Sigmoid>(layer.kind)) {
-      node.layer = MakeSigmoid(layer.name);
-    } else if (const auto* pool = std::get_if<ir::FeatureMaxPool>(&layer.kind)) {
-      node.layer = MakeFeatureMaxPool(layer.name, pool->ratio);
-    } else if (std::holds_alternative<ir::Flatten>(layer.kind)) {
-      node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
-    } else if (std::holds_alternative<ir::Concat>(layer.kind)) {
-      node.kind = NodeKind::kConcat;
-      // Each operand's rows (a taxel's channels, or one feature vector) end to end, row by row.
-      const ir::ValueShape& shape = analysis->shapes[index];
-      node.concat_rows = static_cast<uint32_t>(shape.elements() / shape.dims.back());
-    } else {
-      return Refuse(layer, "it has no backward pass for static models").WithContext(where);
-    }
+    // One case per layer kind: a training layer, or a node kind of the network's own.
+    const bool trainable = std::visit(
+        Overloaded{
+            [&](const ir::HypergraphConv&) {
+              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+              return has_parameters = true;
+            },
+            [&](const ir::GcnConv&) {
+              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+              return has_parameters = true;
+            },
+            [&](const ir::Linear& linear) {
+              node.layer = MakeDenseLinear(layer.name, linear, operand_gradient);
+              return has_parameters = true;
+            },
+            [&](const ir::Relu&) { return static_cast<bool>(node.layer = MakeRelu(layer.name)); },
+            [&](const ir::Sigmoid&) { return static_cast<bool>(node.layer = MakeSigmoid(layer.name)); },
+            [&](const ir::FeatureMaxPool& pool) {
+              return static_cast<bool>(node.layer = MakeFeatureMaxPool(layer.name, pool.ratio));
+            },
+            [&](const ir::Flatten&) {
+              node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
+              return true;
+            },
+            [&](const ir::Concat&) {
+              node.kind = NodeKind::kConcat;
+              // Each operand's rows (a taxel's channels, or one feature vector) end to end, row by row.
+              const ir::ValueShape& shape = analysis->shapes[index];
+              node.concat_rows = static_cast<uint32_t>(shape.elements() / shape.dims.back());
+              return true;
+            },
+            // Spiking-model layers (and an empty kind) have no static training layer.
+            [](const std::monostate&) { return false; },
+            [](const ir::TemporalMaxPool&) { return false; },
+            [](const ir::TagConv&) { return false; },
+            [](const ir::BatchNorm&) { return false; },
+            [](const ir::Lif&) { return false; },
+            [](const ir::SpikeRate&) { return false; },
+            [](const ir::Voting&) { return false; },
+        },
+        layer.kind);
+    if (!trainable) return Refuse(layer, "it has no backward pass for static models").WithContext(where);
     if (node.layer) node.layer->set_pool(net->pool_.get());
     any_parameters = any_parameters || has_parameters;
     node.value = inputs + net->nodes_.size();
