@@ -1,5 +1,7 @@
 #include "compiler/lower_to_plan.h"
 
+#include "support/overloaded.h"
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -56,7 +58,8 @@ plan::GraphConvOp LowerConv(const ir::TagConv& conv, uint32_t nodes, bool binary
   switch (conv.order) {
     case ir::ConvOrder::kHopsOnOutputs: op.strategy = plan::ConvStrategy::kHopsOnOutputs; break;
     case ir::ConvOrder::kEventColumns: op.strategy = plan::ConvStrategy::kEventColumns; break;
-    default: op.strategy = plan::ConvStrategy::kHopsOnInputs; break;
+    case ir::ConvOrder::kHopsOnInputs: op.strategy = plan::ConvStrategy::kHopsOnInputs; break;
+    case ir::ConvOrder::kUnchosen: op.strategy = plan::ConvStrategy::kHopsOnInputs; break;  // no cost model ran
   }
   if (op.strategy == plan::ConvStrategy::kEventColumns) {
     op.event_columns = BuildEventColumns(conv, nodes);
@@ -220,68 +223,74 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
     step.out_width = static_cast<uint32_t>(out_shape.elements());
     step.binary_input = in_shape.binary;
     step.time_steps_out = out_shape.time_steps;
-    if (std::holds_alternative<ir::Flatten>(layer.kind)) {
+    using Lowered = Expected<std::optional<plan::Op>>;  // nullopt: the layer moves no data
+    const auto emit = [](plan::Op op) -> Lowered { return std::optional<plan::Op>(std::move(op)); };
+    Lowered lowered = std::visit(
+        Overloaded{
+            [&](const ir::Flatten&) -> Lowered { return std::optional<plan::Op>(); },  // nothing to compute
+            [&](const ir::TemporalMaxPool& pool) -> Lowered {
+              return emit(plan::TemporalMaxPoolOp{pool.window, pool.stride});
+            },
+            [&](const ir::TagConv& conv) -> Lowered {
+              if (!conv.propagation) return Status::Error("layer '" + layer.name + "': graph not normalized before lowering");
+              // Event columns add one column per nonzero input, whatever its value: 0/1 inputs only.
+              const double n = model.sensor.num_taxels;
+              const double column_bytes =
+                  std::max(static_cast<double>(conv.in_channels) * conv.out_channels * n * n * sizeof(float),
+                           PowersBytes(conv, model.sensor.num_taxels));
+              if (conv.order == ir::ConvOrder::kEventColumns && (column_bytes > kMaxDenseTableBytes || !HasAllPowers(conv))) {
+                return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs a " +
+                                     std::to_string(static_cast<uint64_t>(column_bytes) >> 20) + " MiB table, over the " +
+                                     std::to_string(static_cast<uint64_t>(kMaxDenseTableBytes) >> 20) +
+                                     " MiB limit; use hops-on-inputs or hops-on-outputs");
+              }
+              if (conv.order == ir::ConvOrder::kEventColumns && !step.binary_input) {
+                return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs binary (0/1) "
+                                     "input, found real values; use hops-on-inputs or hops-on-outputs");
+              }
+              return emit(LowerConv(conv, model.sensor.num_taxels, step.binary_input));
+            },
+            [&](const ir::BatchNorm& bn) -> Lowered { return emit(LowerBatchNorm(bn)); },
+            [&](const ir::Lif& lif) -> Lowered {
+              return emit(plan::LifOp{lif.decay, lif.threshold,
+                                 lif.reset == ir::LifReset::kSubtract ? plan::LifReset::kSubtract : plan::LifReset::kToZero});
+            },
+            [&](const ir::Linear& linear) -> Lowered {
+              if (!model.is_static()) return emit(LowerLinear(linear));
+              return emit(plan::FullyConnectedOp{linear.in_features, linear.out_features, linear.weight.values,
+                                            BiasOrZeros(linear.bias, linear.out_features), LowerEpilogue(linear.epilogue)});
+            },
+            [&](const ir::SpikeRate&) -> Lowered { return emit(plan::SpikeRateOp{}); },
+            [&](const ir::Voting& voting) -> Lowered { return emit(plan::VotingOp{voting.num_classes, voting.group_size}); },
+            [&](const ir::HypergraphConv& hconv) -> Lowered {
+              if (!hconv.op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
+              return emit(LowerStaticGraphConv(*hconv.op, hconv.in_channels, hconv.out_channels, hconv.weight, hconv.bias,
+                                          hconv.epilogue));
+            },
+            [&](const ir::GcnConv& gconv) -> Lowered {
+              if (!gconv.op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
+              return emit(LowerStaticGraphConv(*gconv.op, gconv.in_channels, gconv.out_channels, gconv.weight, gconv.bias,
+                                          gconv.epilogue));
+            },
+            [&](const ir::Relu&) -> Lowered { return emit(plan::ActivationOp{plan::Activation::kRelu}); },
+            [&](const ir::Sigmoid&) -> Lowered { return emit(plan::ActivationOp{plan::Activation::kSigmoid}); },
+            [&](const ir::FeatureMaxPool& fpool) -> Lowered {
+              return emit(plan::FeatureMaxPoolOp{in_shape.dims.back(), fpool.ratio});
+            },
+            [&](const ir::Concat&) -> Lowered {
+              return emit(plan::ConcatOp{static_cast<uint32_t>(in_shape.elements() / in_shape.dims.back())});
+            },
+            [&](const std::monostate&) -> Lowered { return Status::Error("layer '" + layer.name + "' cannot be lowered"); },
+        },
+        layer.kind);
+    if (!lowered.ok()) return lowered.status();
+    if (!lowered->has_value()) {
       // [taxels, channels] is stored node-major already: flattening moves no data.
       value_of[layer.name] = step.operands[0];
       if (step.operands[0] >= plan.inputs.size()) plan.steps[step.operands[0] - plan.inputs.size()].name += "+" + layer.name;
       continue;
     }
-    if (const auto* pool = std::get_if<ir::TemporalMaxPool>(&layer.kind)) {
-      step.op = plan::TemporalMaxPoolOp{pool->window, pool->stride};
-    } else if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) {
-      if (!conv->propagation) return Status::Error("layer '" + layer.name + "': graph not normalized before lowering");
-      // Event columns add one column per nonzero input, whatever its value: 0/1 inputs only.
-      const double n = model.sensor.num_taxels;
-      const double column_bytes = std::max(static_cast<double>(conv->in_channels) * conv->out_channels * n * n * sizeof(float),
-                                           PowersBytes(*conv, model.sensor.num_taxels));
-      if (conv->order == ir::ConvOrder::kEventColumns && (column_bytes > kMaxDenseTableBytes || !HasAllPowers(*conv))) {
-        return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs a " +
-                             std::to_string(static_cast<uint64_t>(column_bytes) >> 20) + " MiB table, over the " +
-                             std::to_string(static_cast<uint64_t>(kMaxDenseTableBytes) >> 20) +
-                             " MiB limit; use hops-on-inputs or hops-on-outputs");
-      }
-      if (conv->order == ir::ConvOrder::kEventColumns && !step.binary_input) {
-        return Status::Error("layer '" + layer.name + "': evaluation order event-columns needs binary (0/1) "
-                             "input, found real values; use hops-on-inputs or hops-on-outputs");
-      }
-      step.op = LowerConv(*conv, model.sensor.num_taxels, step.binary_input);
-    } else if (const auto* bn = std::get_if<ir::BatchNorm>(&layer.kind)) {
-      step.op = LowerBatchNorm(*bn);
-    } else if (const auto* lif = std::get_if<ir::Lif>(&layer.kind)) {
-      step.op = plan::LifOp{lif->decay, lif->threshold,
-                            lif->reset == ir::LifReset::kSubtract ? plan::LifReset::kSubtract
-                                                                  : plan::LifReset::kToZero};
-    } else if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
-      if (model.is_static()) {
-        step.op = plan::FullyConnectedOp{linear->in_features, linear->out_features, linear->weight.values,
-                                         BiasOrZeros(linear->bias, linear->out_features),
-                                         LowerEpilogue(linear->epilogue)};
-      } else {
-        step.op = LowerLinear(*linear);
-      }
-    } else if (std::holds_alternative<ir::SpikeRate>(layer.kind)) {
-      step.op = plan::SpikeRateOp{};
-    } else if (const auto* voting = std::get_if<ir::Voting>(&layer.kind)) {
-      step.op = plan::VotingOp{voting->num_classes, voting->group_size};
-    } else if (const auto* hconv = std::get_if<ir::HypergraphConv>(&layer.kind)) {
-      if (!hconv->op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
-      step.op = LowerStaticGraphConv(*hconv->op, hconv->in_channels, hconv->out_channels, hconv->weight,
-                                     hconv->bias, hconv->epilogue);
-    } else if (const auto* gconv = std::get_if<ir::GcnConv>(&layer.kind)) {
-      if (!gconv->op) return Status::Error("layer '" + layer.name + "': operator not built before lowering");
-      step.op = LowerStaticGraphConv(*gconv->op, gconv->in_channels, gconv->out_channels, gconv->weight,
-                                     gconv->bias, gconv->epilogue);
-    } else if (std::holds_alternative<ir::Relu>(layer.kind)) {
-      step.op = plan::ActivationOp{plan::Activation::kRelu};
-    } else if (std::holds_alternative<ir::Sigmoid>(layer.kind)) {
-      step.op = plan::ActivationOp{plan::Activation::kSigmoid};
-    } else if (const auto* fpool = std::get_if<ir::FeatureMaxPool>(&layer.kind)) {
-      step.op = plan::FeatureMaxPoolOp{in_shape.dims.back(), fpool->ratio};
-    } else if (std::holds_alternative<ir::Concat>(layer.kind)) {
-      step.op = plan::ConcatOp{static_cast<uint32_t>(in_shape.elements() / in_shape.dims.back())};
-    } else {
-      return Status::Error("layer '" + layer.name + "' cannot be lowered");
-    }
+    step.op = std::move(**lowered);
     value_of[layer.name] = plan.num_values();
     plan.steps.push_back(std::move(step));
   }
