@@ -15,7 +15,6 @@
 namespace taxel::plan {
 namespace {
 
-constexpr char kMagic[8] = {'T', 'A', 'X', 'E', 'L', 'P', 'L', 'N'};
 // Op tags in the file; never renumber, only append.
 enum class Tag : uint32_t {
   kTemporalMaxPool = 1, kGraphConv = 2, kChannelAffine = 3, kLif = 4, kLinear = 5,
@@ -422,7 +421,7 @@ const char* PropagationFormName(PropagationForm form) {
 
 std::string SerializePlan(const Plan& plan) {
   Writer w;
-  std::string out(kMagic, sizeof kMagic);
+  std::string out(kPlanMagic);
   w.U32(plan.version);
   w.Str(plan.model_name);
   w.Str(plan.producer);
@@ -457,12 +456,12 @@ std::string SerializePlan(const Plan& plan) {
 namespace {
 
 Expected<Plan> ReadPlan(ByteSource& source, const std::string& name) {
-  char magic[sizeof kMagic] = {};
-  if (source.size() < sizeof kMagic || !source.Read(0, magic, sizeof magic) ||
-      std::memcmp(magic, kMagic, sizeof kMagic) != 0) {
+  char magic[kPlanMagic.size()] = {};
+  if (source.size() < kPlanMagic.size() || !source.Read(0, magic, sizeof magic) ||
+      std::string_view(magic, sizeof magic) != kPlanMagic) {
     return Status::Error(name + ": not a taxel plan (expected the magic bytes TAXELPLN)");
   }
-  Reader r(source, name, sizeof kMagic);
+  Reader r(source, name, kPlanMagic.size());
   Plan plan;
   if (!r.U32(plan.version, "version")) return Status::Error(r.error());
   if (plan.version != kPlanVersion) {

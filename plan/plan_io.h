@@ -3,11 +3,15 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "plan/plan.h"
 #include "support/status.h"
 
 namespace taxel::plan {
+
+// The 8 bytes every plan file starts with.
+inline constexpr std::string_view kPlanMagic = "TAXELPLN";
 
 std::string SerializePlan(const Plan& plan);
 Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name_for_errors);

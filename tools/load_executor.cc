@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "compiler/pipeline.h"
+#include "plan/plan_io.h"
 #include "support/tensor_io.h"
 
 namespace taxel::tools {
@@ -13,8 +14,8 @@ bool IsPlanFile(const std::string& path) {
   // A FIFO or device is not opened here (it could block); loading it reports what it is.
   if (!CheckRegularFile(path).ok()) return false;
   std::ifstream in(path, std::ios::binary);
-  char magic[8] = {};
-  return in.read(magic, sizeof magic) && std::string(magic, sizeof magic) == "TAXELPLN";
+  char magic[plan::kPlanMagic.size()] = {};
+  return in.read(magic, sizeof magic) && std::string_view(magic, sizeof magic) == plan::kPlanMagic;
 }
 
 Expected<executor::Executor> LoadExecutor(const std::string& path, const std::string& weights_override) {
