@@ -2,7 +2,6 @@
 #include <string>
 
 #include "executor/executor.h"
-
 #include "executor/kernels.h"
 #include "support/overloaded.h"
 

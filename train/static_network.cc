@@ -71,20 +71,30 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
         Overloaded{
             [&](const ir::HypergraphConv&) {
               node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
-              return has_parameters = true;
+              has_parameters = true;
+              return true;
             },
             [&](const ir::GcnConv&) {
               node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
-              return has_parameters = true;
+              has_parameters = true;
+              return true;
             },
             [&](const ir::Linear& linear) {
               node.layer = MakeDenseLinear(layer.name, linear, operand_gradient);
-              return has_parameters = true;
+              has_parameters = true;
+              return true;
             },
-            [&](const ir::Relu&) { return static_cast<bool>(node.layer = MakeRelu(layer.name)); },
-            [&](const ir::Sigmoid&) { return static_cast<bool>(node.layer = MakeSigmoid(layer.name)); },
+            [&](const ir::Relu&) {
+              node.layer = MakeRelu(layer.name);
+              return true;
+            },
+            [&](const ir::Sigmoid&) {
+              node.layer = MakeSigmoid(layer.name);
+              return true;
+            },
             [&](const ir::FeatureMaxPool& pool) {
-              return static_cast<bool>(node.layer = MakeFeatureMaxPool(layer.name, pool.ratio));
+              node.layer = MakeFeatureMaxPool(layer.name, pool.ratio);
+              return true;
             },
             [&](const ir::Flatten&) {
               node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
@@ -95,6 +105,12 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
               // Each operand's rows (a taxel's channels, or one feature vector) end to end, row by row.
               const ir::ValueShape& shape = analysis->shapes[index];
               node.concat_rows = static_cast<uint32_t>(shape.elements() / shape.dims.back());
+              for (size_t v : node.operands) {
+                const ir::ValueShape& in = v < inputs ? analysis->input_shapes[v]
+                                                      : analysis->shapes[net->nodes_[v - inputs].ir_index];
+                node.concat_widths.push_back(static_cast<uint32_t>(in.elements()));
+              }
+              net->concat_operands_.resize(std::max(net->concat_operands_.size(), node.operands.size()));
               return true;
             },
             // Spiking-model layers (and an empty kind) have no static training layer.
@@ -140,13 +156,14 @@ void StaticNetwork::RunNode(const Node& node, Mode mode) {
     }
     case NodeKind::kConcat: {
       uint32_t width = 0;
-      for (size_t v : node.operands) width += values_[v].width;
+      for (size_t k = 0; k < node.operands.size(); ++k) {
+        concat_operands_[k] = values_[node.operands[k]].values.data();
+        width += node.concat_widths[k];
+      }
       const uint32_t batch = values_[node.operands[0]].batch;
       out.Resize(batch, 1, width);
-      std::vector<const float*> operands;
-      std::vector<uint32_t> widths;
-      for (size_t v : node.operands) operands.push_back(values_[v].values.data()), widths.push_back(values_[v].width);
-      kernels::Concat(operands.data(), widths.data(), operands.size(), node.concat_rows, batch, out.values.data());
+      kernels::Concat(concat_operands_.data(), node.concat_widths.data(), node.operands.size(), node.concat_rows, batch,
+                      out.values.data());
       break;
     }
   }

@@ -64,6 +64,7 @@ class StaticNetwork {
     std::vector<size_t> operands;  // value indices
     size_t value = 0;              // the value it writes
     uint32_t concat_rows = 1;      // kConcat: rows joined per sample (the product of the leading axes)
+    std::vector<uint32_t> concat_widths;  // kConcat: each operand's values per sample
   };
   StaticNetwork() = default;
   void RunNode(const Node& node, Mode mode);
@@ -75,6 +76,7 @@ class StaticNetwork {
   std::vector<bool> needs_gradient_;       // by value
   std::vector<uint32_t> consumers_;        // by value: how many nodes read it
   std::vector<float> scratch_;             // one operand's gradient before it is added
+  std::vector<const float*> concat_operands_;  // a concat's operand rows, refilled per forward
   std::vector<uint32_t> input_widths_;
   StaticNetworkOptions options_;
   std::unique_ptr<WorkerPool> pool_;
