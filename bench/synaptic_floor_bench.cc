@@ -91,8 +91,8 @@ std::optional<Floor> RecordFloor(const char* model_file) {
       const float* bin = bins.data() + t * width;
       stream.PushUnchecked(bin);
       auto& bin_events = sample_events.emplace_back(floor.steps.size());
-      for (uint32_t s = 0; s < stream.steps_run_last_push(); ++s) {
-        if (synaptic_index[s] < 0) continue;
+      for (uint32_t s = 0; s < plan.steps.size(); ++s) {
+        if (!stream.step_ran(s) || synaptic_index[s] < 0) continue;
         const uint32_t operand = plan.steps[s].operands[0];
         const std::vector<uint32_t> events =
             operand < plan.inputs.size()

@@ -216,12 +216,13 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
     shape_of[layer.name] = &out_shape;
     plan::Step step;
     step.name = layer.name;
+    step.binary_input = true;  // when every operand is binary
     for (const std::string& in : layer.inputs) {
       step.operands.push_back(value_of.at(in));
       step.in_width += plan.ValueWidth(value_of.at(in));
+      step.binary_input = step.binary_input && shape_of.at(in)->binary;
     }
     step.out_width = static_cast<uint32_t>(out_shape.elements());
-    step.binary_input = in_shape.binary;
     step.time_steps_out = out_shape.time_steps;
     using Lowered = Expected<std::optional<plan::Op>>;  // nullopt: the layer moves no data
     const auto emit = [](plan::Op op) -> Lowered { return std::optional<plan::Op>(std::move(op)); };

@@ -37,7 +37,8 @@ void RunSamples(const Executor& executor, const float* input, std::atomic<size_t
       // Inputs were checked for shape and values before the threads started.
       stream.PushUnchecked(bins.data() + size_t{t} * width);
       if (result.trace.empty()) continue;
-      for (uint32_t s = 0; s < stream.steps_run_last_push(); ++s) {
+      for (uint32_t s = 0; s < plan.steps.size(); ++s) {
+        if (!stream.step_ran(s)) continue;
         StepTrace& trace = result.trace[s];
         const std::vector<float>& out = stream.step_output(s);
         if (!seen[s]) {

@@ -39,9 +39,11 @@ class Stream {
   uint64_t bins_seen() const { return bins_seen_; }
   size_t state_bytes() const;  // everything the stream allocated once, for sizing a target
 
-  // Introspection for tests and tracing: how many plan steps ran on the last Push, a step's
-  // current output and (LIF steps) membrane.
+  // Introspection for tests and tracing: how many plan steps ran on the last Push (in a chain,
+  // the first that many), a step's current output and (LIF steps) membrane.
   uint32_t steps_run_last_push() const { return steps_run_; }
+  // Whether step `step` ran on the last Push (its operands all arrived, and it emitted).
+  bool step_ran(size_t step) const { return ran_[step] != 0; }
   const std::vector<float>& step_output(size_t step) const { return states_[step].out; }
   const std::vector<float>& step_membrane(size_t step) const { return states_[step].membrane; }
 
@@ -59,16 +61,21 @@ class Stream {
     std::vector<float> scratch;   // graph-conv workspace
     std::vector<double> rate_sums;  // spike rate: exact sums of 0/1 and real values
     uint64_t rate_steps = 0;
+    std::vector<uint32_t> operand_widths;  // concat: each operand's width
   };
   explicit Stream(std::shared_ptr<const plan::Plan> plan);
   // Runs step `index` on this bin's input `x`; for a binary input, `active` lists its nonzeros.
   // Returns false when the step emits nothing this bin (a pooling window still filling).
   bool RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count);
+  const float* ValueNow(uint32_t value) const;  // value `value` in this bin (0: the input bin)
 
   std::shared_ptr<const plan::Plan> plan_;
   std::vector<StepState> states_;
   std::vector<uint32_t> input_active_;
-  bool gather_input_ = false;  // list the input's events for the first step
+  bool gather_input_ = false;  // list the input's events for the steps reading it
+  std::vector<uint8_t> ran_;   // by step: ran on the last Push
+  std::vector<const float*> operand_ptrs_;  // concat's operands, sized once
+  const float* bin_ = nullptr;  // the bin being pushed
   size_t rate_step_ = 0;       // the spike-rate step, whose sums the scores come from
   std::vector<float> scores_;
   bool scores_fresh_ = false;

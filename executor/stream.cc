@@ -3,6 +3,7 @@
 
 #include "executor/executor.h"
 #include "executor/kernels.h"
+#include "executor/static_kernels.h"
 #include "support/overloaded.h"
 
 namespace taxel::executor {
@@ -54,12 +55,24 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
     }
   }
   scores_.assign(p.num_outputs(), 0.f);
-  // The input's event list is needed unless the first step pools its input first (and lists
-  // the pooled events itself).
-  const auto* first_conv = std::get_if<plan::GraphConvOp>(&p.steps[0].op);
-  const bool pools_first = std::holds_alternative<plan::TemporalMaxPoolOp>(p.steps[0].op) ||
-                           (first_conv && Pools(*first_conv));
-  gather_input_ = p.inputs[0].binary && !pools_first;
+  ran_.assign(p.steps.size(), 0);
+  // The input's event list is needed unless every step reading it makes its own: a pooling step
+  // lists the pooled events, a concat those of what it joined.
+  bool events_read = false;
+  size_t most_operands = 0;
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    const plan::Step& step = p.steps[i];
+    most_operands = std::max(most_operands, step.operands.size());
+    if (std::holds_alternative<plan::ConcatOp>(step.op)) {
+      for (uint32_t v : step.operands) states_[i].operand_widths.push_back(p.ValueWidth(v));
+    }
+    if (step.operands[0] != 0 || std::holds_alternative<plan::ConcatOp>(step.op)) continue;
+    const auto* conv = std::get_if<plan::GraphConvOp>(&step.op);
+    const bool pools = std::holds_alternative<plan::TemporalMaxPoolOp>(step.op) || (conv && Pools(*conv));
+    events_read = events_read || !pools;
+  }
+  operand_ptrs_.resize(most_operands);
+  gather_input_ = p.inputs[0].binary && events_read;
 }
 
 size_t Stream::state_bytes() const {
@@ -112,24 +125,36 @@ void Stream::PushUnchecked(const float* bin) {
   const uint32_t active_count = gather_input_ ? kernels::GatherActive(bin, in.width(), input_active_.data()) : 0;
   ++bins_seen_;
   scores_fresh_ = false;
-  const float* x = bin;
-  const uint32_t* active = input_active_.data();
-  uint32_t count = active_count;
   steps_run_ = 0;
+  bin_ = bin;
+  // A step runs when all its operands arrived this bin (a pooling step emits only when a window
+  // is due); the plan's order puts every operand first.
+  const plan::Plan& p = *plan_;
   for (size_t i = 0; i < states_.size(); ++i) {
-    if (!RunStep(i, x, active, count)) break;
-    ++steps_run_;
-    const StepState& s = states_[i];
-    x = s.out.data();
-    active = s.active.data();
-    count = s.active_count;
+    const std::vector<uint32_t>& operands = p.steps[i].operands;
+    bool arrived = true;
+    for (uint32_t v : operands) arrived = arrived && (v == 0 || ran_[v - 1]);
+    if (!arrived) {
+      ran_[i] = 0;
+      continue;
+    }
+    const uint32_t v = operands[0];
+    const bool ran = v == 0 ? RunStep(i, bin, input_active_.data(), active_count)
+                            : RunStep(i, states_[v - 1].out.data(), states_[v - 1].active.data(),
+                                      states_[v - 1].active_count);
+    ran_[i] = ran;
+    steps_run_ += ran;
   }
+}
+
+const float* Stream::ValueNow(uint32_t value) const {
+  return value == 0 ? bin_ : states_[value - 1].out.data();
 }
 
 bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint32_t active_count) {
   // A binary input always arrives with its event list (CheckPlan makes binary_input follow from
-  // the steps before; LIF and pooling of binary values list their outputs, and the stream lists
-  // the model input unless the first step pools it and lists the pooled events itself).
+  // the steps before; LIF, pooling and concat of binary values list their outputs, and the
+  // stream lists the model input unless every step reading it lists its own).
   const plan::Step& step = plan_->steps[index];
   StepState& s = states_[index];
   return std::visit(
@@ -200,6 +225,14 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
             ++s.rate_steps;
             return true;
           },
+          [&](const plan::ConcatOp& concat) {
+            const std::vector<uint32_t>& operands = step.operands;
+            for (size_t k = 0; k < operands.size(); ++k) operand_ptrs_[k] = ValueNow(operands[k]);
+            kernels::Concat(operand_ptrs_.data(), s.operand_widths.data(), operands.size(), concat.rows, 1,
+                            s.out.data());
+            if (step.binary_input) s.active_count = kernels::GatherActive(s.out.data(), step.out_width, s.active.data());
+            return true;
+          },
           // Voting works on the readout, in scores(): the stream stops before it.
           [](const plan::VotingOp&) { return false; },
           // CheckPlan admits no static op into a spiking plan.
@@ -207,7 +240,6 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
           [](const plan::FullyConnectedOp&) { return false; },
           [](const plan::ActivationOp&) { return false; },
           [](const plan::FeatureMaxPoolOp&) { return false; },
-          [](const plan::ConcatOp&) { return false; },
       },
       step.op);
 }
@@ -221,8 +253,8 @@ const std::vector<float>& Stream::scores() {
   for (size_t k = 0; k < rates.size(); ++k) {
     rates[k] = s.rate_steps ? static_cast<float>(s.rate_sums[k] / static_cast<double>(s.rate_steps)) : 0.f;
   }
-  if (rate_step_ + 1 < p.steps.size()) {
-    const auto& vote = std::get<plan::VotingOp>(p.steps[rate_step_ + 1].op);
+  if (const auto* vote_op = std::get_if<plan::VotingOp>(&p.steps.back().op)) {  // it reads the rates (CheckPlan)
+    const plan::VotingOp& vote = *vote_op;
     for (uint32_t c = 0; c < vote.num_classes; ++c) {
       double sum = 0.0;
       for (uint32_t g = 0; g < vote.group_size; ++g) sum += rates[c * vote.group_size + g];

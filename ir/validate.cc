@@ -7,6 +7,8 @@
 #include <string>
 #include <type_traits>
 
+#include "support/time_clocks.h"
+
 namespace taxel::ir {
 namespace {
 
@@ -289,8 +291,7 @@ ValueShape InputShape(const Input& input) {
 }
 
 // Orders the layers so that each comes after what it reads (Kahn's algorithm, ready layers in
-// file order), and checks that every layer leads to the one output. Spiking models must form a
-// single chain: the stream and the trainer run them layer after layer.
+// file order), and checks that every layer leads to the one output.
 struct LayerOrder {
   std::vector<size_t> order;
   size_t output = 0;  // layer index
@@ -395,23 +396,6 @@ Expected<LayerOrder> OrderLayers(const Model& model, const std::string& file) {
   for (const Input& input : model.inputs) {
     if (!input_uses.count(input.name)) {
       return Status::Error(file + ": input '" + input.name + "': expected a layer to read it, found none");
-    }
-  }
-  if (!model.is_static()) {
-    // The stream and the trainer run spiking models as one chain.
-    for (const auto& [name, uses] : input_uses) {
-      if (uses > 1) {
-        return Status::Error(file + ": '" + name + "' feeds " + Str(uses) +
-                             " layers; spiking models run chains of layers only, expected 1 consumer");
-      }
-    }
-    for (size_t i = 0; i < model.layers.size(); ++i) {
-      const std::vector<size_t>& next = consumers[i];
-      if (next.size() > 1) {
-        return Status::Error(file + ": '" + model.layers[i].name + "' feeds " + Str(next.size()) + " layers ('" +
-                             model.layers[next[0]].name + "', '" + model.layers[next[1]].name +
-                             "'); spiking models run chains of layers only, expected 1 consumer");
-      }
     }
   }
   return result;
@@ -639,8 +623,11 @@ struct ShapeInference {
     return out;
   }
   Expected<ValueShape> operator()(const Concat&) const {
-    // Joined along the last axis: every input has the same leading axes.
-    ValueShape out{in.dims, 0, false};
+    // Joined along the last axis: every input has the same leading axes (and, in spiking models,
+    // the same time steps: SpikingClock). Spikes joined are spikes.
+    bool binary = in.has_time();
+    for (const ValueShape& s : ins) binary = binary && s.binary;
+    ValueShape out{in.dims, in.time_steps, binary};
     uint64_t last = 0;
     for (size_t i = 0; i < ins.size(); ++i) {
       const ValueShape& s = ins[i];
@@ -655,9 +642,48 @@ struct ShapeInference {
     }
     if (last > kMaxFeatures) return where.Field("inputs", "at most " + Str(kMaxFeatures) + " joined values", Str(last));
     out.dims.back() = static_cast<uint32_t>(last);
+    if (out.elements() > kMaxStepValues || out.elements() * std::max(out.time_steps, 1u) > kMaxSampleValues) {
+      return where.Field("inputs", "at most " + Str(kMaxStepValues) + " joined values per time step and " +
+                                       Str(kMaxSampleValues) + " per sample",
+                         out.ToString());
+    }
     return out;
   }
 };
+
+// A spiking layer's clock, and the rules that keep branches joinable: only voting reads a
+// readout's rates (values without time), and a concat joins values of one clock.
+// The stream runs a step when its operands have all arrived, and the trainer joins rows of equal
+// time steps.
+Expected<uint32_t> SpikingClock(const Layer& layer, const std::vector<ValueShape>& ins,
+                                const std::map<std::string, uint32_t>& clock_of, TimeClocks& clocks,
+                                const Where& where) {
+  const bool voting = std::holds_alternative<Voting>(layer.kind);
+  for (size_t i = 0; i < ins.size(); ++i) {
+    if (!voting && !ins[i].has_time()) {
+      return where.Field(ins.size() > 1 ? "inputs[" + Str(i) + "]" : "input",
+                         "values over time (a spiking value; only voting reads a readout's rates)",
+                         "'" + layer.inputs[i] + "', " + ins[i].ToString() + " without time");
+    }
+  }
+  const uint32_t clock = clock_of.at(layer.inputs[0]);
+  for (size_t i = 1; i < ins.size(); ++i) {
+    const uint32_t other = clock_of.at(layer.inputs[i]);
+    if (other != clock) {
+      return where.Field("inputs[" + Str(i) + "]",
+                         "values arriving in the time bins of inputs[0] '" + layer.inputs[0] + "' (" +
+                             clocks.Describe(clock) + ")",
+                         "'" + layer.inputs[i] + "', with " + clocks.Describe(other));
+    }
+  }
+  if (const auto* pool = std::get_if<TemporalMaxPool>(&layer.kind)) {
+    return clocks.Pooled(clock, pool->window, pool->stride);
+  }
+  if (const auto* conv = std::get_if<TagConv>(&layer.kind); conv && conv->fused_input_pool) {
+    return clocks.Pooled(clock, conv->fused_input_pool->window, conv->fused_input_pool->stride);
+  }
+  return clock;
+}
 
 }  // namespace
 
@@ -680,6 +706,9 @@ Expected<ModelAnalysis> ValidateModel(const Model& model) {
   analysis.shapes.resize(model.layers.size());
   std::map<std::string, const ValueShape*> shape_of;
   for (size_t i = 0; i < model.inputs.size(); ++i) shape_of[model.inputs[i].name] = &analysis.input_shapes[i];
+  TimeClocks clocks;
+  std::map<std::string, uint32_t> clock_of;  // spiking models: by input and layer name
+  for (const Input& input : model.inputs) clock_of[input.name] = TimeClocks::kEveryBin;
   for (size_t index : analysis.order) {
     const Layer& layer = model.layers[index];
     const Where where(file + ": layer '" + layer.name + "' (" + LayerKindName(layer.kind) + ")");
@@ -707,6 +736,9 @@ Expected<ModelAnalysis> ValidateModel(const Model& model) {
     if (!shape.ok()) return shape.status();
     analysis.shapes[index] = std::move(shape).value();
     shape_of[layer.name] = &analysis.shapes[index];
+    if (!model.is_static()) {
+      TAXEL_ASSIGN_OR_RETURN(clock_of[layer.name], SpikingClock(layer, ins, clock_of, clocks, where));
+    }
   }
   const Layer& last = model.layers[analysis.output];
   const ValueShape& out = analysis.shapes[analysis.output];

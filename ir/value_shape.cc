@@ -73,7 +73,7 @@ Family FamilyOf(const LayerKind& kind) {
                         [](const Relu&) { return Family::kStatic; },
                         [](const Sigmoid&) { return Family::kStatic; },
                         [](const FeatureMaxPool&) { return Family::kStatic; },
-                        [](const Concat&) { return Family::kStatic; },
+                        [](const Concat&) { return Family::kBoth; },
                     },
                     kind);
 }

@@ -12,8 +12,9 @@
 namespace taxel::plan {
 
 // Version 1: first plan format (a chain). Version 2: several inputs, steps with operands,
-// static models with planned buffers. The executor refuses other versions, naming both.
-inline constexpr uint32_t kPlanVersion = 3;
+// static models with planned buffers. Version 3: one sparse operator record. Version 4: spiking
+// plans are DAGs too (fan-out, concat). The executor refuses other versions, naming both.
+inline constexpr uint32_t kPlanVersion = 4;
 
 // A per-taxel input [taxels, channels] per time bin (spiking) or per frame (static, time_bins
 // 0), or a feature vector [features] (taxels 0).
@@ -160,7 +161,9 @@ using Op = std::variant<TemporalMaxPoolOp, GraphConvOp, ChannelAffineOp, LifOp, 
                         SpikeRateOp, VotingOp, StaticGraphConvOp, FullyConnectedOp, ActivationOp,
                         FeatureMaxPoolOp, ConcatOp>;
 const char* OpName(const Op& op);
-bool IsStaticOp(const Op& op);
+// Which plans run an op: spiking plans (time bins), static plans (frames), or both.
+enum class OpFamily { kSpiking, kStatic, kBoth };
+OpFamily FamilyOf(const Op& op);
 
 struct Step {
   std::string name;        // the model layer(s) it came from

@@ -5,6 +5,7 @@
 
 #include "plan/plan_io.h"
 #include "support/overloaded.h"
+#include "support/time_clocks.h"
 
 namespace taxel::plan {
 namespace {
@@ -45,12 +46,12 @@ uint64_t StreamFloats(const Step& step) {
                                  [](const ChannelAffineOp&) { return uint64_t{0}; },
                                  [](const LinearOp&) { return uint64_t{0}; },
                                  [](const VotingOp&) { return uint64_t{0}; },
+                                 [](const ConcatOp&) { return uint64_t{0}; },
                                  // Not in a spiking plan (CheckPlan): no stream state.
                                  [](const StaticGraphConvOp&) { return uint64_t{0}; },
                                  [](const FullyConnectedOp&) { return uint64_t{0}; },
                                  [](const ActivationOp&) { return uint64_t{0}; },
                                  [](const FeatureMaxPoolOp&) { return uint64_t{0}; },
-                                 [](const ConcatOp&) { return uint64_t{0}; },
                              },
                              step.op);
 }
@@ -293,32 +294,69 @@ Status CheckSpikingPlan(const Plan& plan, const std::string& name) {
     return Status::Error(name + ": expected no planned buffers in a spiking plan, found " +
                          std::to_string(plan.buffer_floats.size()));
   }
-  uint64_t width = input_width, time_steps = input.time_bins;
-  bool binary = input.binary, has_time = true;
+  // What each value is, by value number: the input, then one per step.
+  struct ValueFacts {
+    uint64_t time_steps = 0;  // 0: a readout's rates or votes
+    bool binary = false;
+    uint32_t clock = TimeClocks::kEveryBin;
+    bool rates = false;  // a spike-rate step's output
+  };
+  std::vector<ValueFacts> facts(plan.num_values());
+  facts[0] = {input.time_bins, input.binary, TimeClocks::kEveryBin, false};
+  TimeClocks clocks;
   uint64_t stream_floats = 2 * input_width;
   for (size_t i = 0; i < plan.steps.size(); ++i) {
     const Step& step = plan.steps[i];
     const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
                               OpName(step.op) + ")";
-    if (IsStaticOp(step.op)) return Status::Error(where + ": expected a spiking-plan op, found a static one");
-    if (step.in_width != width) {
-      return Status::Error(where + ": expected input width " + std::to_string(width) +
-                           " (previous step's output), found " + std::to_string(step.in_width));
+    if (FamilyOf(step.op) == OpFamily::kStatic) {
+      return Status::Error(where + ": expected a spiking-plan op, found a static one");
+    }
+    const auto* concat_op = std::get_if<ConcatOp>(&step.op);
+    if (step.operands.empty() || step.operands.size() > 64 || (!concat_op && step.operands.size() != 1)) {
+      return Status::Error(where + ": expected " + (concat_op ? "1..64 operands" : "one operand") + ", found " +
+                           std::to_string(step.operands.size()));
+    }
+    if (concat_op && concat_op->rows == 0) return Status::Error(where + ": expected rows >= 1, found 0");
+    uint64_t in_width = 0;
+    bool binary = true;
+    const uint32_t first = step.operands[0];  // checked first in the loop below
+    for (uint32_t v : step.operands) {
+      if (v > i) {
+        return Status::Error(where + ": expected operands defined before it (values below " +
+                             std::to_string(i + 1) + "), found " + std::to_string(v));
+      }
+      // Joined values arrive together: one clock, hence one number of time steps.
+      if (facts[v].clock != facts[first].clock) {
+        return Status::Error(where + ": expected operands arriving in the time bins of value " + std::to_string(first) +
+                             " (" + clocks.Describe(facts[first].clock) + "), found value " + std::to_string(v) +
+                             " with " + clocks.Describe(facts[v].clock));
+      }
+      if (concat_op && (facts[v].time_steps == 0 || plan.ValueWidth(v) % concat_op->rows != 0)) {
+        return Status::Error(where + ": operand " + std::to_string(v) + " of width " +
+                             std::to_string(plan.ValueWidth(v)) + (facts[v].time_steps == 0 ? " has no time steps" :
+                             " does not split into the concat's rows"));
+      }
+      in_width += plan.ValueWidth(v);
+      binary = binary && facts[v].binary;
+    }
+    const uint64_t time_steps = facts[first].time_steps;
+    const bool has_time = time_steps > 0;
+    if (step.in_width != in_width) {
+      return Status::Error(where + ": expected input width " + std::to_string(in_width) +
+                           " (its operands' widths), found " + std::to_string(step.in_width));
     }
     if (step.out_width == 0 || step.out_width > kMaxWidth) {
       return Status::Error(where + ": expected an output width of 1.." + std::to_string(kMaxWidth) +
                            ", found " + std::to_string(step.out_width));
     }
-    const bool readout = std::holds_alternative<SpikeRateOp>(step.op) ||
-                         std::holds_alternative<VotingOp>(step.op);
-    if (i > 0 && std::holds_alternative<VotingOp>(step.op) &&
-        std::holds_alternative<VotingOp>(plan.steps[i - 1].op)) {
-      return Status::Error(where + ": voting needs rates (after spike_rate), found voting after voting");
+    const bool voting = std::holds_alternative<VotingOp>(step.op);
+    const bool readout = std::holds_alternative<SpikeRateOp>(step.op) || voting;
+    if (voting && !facts[first].rates) {
+      return Status::Error(where + ": voting needs rates (after spike_rate), found " +
+                           (has_time ? "values over time" : "voting after voting"));
     }
-    if (has_time == std::holds_alternative<VotingOp>(step.op)) {
-      return Status::Error(where + (has_time ? ": voting needs rates (after spike_rate)"
-                                             : ": only voting may follow the readout"));
-    }
+    if (!voting && !has_time) return Status::Error(where + ": only voting may follow the readout");
     // Whether a step's input is binary follows from the steps before it; the stored flag must agree.
     if (step.binary_input != binary) {
       return Status::Error(where + ": expected a " + (binary ? "binary" : "real-valued") +
@@ -332,38 +370,41 @@ Status CheckSpikingPlan(const Plan& plan, const std::string& name) {
       return Status::Error(where + ": the plan's streaming state passes " + std::to_string(kMaxStreamFloats * 4 >> 20) +
                            " MiB (the limit) at this step: " + std::to_string(stream_floats * 4 >> 20) + " MiB");
     }
-    uint64_t steps_out = readout ? 0 : time_steps;
+    ValueFacts& out = facts[i + 1];
+    out.clock = facts[first].clock;
+    out.time_steps = readout ? 0 : time_steps;
     if (const auto* pool = std::get_if<TemporalMaxPoolOp>(&step.op)) {
-      steps_out = PooledSteps(time_steps, pool->window, pool->stride);
+      out.time_steps = PooledSteps(time_steps, pool->window, pool->stride);
+      out.clock = clocks.Pooled(out.clock, pool->window, pool->stride);
     } else if (const auto* conv = std::get_if<GraphConvOp>(&step.op)) {
-      steps_out = PooledSteps(time_steps, conv->pool_window, conv->pool_stride);
+      out.time_steps = PooledSteps(time_steps, conv->pool_window, conv->pool_stride);
+      out.clock = clocks.Pooled(out.clock, conv->pool_window, conv->pool_stride);
     }
-    if (step.time_steps_out != steps_out) {
-      return Status::Error(where + ": expected " + std::to_string(steps_out) + " output time steps, found " +
+    if (step.time_steps_out != out.time_steps) {
+      return Status::Error(where + ": expected " + std::to_string(out.time_steps) + " output time steps, found " +
                            std::to_string(step.time_steps_out));
     }
-    // The stream runs spiking steps as a chain: each reads the value just before it.
-    if (step.operands != std::vector<uint32_t>{static_cast<uint32_t>(i)}) {
-      return Status::Error(where + ": expected the one operand " + std::to_string(i) +
-                           " (the value before it), found " + std::to_string(step.operands.size()) + " operands" +
-                           (step.operands.empty() ? "" : ", first " + std::to_string(step.operands[0])));
-    }
-    width = step.out_width;
-    time_steps = steps_out;
-    if (readout) has_time = false;
-    if (std::holds_alternative<LifOp>(step.op)) {
-      binary = true;
-    } else if (!std::holds_alternative<TemporalMaxPoolOp>(step.op)) {
-      binary = false;  // a max over binary values stays binary; every other op makes real values
-    }
+    out.rates = std::holds_alternative<SpikeRateOp>(step.op);
+    // LIF emits spikes, a max or a join of spikes stays spikes; every other op makes real values.
+    out.binary = std::holds_alternative<LifOp>(step.op) ||
+                 (binary && (std::holds_alternative<TemporalMaxPoolOp>(step.op) || concat_op));
   }
-  if (has_time) {
+  // The stream's scores are the spike-rate readout's rates, or the vote over them.
+  if (facts.back().time_steps != 0) {
     return Status::Error(name + ": expected the last step '" + plan.steps.back().name +
                          "' to be a readout (spike_rate or voting), found " + OpName(plan.steps.back().op));
   }
   if (plan.output != plan.num_values() - 1) {
     return Status::Error(name + ": expected the output to be the last step's value " +
                          std::to_string(plan.num_values() - 1) + ", found " + std::to_string(plan.output));
+  }
+  for (size_t i = 0; i + 1 < plan.steps.size(); ++i) {
+    const bool feeds_output = plan.steps.back().operands[0] == i + 1;
+    if (facts[i + 1].rates && !feeds_output) {
+      return Status::Error(name + ": step " + std::to_string(i) + " '" + plan.steps[i].name +
+                           "' (spike_rate): expected one readout (the output, or the voting output's operand), "
+                           "found a second one");
+    }
   }
   return Status::Ok();
 }
@@ -407,7 +448,9 @@ Status CheckStaticPlan(const Plan& plan, const std::string& name) {
     const Step& step = plan.steps[i];
     const std::string where = name + ": step " + std::to_string(i) + " '" + step.name + "' (" +
                               OpName(step.op) + ")";
-    if (!IsStaticOp(step.op)) return Status::Error(where + ": expected a static-plan op, found a spiking one");
+    if (FamilyOf(step.op) == OpFamily::kSpiking) {
+      return Status::Error(where + ": expected a static-plan op, found a spiking one");
+    }
     const auto* concat_op = std::get_if<ConcatOp>(&step.op);
     const bool concat = concat_op != nullptr;
     if (step.operands.empty() || step.operands.size() > 64 || (!concat && step.operands.size() != 1)) {

@@ -392,20 +392,20 @@ const char* OpName(const Op& op) {
   return std::visit(Namer{}, op);
 }
 
-bool IsStaticOp(const Op& op) {
+OpFamily FamilyOf(const Op& op) {
   return std::visit(Overloaded{
-                        [](const TemporalMaxPoolOp&) { return false; },
-                        [](const GraphConvOp&) { return false; },
-                        [](const ChannelAffineOp&) { return false; },
-                        [](const LifOp&) { return false; },
-                        [](const LinearOp&) { return false; },
-                        [](const SpikeRateOp&) { return false; },
-                        [](const VotingOp&) { return false; },
-                        [](const StaticGraphConvOp&) { return true; },
-                        [](const FullyConnectedOp&) { return true; },
-                        [](const ActivationOp&) { return true; },
-                        [](const FeatureMaxPoolOp&) { return true; },
-                        [](const ConcatOp&) { return true; },
+                        [](const TemporalMaxPoolOp&) { return OpFamily::kSpiking; },
+                        [](const GraphConvOp&) { return OpFamily::kSpiking; },
+                        [](const ChannelAffineOp&) { return OpFamily::kSpiking; },
+                        [](const LifOp&) { return OpFamily::kSpiking; },
+                        [](const LinearOp&) { return OpFamily::kSpiking; },
+                        [](const SpikeRateOp&) { return OpFamily::kSpiking; },
+                        [](const VotingOp&) { return OpFamily::kSpiking; },
+                        [](const StaticGraphConvOp&) { return OpFamily::kStatic; },
+                        [](const FullyConnectedOp&) { return OpFamily::kStatic; },
+                        [](const ActivationOp&) { return OpFamily::kStatic; },
+                        [](const FeatureMaxPoolOp&) { return OpFamily::kStatic; },
+                        [](const ConcatOp&) { return OpFamily::kBoth; },
                     },
                     op);
 }

@@ -13,8 +13,10 @@ shared="${TAXEL_SHARED_DIR:-$root/../shared}"
 work="$root/build/behaviour_hashes"
 rm -rf "$work" && mkdir -p "$work"
 
-data="${DATA:-$root/build/data}"  # unpacked EvTouch sets; the same folder for both builds
+# Unpacked EvTouch sets; the same folder for both builds. Made absolute: the predictions name
+# each sample's file, so a relative path would change every hash.
 [ -n "${DATA:-}" ] || "$root/scripts/unpack_data.sh"
+data="$(cd "${DATA:-$root/build/data}" && pwd)"
 hash() { sha256sum "$1" | cut -c1-16; }
 # A predictions file without its timings (and the model's path): what was computed, not how fast.
 scores_hash() {

@@ -144,6 +144,24 @@ class ModelBuilder {
     return Add(name, ir::Voting{classes, group});
   }
 
+  // Starts a branch: the next layer reads `from`, which has `channels` per taxel (before a
+  // flatten) or `features` values (after one).
+  ModelBuilder& From(const std::string& from, uint32_t channels, uint32_t features = 0) {
+    last_ = from;
+    channels_ = channels;
+    features_ = features;
+    return *this;
+  }
+  // Joins `inputs` along the last axis; `channels` and `features` are what it emits.
+  ModelBuilder& Concat(const std::string& name, std::vector<std::string> inputs, uint32_t channels,
+                       uint32_t features = 0) {
+    model_.layers.push_back(ir::Layer{name, std::move(inputs), ir::Concat{}});
+    last_ = name;
+    channels_ = channels;
+    features_ = features;
+    return *this;
+  }
+
   ir::Model Build() const {
     ir::Model m = model_;
     m.output = last_;
@@ -186,6 +204,34 @@ struct SmallNetwork {
     if (batch_norm) b.BatchNorm("bn1");
     b.Lif("spike1", reset).Flatten("flatten").Linear("fc1", 16).Lif("spike2", reset);
     b.Linear("fc2", classes).Lif("spike3", reset).SpikeRate("rate");
+    return b.Build();
+  }
+};
+
+// Two branches joined before the readout, the shape of the SGCN paper's hybrid baselines: a
+// TAGConv branch (conv -> LIF -> flatten -> fc -> LIF) and a fully connected branch on the
+// flattened events (fc -> LIF), joined, then fc -> LIF -> rate. `pool` compresses the input
+// first (both branches read the pooled events).
+struct TwoBranchNetwork {
+  uint32_t taxels = 8;
+  uint32_t channels = 2;
+  uint32_t time_bins = 16;
+  bool binary = true;
+  bool pool = false;
+  uint32_t classes = 4;
+  uint32_t seed = 5;
+
+  ir::Model Build() const {
+    ModelBuilder b(taxels, channels, time_bins, binary, seed);
+    std::string source = "events";
+    if (pool) {
+      b.Pool("compress", 3, 2);
+      source = "compress";
+    }
+    b.Conv("conv", 2, 4).Lif("conv_spike").Flatten("conv_flat").Linear("conv_fc", 12).Lif("conv_fc_spike");
+    b.From(source, channels).Flatten("event_flat").Linear("event_fc", 10).Lif("event_fc_spike");
+    b.Concat("join", {"conv_fc_spike", "event_fc_spike"}, 0, 22).Linear("fc_out", classes).Lif("out_spike");
+    b.SpikeRate("rate");
     return b.Build();
   }
 };

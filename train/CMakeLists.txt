@@ -7,6 +7,7 @@ add_library(taxel_train
   linear_layer.cc
   linear_input_gradient.cc
   time_layers.cc
+  layer_graph.cc
   network.cc
   init.cc
   adam.cc

@@ -1,5 +1,5 @@
-// A model as a trainable network: the IR's layer chain as TrainLayers, run layer-major over a
-// batch, with backpropagation through time. Built from an authored (uncompiled) IR model whose
+// A spiking model as a trainable network: the IR's layer DAG (branches, concat) as a LayerGraph of
+// TrainLayers, run layer-major over a batch, with backpropagation through time. Built from an authored (uncompiled) IR model whose
 // tensors are all present; trained values go back into a copy of that IR for export.
 #pragma once
 
@@ -9,6 +9,7 @@
 
 #include "ir/model.h"
 #include "support/status.h"
+#include "train/layer_graph.h"
 #include "train/layers.h"
 #include "train/train_options.h"
 
@@ -25,8 +26,8 @@ inline NetworkOptions WithoutFastPaths(NetworkOptions options) {
 
 class Network {
  public:
-  // Refuses, with the layer and reason, models it cannot train: branches, layers without a
-  // backward pass (voting), an output that is not a spike-rate readout, compiled-only fields.
+  // Refuses, with the layer and reason, models it cannot train: layers without a backward pass,
+  // an output that is not a spike-rate readout (or a vote over it), compiled-only fields.
   static Expected<std::unique_ptr<Network>> Build(const ir::Model& model, const NetworkOptions& options = {});
 
   // `samples`: [batch][taxels][channels][T] as EvTouch stores them. Returns [batch][outputs].
@@ -54,11 +55,8 @@ class Network {
 
  private:
   Network() = default;
-  std::vector<std::unique_ptr<TrainLayer>> layers_;
-  std::vector<size_t> ir_index_;           // by layer: index in the IR model's layers
-  std::vector<Activation> values_;         // values_[i] feeds layers_[i]; the last is the output
-  std::vector<std::vector<float>> grads_;  // same shapes as values_
-  std::vector<bool> needs_gradient_;       // by value: whether any layer below it has parameters
+  LayerGraph graph_;
+  size_t output_value_ = 0;
   NetworkOptions options_;
   std::unique_ptr<WorkerPool> pool_;
   std::vector<int64_t> sample_shape_;

@@ -1,6 +1,7 @@
 #include "train/static_network.h"
 
 #include <algorithm>
+#include <map>
 
 #include "compiler/passes.h"
 #include "executor/static_kernels.h"
@@ -37,36 +38,27 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
 
   std::unique_ptr<StaticNetwork> net(new StaticNetwork());
   net->options_ = options;
+  LayerGraph& g = net->graph_;
   if (options.threads > 1) net->pool_ = std::make_unique<WorkerPool>(options.threads);
-  const size_t inputs = model.inputs.size();
-  std::vector<size_t> value_of_layer(model.layers.size(), 0);
-  for (const ir::ValueShape& shape : analysis->input_shapes) {
-    net->input_widths_.push_back(static_cast<uint32_t>(shape.elements()));
-    net->needs_gradient_.push_back(options.input_gradients);
+  std::map<std::string, size_t> value_of;
+  for (size_t i = 0; i < model.inputs.size(); ++i) {
+    net->input_widths_.push_back(static_cast<uint32_t>(analysis->input_shapes[i].elements()));
+    value_of[model.inputs[i].name] = g.AddInput(options.input_gradients);
   }
-  auto value_named = [&](const std::string& name) -> size_t {
-    for (size_t i = 0; i < inputs; ++i) {
-      if (model.inputs[i].name == name) return i;
-    }
-    for (size_t l = 0; l < model.layers.size(); ++l) {
-      if (model.layers[l].name == name) return value_of_layer[l];
-    }
-    return 0;  // validation guarantees every name resolves
-  };
   bool any_parameters = false;
   for (size_t index : analysis->order) {
     const ir::Layer& layer = graph.layers[index];
     if (HasFusedEpilogue(layer.kind)) {
       return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
     }
-    Node node;
+    LayerGraph::Node node;
     node.ir_index = index;
     node.name = layer.name;
-    for (const std::string& name : layer.inputs) node.operands.push_back(value_named(name));
-    bool operand_gradient = false;
-    for (size_t v : node.operands) operand_gradient = operand_gradient || net->needs_gradient_[v];
+    for (const std::string& name : layer.inputs) node.operands.push_back(value_of.at(name));
+    const bool operand_gradient = g.any_needs_gradient(node.operands);
     bool has_parameters = false;
-    // One case per layer kind: a training layer, or a node kind of the network's own.
+    bool alias = false;
+    // One case per layer kind: a training layer, a node kind of the graph's own, or (flatten) none.
     const bool trainable = std::visit(
         Overloaded{
             [&](const ir::HypergraphConv&) {
@@ -97,20 +89,14 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
               return true;
             },
             [&](const ir::Flatten&) {
-              node.kind = NodeKind::kCopy;  // rows are node-major already: flatten changes nothing
+              alias = true;  // rows are node-major already: flatten changes nothing
               return true;
             },
             [&](const ir::Concat&) {
-              node.kind = NodeKind::kConcat;
+              node.kind = LayerGraph::NodeKind::kConcat;
               // Each operand's rows (a taxel's channels, or one feature vector) end to end, row by row.
               const ir::ValueShape& shape = analysis->shapes[index];
               node.concat_rows = static_cast<uint32_t>(shape.elements() / shape.dims.back());
-              for (size_t v : node.operands) {
-                const ir::ValueShape& in = v < inputs ? analysis->input_shapes[v]
-                                                      : analysis->shapes[net->nodes_[v - inputs].ir_index];
-                node.concat_widths.push_back(static_cast<uint32_t>(in.elements()));
-              }
-              net->concat_operands_.resize(std::max(net->concat_operands_.size(), node.operands.size()));
               return true;
             },
             // Spiking-model layers (and an empty kind) have no static training layer.
@@ -124,159 +110,52 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
         },
         layer.kind);
     if (!trainable) return Refuse(layer, "it has no backward pass for static models").WithContext(where);
+    if (alias) {
+      value_of[layer.name] = node.operands[0];
+      g.AddAlias(layer.name, node.operands[0]);
+      continue;
+    }
     if (node.layer) node.layer->set_pool(net->pool_.get());
     any_parameters = any_parameters || has_parameters;
-    node.value = inputs + net->nodes_.size();
-    value_of_layer[index] = node.value;
-    net->needs_gradient_.push_back(has_parameters || operand_gradient);
-    net->nodes_.push_back(std::move(node));
+    value_of[layer.name] = g.AddNode(std::move(node), has_parameters);
   }
   if (!any_parameters) return Status::Error(where + ": cannot be trained: no layer has parameters");
-  net->values_.resize(inputs + net->nodes_.size());
-  net->consumers_.assign(net->values_.size(), 0);
-  for (const Node& node : net->nodes_) {
-    for (size_t v : node.operands) ++net->consumers_[v];
-  }
-  net->grads_.resize(net->values_.size());
-  net->output_value_ = value_of_layer[analysis->output];
-  net->output_is_sigmoid_ = std::holds_alternative<ir::Sigmoid>(graph.layers[analysis->output].kind);
+  g.Finish();
+  const ir::Layer& output = graph.layers[analysis->output];
+  net->output_value_ = value_of.at(output.name);
+  net->output_is_sigmoid_ = std::holds_alternative<ir::Sigmoid>(output.kind);
   net->outputs_ = static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
   return net;
 }
 
-void StaticNetwork::RunNode(const Node& node, Mode mode) {
-  Activation& out = values_[node.value];
-  switch (node.kind) {
-    case NodeKind::kLayer: node.layer->Forward(values_[node.operands[0]], out, mode); break;
-    case NodeKind::kCopy: {
-      const Activation& in = values_[node.operands[0]];
-      out.Resize(in.batch, 1, in.width);
-      std::copy(in.values.begin(), in.values.end(), out.values.begin());
-      break;
-    }
-    case NodeKind::kConcat: {
-      uint32_t width = 0;
-      for (size_t k = 0; k < node.operands.size(); ++k) {
-        concat_operands_[k] = values_[node.operands[k]].values.data();
-        width += node.concat_widths[k];
-      }
-      const uint32_t batch = values_[node.operands[0]].batch;
-      out.Resize(batch, 1, width);
-      kernels::Concat(concat_operands_.data(), node.concat_widths.data(), node.operands.size(), node.concat_rows, batch,
-                      out.values.data());
-      break;
-    }
-  }
-}
-
 const Activation& StaticNetwork::Forward(const std::vector<const float*>& inputs, uint32_t batch, Mode mode) {
   for (size_t i = 0; i < input_widths_.size(); ++i) {
-    Activation& value = values_[i];
+    Activation& value = graph_.value(i);
     value.Resize(batch, 1, input_widths_[i]);
     std::copy_n(inputs[i], value.values.size(), value.values.begin());
   }
-  for (const Node& node : nodes_) RunNode(node, mode);
-  return values_[output_value_];
+  graph_.Forward(mode);
+  return graph_.value(output_value_);
 }
 
 const Activation* StaticNetwork::logits() const {
   if (!output_is_sigmoid_) return nullptr;
-  return &values_[nodes_.back().operands[0]];
-}
-
-void StaticNetwork::BackwardNode(const Node& node) {
-  const std::vector<float>& grad_out = grads_[node.value];
-  // A value read by one node takes its gradient as written; one read by several sums them.
-  auto receive = [&](size_t v, const float* from) {
-    std::vector<float>& g = grads_[v];
-    if (consumers_[v] == 1) {
-      std::copy_n(from, g.size(), g.begin());
-    } else {
-      for (size_t i = 0; i < g.size(); ++i) g[i] += from[i];
-    }
-  };
-  switch (node.kind) {
-    case NodeKind::kLayer: {
-      const size_t v = node.operands[0];
-      float* grad_in = nullptr;
-      if (needs_gradient_[v]) {
-        if (consumers_[v] == 1) {
-          grad_in = grads_[v].data();
-        } else {
-          scratch_.resize(values_[v].values.size());
-          grad_in = scratch_.data();
-        }
-      }
-      node.layer->Backward(values_[v], values_[node.value], grad_out.data(), grad_in, nullptr);
-      if (grad_in != nullptr && consumers_[v] != 1) receive(v, grad_in);
-      break;
-    }
-    case NodeKind::kCopy:
-      if (needs_gradient_[node.operands[0]]) receive(node.operands[0], grad_out.data());
-      break;
-    case NodeKind::kConcat: {
-      // The forward's layout backwards: row r of operand k sits at offset (within row r of the
-      // output) of the operands before it.
-      const uint32_t batch = values_[node.value].batch, width = values_[node.value].width;
-      const uint32_t rows = node.concat_rows, out_row = width / rows;
-      uint32_t offset = 0;
-      for (size_t v : node.operands) {
-        const uint32_t w = values_[v].width, len = w / rows;
-        if (needs_gradient_[v]) {
-          for (uint32_t b = 0; b < batch; ++b) {
-            for (uint32_t r = 0; r < rows; ++r) {
-              const float* from = grad_out.data() + size_t{b} * width + size_t{r} * out_row + offset;
-              float* to = grads_[v].data() + size_t{b} * w + size_t{r} * len;
-              if (consumers_[v] == 1) {
-                std::copy_n(from, len, to);
-              } else {
-                for (uint32_t i = 0; i < len; ++i) to[i] += from[i];
-              }
-            }
-          }
-        }
-        offset += len;
-      }
-      break;
-    }
-  }
+  return &graph_.value(graph_.nodes().back().operands[0]);
 }
 
 void StaticNetwork::Backward(const float* grad, bool grad_is_for_logits) {
-  for (size_t v = 0; v < values_.size(); ++v) {
-    if (!needs_gradient_[v]) continue;
-    // Sums start from zero; a single reader's gradient is written whole.
-    if (consumers_[v] > 1) {
-      grads_[v].assign(values_[v].values.size(), 0.f);
-    } else {
-      grads_[v].resize(values_[v].values.size());
-    }
-  }
-  size_t last = nodes_.size();
   if (grad_is_for_logits) {
     // The output sigmoid is the last node; its input receives the gradient directly.
-    const size_t logits_value = nodes_.back().operands[0];
-    std::copy_n(grad, grads_[logits_value].size(), grads_[logits_value].begin());
-    --last;
+    graph_.Backward(graph_.nodes().back().operands[0], grad, graph_.node_count() - 1);
   } else {
-    std::copy_n(grad, grads_[output_value_].size(), grads_[output_value_].begin());
-  }
-  for (size_t n = last; n-- > 0;) {
-    if (needs_gradient_[nodes_[n].value]) BackwardNode(nodes_[n]);
+    graph_.Backward(output_value_, grad, graph_.node_count());
   }
 }
 
-std::vector<Parameter*> StaticNetwork::parameters() {
-  std::vector<Parameter*> all;
-  for (Node& node : nodes_) {
-    if (!node.layer) continue;
-    for (Parameter* p : node.layer->parameters()) all.push_back(p);
-  }
-  return all;
-}
+std::vector<Parameter*> StaticNetwork::parameters() { return graph_.parameters(); }
 
 Status StaticNetwork::WriteBack(ir::Model& model) const {
-  for (const Node& node : nodes_) {
+  for (const LayerGraph::Node& node : graph_.nodes()) {
     if (node.ir_index >= model.layers.size() || model.layers[node.ir_index].name != node.name) {
       return Status::Error("model does not match the trained network at layer '" + node.name + "'");
     }
@@ -286,10 +165,8 @@ Status StaticNetwork::WriteBack(ir::Model& model) const {
 }
 
 const Activation* StaticNetwork::output_of(const std::string& layer_name) const {
-  for (const Node& node : nodes_) {
-    if (node.name == layer_name) return &values_[node.value];
-  }
-  return nullptr;
+  const int64_t v = graph_.value_named(layer_name);
+  return v >= 0 ? &graph_.value(static_cast<size_t>(v)) : nullptr;
 }
 
 }  // namespace taxel::train

@@ -10,6 +10,7 @@
 
 #include "ir/model.h"
 #include "support/status.h"
+#include "train/layer_graph.h"
 #include "train/layers.h"
 
 namespace taxel::train {
@@ -45,7 +46,7 @@ class StaticNetwork {
   size_t input_count() const { return input_widths_.size(); }
   uint32_t input_width(size_t i) const { return input_widths_[i]; }
   // After Backward with options.input_gradients: dL/d(input i), [batch][input_width(i)].
-  const std::vector<float>& input_gradient(size_t i) const { return grads_[i]; }
+  const std::vector<float>& input_gradient(size_t i) const { return graph_.gradient(i); }
 
   // Copies every trained tensor into `model`, which must be the model the network was built
   // from (or an architecture-identical one).
@@ -55,28 +56,8 @@ class StaticNetwork {
   const Activation* output_of(const std::string& layer_name) const;
 
  private:
-  enum class NodeKind { kLayer, kCopy, kConcat };
-  struct Node {
-    NodeKind kind = NodeKind::kLayer;
-    std::unique_ptr<TrainLayer> layer;  // kLayer
-    size_t ir_index = 0;
-    std::string name;
-    std::vector<size_t> operands;  // value indices
-    size_t value = 0;              // the value it writes
-    uint32_t concat_rows = 1;      // kConcat: rows joined per sample (the product of the leading axes)
-    std::vector<uint32_t> concat_widths;  // kConcat: each operand's values per sample
-  };
   StaticNetwork() = default;
-  void RunNode(const Node& node, Mode mode);
-  void BackwardNode(const Node& node);
-
-  std::vector<Node> nodes_;                // in execution order
-  std::vector<Activation> values_;         // model inputs first, then one per node
-  std::vector<std::vector<float>> grads_;  // same shapes as values_, where needed
-  std::vector<bool> needs_gradient_;       // by value
-  std::vector<uint32_t> consumers_;        // by value: how many nodes read it
-  std::vector<float> scratch_;             // one operand's gradient before it is added
-  std::vector<const float*> concat_operands_;  // a concat's operand rows, refilled per forward
+  LayerGraph graph_;
   std::vector<uint32_t> input_widths_;
   StaticNetworkOptions options_;
   std::unique_ptr<WorkerPool> pool_;

@@ -112,7 +112,7 @@ TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
   const Outcome p = Taxel("inspect " + plan + " --json");
   ASSERT_EQ(p.exit_code, 0) << p.output;
   const nlohmann::json j = nlohmann::json::parse(p.output);
-  EXPECT_EQ(j["version"], 3);
+  EXPECT_EQ(j["version"], 4);
   EXPECT_EQ(j["steps"][0]["in_width"], 78);
   // Parameter count of the model, against the weights file itself.
   const Outcome m = Taxel("inspect " + Model() + " --json");

@@ -367,7 +367,7 @@ TEST(StaticValidate, GraphConvOutputPerFrameIsBounded) {
 }
 
 TEST(StaticValidate, StaticLayerInSpikingModelIsRejected) {
-  for (const std::string& kind : {std::string("relu {}"), std::string("sigmoid {}"), std::string("concat {}")}) {
+  for (const std::string& kind : {std::string("relu {}"), std::string("sigmoid {}")}) {
     auto model = ir::ImportModelText(testing::TinyModelWith({{"flatten {}", kind}}), testing::kTinyPath);
     ASSERT_TRUE(model.ok()) << model.status().message();
     auto analysis = ir::ValidateModel(*model);

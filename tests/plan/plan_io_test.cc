@@ -271,7 +271,7 @@ TEST(PlanFile, StartsWithMagicAndLittleEndianVersion) {
   const std::string bytes = SerializePlan(SmallPlan());
   ASSERT_GE(bytes.size(), 12u);
   EXPECT_EQ(bytes.substr(0, 8), "TAXELPLN");
-  EXPECT_EQ(bytes.substr(8, 4), std::string("\x03\x00\x00\x00", 4));
+  EXPECT_EQ(bytes.substr(8, 4), std::string("\x04\x00\x00\x00", 4));
 }
 
 TEST(PlanFile, EmptyStringsAndVectorsRoundTrip) {
@@ -295,16 +295,20 @@ TEST(PlanFileRejects, BadMagic) {
 
 TEST(PlanFileRejects, OtherVersionNamesBoth) {
   Plan newer = SmallPlan();
-  newer.version = 4;
+  newer.version = 5;
   ExpectMessageHas(DeserializeError(SerializePlan(newer)),
-                   {"plan version 4, this executor reads version 3"});
+                   {"plan version 5, this executor reads version 4"});
   std::string zero = SerializePlan(SmallPlan());
   PutU32(zero, 8, 0);
-  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 3"});
+  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 4"});
   Plan older = SmallPlan();
   older.version = 1;  // the chain format before steps named their operands
   ExpectMessageHas(DeserializeError(SerializePlan(older)),
-                   {"plan version 1, this executor reads version 3", "compile the model again"});
+                   {"plan version 1, this executor reads version 4", "compile the model again"});
+  Plan chain_only = SmallPlan();
+  chain_only.version = 3;  // spiking plans were chains: plans written before then are compiled again
+  ExpectMessageHas(DeserializeError(SerializePlan(chain_only)),
+                   {"plan version 3, this executor reads version 4", "compile the model again"});
 }
 
 TEST(PlanFileRejects, EveryPrefixIsAnError) {
@@ -425,9 +429,9 @@ std::vector<CheckCase> CheckCases() {
       {"input_without_time_bins", [](Plan& p) { p.inputs[0].time_bins = 0; }, {"found 3 taxels x 2 channels x 0 bins"}},
       {"input_absurd_time_bins", [](Plan& p) { p.inputs[0].time_bins = 1u << 21; }, {"x 2097152 bins"}},
       {"first_width_not_input", [](Plan& p) { p.steps[0].in_width = 5; },
-       {"step 0 'pool' (temporal_max_pool): expected input width 6 (previous step's output), found 5"}},
+       {"step 0 'pool' (temporal_max_pool): expected input width 6 (its operands' widths), found 5"}},
       {"widths_not_chaining", [](Plan& p) { p.steps[2].in_width = 13; },
-       {"step 2 'bn1' (batch_norm): expected input width 12 (previous step's output), found 13"}},
+       {"step 2 'bn1' (batch_norm): expected input width 12 (its operands' widths), found 13"}},
       {"empty_output", [](Plan& p) { p.steps[3].out_width = 0; }, {"step 3 'spike1' (lif): expected an output width of 1..16777216, found 0"}},
       {"lif_changes_width", [](Plan& p) { p.steps[3].out_width = 11; },
        {"step 3 'spike1' (lif), output width: expected 12 values, found 11"}},
@@ -483,16 +487,20 @@ std::vector<CheckCase> CheckCases() {
        {"step 6 'fc' (linear), bias: expected 4 values, found 3"}},
       {"no_readout", [](Plan& p) { p.steps.resize(8); },
        {"expected the last step 'spike3' to be a readout (spike_rate or voting), found lif"}},
-      {"voting_not_after_spike_rate", [](Plan& p) { p.steps.erase(p.steps.begin() + 8); },
+      {"voting_not_after_spike_rate",
+       [](Plan& p) {
+         p.steps.erase(p.steps.begin() + 8);
+         p.steps[8].operands = {8};  // spike3's spikes
+       },
        {"step 8 'vote' (voting): voting needs rates (after spike_rate)"}},
       {"voting_after_voting",
-       [](Plan& p) { p.steps.push_back(Step{"vote2", VotingOp{2, 1}, 2, 2, false, 0}); },
+       [](Plan& p) { p.steps.push_back(Step{"vote2", VotingOp{2, 1}, 2, 2, false, 0, {10}}); },
        {"step 10 'vote2' (voting): voting needs rates (after spike_rate), found voting after voting"}},
       {"spike_rate_after_readout",
-       [](Plan& p) { p.steps.insert(p.steps.begin() + 9, Step{"rate2", SpikeRateOp{}, 4, 4, false, 0}); },
+       [](Plan& p) { p.steps.insert(p.steps.begin() + 9, Step{"rate2", SpikeRateOp{}, 4, 4, false, 0, {9}}); },
        {"step 9 'rate2' (spike_rate): only voting may follow the readout"}},
       {"lif_after_readout",
-       [](Plan& p) { p.steps.push_back(Step{"late", LifOp{0.5f, 1.f, LifReset::kToZero}, 2, 2, false, 0}); },
+       [](Plan& p) { p.steps.push_back(Step{"late", LifOp{0.5f, 1.f, LifReset::kToZero}, 2, 2, false, 0, {10}}); },
        {"step 10 'late' (lif): only voting may follow the readout"}},
       {"voting_empty_groups", [](Plan& p) { OpAt<VotingOp>(p, 9).group_size = 0; },
        {"step 9 'vote' (voting): empty voting groups"}},
@@ -715,9 +723,10 @@ TEST(CheckPlan, StaticOpInSpikingPlanIsRejected) {
   Plan plan = SmallPlan();
   plan.steps[3].op = ActivationOp{Activation::kRelu};
   ExpectMessageHas(CheckPlan(plan, kName).message(), {"step 3 'spike1' (relu): expected a spiking-plan op, found a static one"});
-  Plan chain = SmallPlan();
-  chain.steps[4].operands = {2};
-  ExpectMessageHas(CheckPlan(chain, kName).message(), {"step 4 'conv2' (pool+graph_conv): expected the one operand 4"});
+  Plan later = SmallPlan();
+  later.steps[4].operands = {6};
+  ExpectMessageHas(CheckPlan(later, kName).message(),
+                   {"step 4 'conv2' (pool+graph_conv): expected operands defined before it (values below 5), found 6"});
 }
 
 }  // namespace

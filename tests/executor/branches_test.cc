@@ -1,0 +1,266 @@
+// Spiking models with branches: a value read by several layers and values joined by concat.
+// The expectation is independent of the join: each branch compiled alone as a chain model, its
+// rates side by side. Then the rules that keep branches runnable, in validation and in the plan
+// checker.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+
+#include "plan/plan_io.h"
+#include "tests/test_models.h"
+
+namespace taxel {
+namespace {
+
+bool Contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+// `model` with only the named layers (in order), read from `inputs`, ending in a spike-rate
+// readout of the last one: one branch of a branched model, as a chain.
+ir::Model Branch(const ir::Model& model, const std::vector<std::string>& names, bool flatten = false) {
+  ir::Model chain = model;
+  chain.layers.clear();
+  for (const std::string& name : names) {
+    for (const ir::Layer& layer : model.layers) {
+      if (layer.name == name) chain.layers.push_back(layer);
+    }
+  }
+  if (flatten) chain.layers.push_back(ir::Layer{"branch_flat", {names.back()}, ir::Flatten{}});
+  chain.layers.push_back(ir::Layer{"branch_rate", {flatten ? "branch_flat" : names.back()}, ir::SpikeRate{}});
+  chain.output = "branch_rate";
+  chain.num_classes = 0;
+  return chain;
+}
+
+// Scores of every sample by streaming, bin by bin.
+std::vector<std::vector<float>> StreamScores(const executor::Executor& exec, const std::vector<float>& input,
+                                             size_t samples) {
+  const plan::InputSpec& in = exec.plan().inputs[0];
+  std::vector<std::vector<float>> scores;
+  executor::Stream stream = exec.NewStream();
+  std::vector<float> bins(size_t{in.width()} * in.time_bins);
+  for (size_t b = 0; b < samples; ++b) {
+    executor::ToTimeMajor(input.data() + b * bins.size(), in.width(), in.time_bins, bins.data());
+    stream.Reset();
+    for (uint32_t t = 0; t < in.time_bins; ++t) stream.PushUnchecked(bins.data() + size_t{t} * in.width());
+    scores.push_back(stream.scores());
+  }
+  return scores;
+}
+
+// A: TAGConv -> LIF -> flatten; B: flatten -> linear -> LIF; joined, then a spike-rate readout.
+// `pools`: "shared" (one pool both read), "each" (each branch its own 3/2 pool, the conv's fused
+// into it by the compiler) or "none".
+ir::Model JoinedRates(const std::string& pools) {
+  testing::ModelBuilder b(6, 2, 15, true, 3);
+  std::string a_in = "events", b_in = "events";
+  if (pools == "shared") {
+    b.Pool("compress", 3, 2);
+    a_in = b_in = "compress";
+  }
+  if (pools == "each") {
+    b.Pool("a_pool", 3, 2).From("events", 2).Pool("b_pool", 3, 2);
+    a_in = "a_pool", b_in = "b_pool";
+  }
+  b.From(a_in, 2).Conv("a_conv", 2, 3).Lif("a_spike").Flatten("a_flat");
+  b.From(b_in, 2).Flatten("b_flat").Linear("b_fc", 5).Lif("b_spike");
+  b.Concat("join", {"a_flat", "b_spike"}, 0, 23).SpikeRate("rate");
+  ir::Model model = b.Build();
+  model.num_classes = 0;
+  return model;
+}
+
+std::vector<std::string> BranchA(const std::string& pools) {
+  std::vector<std::string> names = {"a_conv", "a_spike", "a_flat"};
+  if (pools == "shared") names.insert(names.begin(), "compress");
+  if (pools == "each") names.insert(names.begin(), "a_pool");
+  return names;
+}
+std::vector<std::string> BranchB(const std::string& pools) {
+  std::vector<std::string> names = {"b_flat", "b_fc", "b_spike"};
+  if (pools == "shared") names.insert(names.begin(), "compress");
+  if (pools == "each") names.insert(names.begin(), "b_pool");
+  return names;
+}
+
+class JoinedBranches : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(JoinedBranches, RatesAreEachBranchRunAloneSideBySide) {
+  const std::string pools = GetParam();
+  const ir::Model joined = JoinedRates(pools);
+  const ir::Model a = Branch(joined, BranchA(pools)), b = Branch(joined, BranchB(pools));
+  const executor::Executor exec = testing::MakeExecutor(joined);
+  const executor::Executor exec_a = testing::MakeExecutor(a), exec_b = testing::MakeExecutor(b);
+  if (pools == "each") {
+    // The conv branch's pool is fused into the conv, the other stays a step: one clock still.
+    bool fused = false;
+    for (const plan::Step& step : exec.plan().steps) {
+      const auto* conv = std::get_if<plan::GraphConvOp>(&step.op);
+      fused = fused || (conv && conv->pool_window == 3 && conv->pool_stride == 2);
+    }
+    EXPECT_TRUE(fused) << "expected the conv branch's pool fused into its conv";
+  }
+  std::mt19937 rng(17);
+  const size_t samples = 5;
+  const std::vector<float> input = testing::RandomBinary(samples * 6 * 2 * 15, rng, 0.35);
+  const auto joined_scores = StreamScores(exec, input, samples);
+  const auto a_scores = StreamScores(exec_a, input, samples), b_scores = StreamScores(exec_b, input, samples);
+  double spikes = 0;
+  for (size_t s = 0; s < samples; ++s) {
+    std::vector<float> expected = a_scores[s];
+    expected.insert(expected.end(), b_scores[s].begin(), b_scores[s].end());
+    ASSERT_EQ(joined_scores[s].size(), 23u);
+    EXPECT_EQ(joined_scores[s], expected) << "sample " << s;
+    for (float r : expected) spikes += r;
+  }
+  EXPECT_GT(spikes, 0.0) << "no branch spiked: the comparison says nothing";
+
+  // The batch path and its threads give the stream's scores.
+  const std::vector<int64_t> shape = {static_cast<int64_t>(samples), 6, 2, 15};
+  for (int threads : {1, 2}) {
+    executor::BatchOptions options;
+    options.threads = threads;
+    const executor::BatchResult result = testing::Must(exec.RunBatch(input.data(), shape, options));
+    for (size_t s = 0; s < samples; ++s) {
+      const std::vector<float> row(result.scores.begin() + static_cast<long>(s * 23),
+                                   result.scores.begin() + static_cast<long>((s + 1) * 23));
+      EXPECT_EQ(row, joined_scores[s]) << "sample " << s << ", " << threads << " threads";
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Pools, JoinedBranches, ::testing::Values("none", "shared", "each"));
+
+// A join of per-taxel values interleaves them taxel by taxel (the layout the next layer reads):
+// [taxels, 3] and [taxels, 2] spikes make [taxels, 5], taxel t's row its 3 then its 2.
+TEST(JoinedBranches, PerTaxelJoinInterleavesRowsOfEachTaxel) {
+  testing::ModelBuilder builder(5, 2, 9, true, 8);
+  builder.Conv("a_conv", 1, 3).Lif("a_spike").From("events", 2).Conv("b_conv", 2, 2).Lif("b_spike");
+  builder.Concat("join", {"a_spike", "b_spike"}, 5).Flatten("flat").SpikeRate("rate");
+  ir::Model joined = builder.Build();
+  joined.num_classes = 0;
+  const executor::Executor exec = testing::MakeExecutor(joined);
+  const executor::Executor a = testing::MakeExecutor(Branch(joined, {"a_conv", "a_spike"}, true));
+  const executor::Executor b = testing::MakeExecutor(Branch(joined, {"b_conv", "b_spike"}, true));
+  std::mt19937 rng(4);
+  const std::vector<float> input = testing::RandomBinary(3 * 5 * 2 * 9, rng, 0.4);
+  const auto joined_scores = StreamScores(exec, input, 3);
+  const auto a_scores = StreamScores(a, input, 3), b_scores = StreamScores(b, input, 3);
+  for (size_t s = 0; s < 3; ++s) {
+    std::vector<float> expected;
+    for (uint32_t t = 0; t < 5; ++t) {
+      expected.insert(expected.end(), a_scores[s].begin() + t * 3, a_scores[s].begin() + t * 3 + 3);
+      expected.insert(expected.end(), b_scores[s].begin() + t * 2, b_scores[s].begin() + t * 2 + 2);
+    }
+    EXPECT_EQ(joined_scores[s], expected) << "sample " << s;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// What branches may not do.
+
+std::string ValidationError(const ir::Model& model) {
+  auto analysis = ir::ValidateModel(model);
+  return analysis.ok() ? std::string("(valid)") : analysis.status().message();
+}
+
+TEST(BranchRules, JoinedBranchesMustArriveInTheSameTimeBins) {
+  // Different windows: different numbers of time steps.
+  testing::ModelBuilder steps(4, 2, 12, true);
+  steps.Pool("slow", 4, 4).Flatten("slow_flat").From("events", 2).Pool("fast", 2, 2).Flatten("fast_flat");
+  steps.Concat("join", {"slow_flat", "fast_flat"}, 0, 16).Lif("spike").SpikeRate("rate");
+  ir::Model model = steps.Build();
+  model.num_classes = 0;
+  EXPECT_TRUE(Contains(ValidationError(model),
+                       "layer 'join' (concat), field 'inputs[1]': expected values arriving in the time bins of "
+                       "inputs[0] 'slow_flat' (temporal max-pool 4/4 (window/stride) before it), found 'fast_flat', "
+                       "with temporal max-pool 2/2 (window/stride) before it"))
+      << ValidationError(model);
+
+  // The same number of steps (T = 8: 5/1 and 2/2 both give 4) but not the same bins.
+  testing::ModelBuilder bins(4, 2, 8, true);
+  bins.Pool("wide", 5, 1).From("events", 2).Pool("halves", 2, 2);
+  bins.Concat("join", {"wide", "halves"}, 4).Flatten("flat").Linear("fc", 2).Lif("spike").SpikeRate("rate");
+  EXPECT_TRUE(Contains(ValidationError(bins.Build()), "field 'inputs[1]': expected values arriving in the time bins"))
+      << ValidationError(bins.Build());
+
+  // Unpooled against pooled.
+  testing::ModelBuilder mixed(4, 2, 8, true);
+  mixed.Pool("pooled", 2, 2).From("events", 2).Concat("join", {"events", "pooled"}, 4);
+  mixed.Flatten("flat").Linear("fc", 2).Lif("spike").SpikeRate("rate");
+  EXPECT_TRUE(Contains(ValidationError(mixed.Build()),
+                       "expected values arriving in the time bins of inputs[0] 'events' (every time bin (no temporal "
+                       "pooling before it)), found 'pooled', with temporal max-pool 2/2"))
+      << ValidationError(mixed.Build());
+}
+
+TEST(BranchRules, ASpikingValueIsNotJoinedWithARate) {
+  testing::ModelBuilder b(4, 2, 8, true);
+  b.Flatten("flat").Linear("fc", 3).Lif("spike").SpikeRate("rate_a");
+  b.Concat("join", {"spike", "rate_a"}, 0, 6).SpikeRate("rate");
+  ir::Model model = b.Build();
+  model.num_classes = 0;
+  EXPECT_TRUE(Contains(ValidationError(model),
+                       "layer 'join' (concat), field 'inputs[1]': expected values over time (a spiking value; only "
+                       "voting reads a readout's rates), found 'rate_a', [3] without time"))
+      << ValidationError(model);
+}
+
+TEST(BranchRules, TheReadoutFeedsOnlyTheOutput) {
+  // The rates read by voting and by a second readout branch: two outputs.
+  testing::ModelBuilder b(4, 2, 8, true);
+  b.Flatten("flat").Linear("fc", 4).Lif("spike").SpikeRate("rate").Voting("vote", 2, 2);
+  ir::Model model = b.Build();
+  model.layers.push_back(ir::Layer{"vote_again", {"rate"}, ir::Voting{2, 2}});
+  model.output = "vote";
+  EXPECT_TRUE(Contains(ValidationError(model), "layer 'vote_again': expected every layer to lead to the output 'vote', "
+                                               "found a second output"))
+      << ValidationError(model);
+}
+
+// Hand-built plans: a join of two pools on one input, checked as the executor would load them.
+plan::Plan TwoPoolPlan(plan::TemporalMaxPoolOp first, plan::TemporalMaxPoolOp second, uint32_t steps_first,
+                       uint32_t steps_second) {
+  plan::Plan p;
+  p.model_name = "two pools";
+  p.inputs = {plan::InputSpec{"events", 2, 1, 8, true, 0, {}}};
+  p.steps.push_back({"p1", first, 2, 2, true, steps_first, {0}, 0});
+  p.steps.push_back({"p2", second, 2, 2, true, steps_second, {0}, 0});
+  p.steps.push_back({"join", plan::ConcatOp{1}, 4, 4, true, steps_first, {1, 2}, 0});
+  p.steps.push_back({"rate", plan::SpikeRateOp{}, 4, 4, true, 0, {3}, 0});
+  p.output = 4;
+  return p;
+}
+
+TEST(BranchRules, ThePlanCheckerRefusesJoinsOfTwoClocks) {
+  const plan::Plan same = TwoPoolPlan({2, 2}, {2, 2}, 4, 4);
+  const Status ok = plan::CheckPlan(same, "two.plan");
+  EXPECT_TRUE(ok.ok()) << ok.message();
+  const Status refused = plan::CheckPlan(TwoPoolPlan({2, 2}, {5, 1}, 4, 4), "two.plan");
+  EXPECT_TRUE(Contains(refused.message(),
+                       "two.plan: step 2 'join' (concat): expected operands arriving in the time bins of value 1 "
+                       "(temporal max-pool 2/2 (window/stride) before it), found value 2 with temporal max-pool 5/1"))
+      << refused.message();
+
+  plan::Plan rate_joined = same;  // a join reading the rates
+  rate_joined.steps.insert(rate_joined.steps.begin() + 2, {"early_rate", plan::SpikeRateOp{}, 2, 2, true, 0, {1}, 0});
+  rate_joined.steps[3].operands = {3, 2};
+  rate_joined.steps[4].operands = {4};
+  rate_joined.output = 5;
+  const Status joined = plan::CheckPlan(rate_joined, "two.plan");
+  EXPECT_TRUE(Contains(joined.message(), "step 3 'join' (concat): operand 3 of width 2 has no time steps"))
+      << joined.message();
+
+  plan::Plan second_readout = same;  // a readout that is not the output
+  second_readout.steps.insert(second_readout.steps.begin() + 2, {"early_rate", plan::SpikeRateOp{}, 2, 2, true, 0, {1}, 0});
+  second_readout.steps[3].operands = {1, 2};
+  second_readout.steps[4].operands = {4};
+  second_readout.output = 5;
+  const Status readouts = plan::CheckPlan(second_readout, "two.plan");
+  EXPECT_TRUE(Contains(readouts.message(), "step 2 'early_rate' (spike_rate): expected one readout (the output, or the "
+                                           "voting output's operand), found a second one"))
+      << readouts.message();
+}
+
+}  // namespace
+}  // namespace taxel

@@ -1,0 +1,138 @@
+// Training spiking models with branches: the backward pass against finite differences where a
+// value is read by two branches (its gradient is the sum of theirs) and where branches join; the
+// fast paths and threads give the same bits as the plain single-threaded computation; the
+// trained network runs in the executor as it runs in training.
+#include <cmath>
+#include <cstring>
+
+#include "tests/train/train_test_util.h"
+
+namespace taxel {
+namespace {
+
+// TAGConv -> LIF, read by two fully connected branches (so the conv's spikes get two
+// gradients), joined, then fc -> LIF -> rate.
+ir::Model SharedTrunk() {
+  testing::ModelBuilder b(6, 2, 10, true, 25);
+  b.Conv("conv", 2, 3).Lif("conv_spike").Flatten("flat");
+  b.From("flat", 3, 18).Linear("left_fc", 5).Lif("left_spike");
+  b.From("flat", 3, 18).Linear("right_fc", 4).Lif("right_spike");
+  b.Concat("join", {"left_spike", "right_spike"}, 0, 9).Linear("fc_out", 3).Lif("out_spike").SpikeRate("rate");
+  return b.Build();
+}
+
+ir::Model TwoBranch(bool pool) {
+  testing::TwoBranchNetwork net;
+  net.pool = pool;
+  return net.Build();
+}
+
+struct BranchCase {
+  const char* name;
+  ir::Model (*build)();
+};
+void PrintTo(const BranchCase& c, std::ostream* os) { *os << c.name; }
+
+class BranchGradients : public ::testing::TestWithParam<BranchCase> {};
+
+TEST_P(BranchGradients, AnalyticGradientsMatchCentralDifferences) {
+  const ir::Model model = GetParam().build();
+  train::NetworkOptions options;
+  options.spike.kind = train::SpikeFunction::kSmooth;
+  options.spike.smooth_width = 0.25f;
+  auto net = testing::MustBuild(model, options);
+  const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 3, net->outputs(), 5);
+  testing::LossAndGradients(*net, batch.samples, batch.labels);
+  const double step = 1e-2;
+  size_t checked = 0;
+  for (train::Parameter* p : net->parameters()) {
+    const std::vector<float> analytic = p->grad;
+    double largest = 0;
+    for (float g : analytic) largest = std::max(largest, double{std::fabs(g)});
+    EXPECT_GT(largest, 0.0) << p->name << " has no gradient at all";
+    const size_t stride = std::max<size_t>(1, p->value.size() / 10);
+    for (size_t i = 0; i < p->value.size(); i += stride) {
+      const float saved = p->value[i];
+      p->value[i] = static_cast<float>(saved + step);
+      const double up = testing::TrainingLoss(*net, batch.samples, batch.labels);
+      p->value[i] = static_cast<float>(saved - step);
+      const double down = testing::TrainingLoss(*net, batch.samples, batch.labels);
+      p->value[i] = saved;
+      EXPECT_NEAR(analytic[i], (up - down) / (2 * step), 2e-3 * largest + 2e-5) << p->name << "[" << i << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 40u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, BranchGradients,
+                         ::testing::Values(BranchCase{"shared_trunk", SharedTrunk},
+                                           BranchCase{"two_branch", [] { return TwoBranch(false); }},
+                                           BranchCase{"two_branch_pooled", [] { return TwoBranch(true); }}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+uint32_t Bits(float x) {
+  uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  return bits;
+}
+
+std::vector<std::vector<float>> Gradients(const ir::Model& model, const train::NetworkOptions& options,
+                                          const testing::RandomBatch& batch) {
+  auto net = testing::MustBuild(model, options);
+  testing::LossAndGradients(*net, batch.samples, batch.labels);
+  testing::LossAndGradients(*net, batch.samples, batch.labels);  // state kept between calls too
+  std::vector<std::vector<float>> grads;
+  for (train::Parameter* p : net->parameters()) grads.push_back(p->grad);
+  return grads;
+}
+
+TEST(BranchTraining, FastPathsAndThreadsGiveThePlainBits) {
+  for (const ir::Model& model : {SharedTrunk(), TwoBranch(false), TwoBranch(true)}) {
+    const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 4, 4, 9);
+    train::NetworkOptions fast;
+    const auto reference = Gradients(model, train::WithoutFastPaths(fast), batch);
+    train::NetworkOptions threaded = fast;
+    threaded.threads = 2;
+    size_t nonzero = 0;
+    for (const auto& grads : {Gradients(model, fast, batch), Gradients(model, threaded, batch)}) {
+      ASSERT_EQ(grads.size(), reference.size());
+      for (size_t k = 0; k < grads.size(); ++k) {
+        ASSERT_EQ(grads[k].size(), reference[k].size());
+        for (size_t i = 0; i < grads[k].size(); ++i) {
+          ASSERT_EQ(Bits(grads[k][i]), Bits(reference[k][i])) << model.layers.size() << " layers, parameter " << k;
+          nonzero += grads[k][i] != 0.f;
+        }
+      }
+    }
+    EXPECT_GT(nonzero, 0u);
+  }
+}
+
+// The training forward (eval mode) and the compiled plan give the same rates: the trainer
+// trains the network the executor runs.
+TEST(BranchTraining, TheExecutorRunsWhatTheTrainerComputes) {
+  for (const ir::Model& model : {SharedTrunk(), TwoBranch(false), TwoBranch(true)}) {
+    const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 6, 4, 13);
+    auto net = testing::MustBuild(model);
+    const train::Activation& rates = net->Forward(batch.samples.data(), 6, train::Mode::kEval);
+    const executor::Executor exec = testing::MakeExecutor(model);
+    const ir::Input& in = model.inputs[0];
+    const executor::BatchResult result = testing::Must(exec.RunBatch(
+        batch.samples.data(), {6, static_cast<int64_t>(in.taxels), static_cast<int64_t>(in.channels),
+                               static_cast<int64_t>(in.time_bins)}));
+    ASSERT_EQ(result.scores.size(), rates.values.size());
+    size_t differ = 0;
+    double total = 0;
+    for (size_t i = 0; i < rates.values.size(); ++i) {
+      // The trainer may contract multiply-adds: a membrane at the threshold may land either side.
+      differ += std::fabs(result.scores[i] - rates.values[i]) > 1e-6f;
+      total += rates.values[i];
+    }
+    EXPECT_LE(differ, 1u) << model.layers.size() << " layers";
+    EXPECT_GT(total, 0.0) << model.layers.size() << " layers: nothing spiked, the comparison says nothing";
+  }
+}
+
+}  // namespace
+}  // namespace taxel
