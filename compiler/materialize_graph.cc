@@ -77,21 +77,34 @@ Expected<ir::EdgeList> BuildMstEdges(const ir::Sensor& sensor, uint32_t root, do
   return ToDirected(tree);
 }
 
-Status MaterializeGraph(ir::Model& model, PassLog& log) {
-  ir::Sensor& sensor = model.sensor;
+namespace {
+
+// A rule graph to its edge list, in place; an edge list (or no graph) stays as it is.
+Status MaterializeOne(const ir::Sensor& sensor, ir::GraphSpec& graph, const std::string& label, PassLog& log) {
   Expected<ir::EdgeList> edges = Status::Error("no graph rule");
-  if (const auto* knn = std::get_if<ir::KnnRule>(&sensor.graph)) {
+  if (const auto* knn = std::get_if<ir::KnnRule>(&graph)) {
     edges = BuildKnnEdges(sensor, knn->k);
-    log.push_back("materialize_graph: knn k=" + std::to_string(knn->k));
-  } else if (const auto* mst = std::get_if<ir::MstRule>(&sensor.graph)) {
+    log.push_back("materialize_graph: " + label + "knn k=" + std::to_string(knn->k));
+  } else if (const auto* mst = std::get_if<ir::MstRule>(&graph)) {
     edges = BuildMstEdges(sensor, mst->root, mst->radius);
-    log.push_back("materialize_graph: mst from taxel " + std::to_string(mst->root));
+    log.push_back("materialize_graph: " + label + "mst from taxel " + std::to_string(mst->root));
   } else {
-    return Status::Ok();  // already an edge list
+    return Status::Ok();
   }
   if (!edges.ok()) return edges.status();
   log.back() += ", " + std::to_string(edges->source.size()) + " directed edges";
-  sensor.graph = std::move(edges).value();
+  graph = std::move(edges).value();
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status MaterializeGraph(ir::Model& model, PassLog& log) {
+  ir::Sensor& sensor = model.sensor;
+  TAXEL_RETURN_IF_ERROR(MaterializeOne(sensor, sensor.graph, "", log));
+  for (ir::NamedGraph& named : sensor.graphs) {
+    TAXEL_RETURN_IF_ERROR(MaterializeOne(sensor, named.graph, "graph '" + named.name + "': ", log));
+  }
   return Status::Ok();
 }
 

@@ -67,15 +67,17 @@ std::vector<ir::SparseMatrix> BuildPowers(const ir::SparseMatrix& p, uint32_t ho
 }  // namespace
 
 Status NormalizeGraph(ir::Model& model, PassLog& log) {
-  const auto* edges = std::get_if<ir::EdgeList>(&model.sensor.graph);
   for (ir::Layer& layer : model.layers) {
     auto* conv = std::get_if<ir::TagConv>(&layer.kind);
     if (!conv || conv->propagation) continue;
+    const ir::GraphSpec* graph = model.sensor.FindGraph(conv->graph);  // validation: it exists
+    const auto* edges = graph ? std::get_if<ir::EdgeList>(graph) : nullptr;
     if (!edges) return Status::Error("normalize_graph: the graph must be materialized first");
     auto op = BuildOperator(*edges, model.sensor.num_taxels, conv->symmetric_normalization,
                             conv->add_self_loops);
     if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
-    log.push_back("normalize_graph: " + layer.name + ": P " + std::to_string(op->rows) + "x" +
+    log.push_back("normalize_graph: " + layer.name + (conv->graph.empty() ? "" : " on graph '" + conv->graph + "'") +
+                  ": P " + std::to_string(op->rows) + "x" +
                   std::to_string(op->cols) + ", " + std::to_string(op->column.size()) +
                   " nonzeros" + (conv->symmetric_normalization ? ", D^-1/2 A D^-1/2" : ", A") +
                   (conv->add_self_loops ? " with self loops" : ""));

@@ -43,7 +43,7 @@ class Stream {
   // the first that many), a step's current output and (LIF steps) membrane.
   uint32_t steps_run_last_push() const { return steps_run_; }
   // Whether step `step` ran on the last Push (its operands all arrived, and it emitted).
-  bool step_ran(size_t step) const { return ran_[step] != 0; }
+  bool step_ran(size_t step) const { return is_chain_ ? step < steps_run_ : ran_[step] != 0; }
   const std::vector<float>& step_output(size_t step) const { return states_[step].out; }
   const std::vector<float>& step_membrane(size_t step) const { return states_[step].membrane; }
 
@@ -73,7 +73,8 @@ class Stream {
   std::vector<StepState> states_;
   std::vector<uint32_t> input_active_;
   bool gather_input_ = false;  // list the input's events for the steps reading it
-  std::vector<uint8_t> ran_;   // by step: ran on the last Push
+  bool is_chain_ = false;      // every step reads the value just before it
+  std::vector<uint8_t> ran_;   // by step: ran on the last Push (plans that are not chains)
   std::vector<const float*> operand_ptrs_;  // concat's operands, sized once
   const float* bin_ = nullptr;  // the bin being pushed
   size_t rate_step_ = 0;       // the spike-rate step, whose sums the scores come from

@@ -72,6 +72,10 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
     events_read = events_read || !pools;
   }
   operand_ptrs_.resize(most_operands);
+  is_chain_ = true;
+  for (size_t i = 0; i < p.steps.size(); ++i) {
+    is_chain_ = is_chain_ && p.steps[i].operands == std::vector<uint32_t>{static_cast<uint32_t>(i)};
+  }
   gather_input_ = p.inputs[0].binary && events_read;
 }
 
@@ -127,6 +131,22 @@ void Stream::PushUnchecked(const float* bin) {
   scores_fresh_ = false;
   steps_run_ = 0;
   bin_ = bin;
+  if (is_chain_) {
+    // Each step reads the one before: the chain stops at the first step that emits nothing (a
+    // pooling window still filling). The same as the loop below, without its bookkeeping.
+    const float* x = bin;
+    const uint32_t* active = input_active_.data();
+    uint32_t count = active_count;
+    for (size_t i = 0; i < states_.size(); ++i) {
+      if (!RunStep(i, x, active, count)) break;
+      ++steps_run_;
+      const StepState& s = states_[i];
+      x = s.out.data();
+      active = s.active.data();
+      count = s.active_count;
+    }
+    return;
+  }
   // A step runs when all its operands arrived this bin (a pooling step emits only when a window
   // is due); the plan's order puts every operand first.
   const plan::Plan& p = *plan_;

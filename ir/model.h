@@ -16,7 +16,7 @@
 namespace taxel::ir {
 
 // The newest model-file version this build reads.
-inline constexpr uint32_t kCurrentIrVersion = 2;
+inline constexpr uint32_t kCurrentIrVersion = 3;
 
 struct EdgeList {
   std::vector<uint32_t> source;
@@ -30,6 +30,12 @@ struct MstRule {
   double radius = 0.0;
 };
 using GraphSpec = std::variant<std::monostate, EdgeList, KnnRule, MstRule>;
+
+// A graph over the taxels besides the sensor's own, which a TAGConv can name.
+struct NamedGraph {
+  std::string name;
+  GraphSpec graph;
+};
 
 // A named group of taxels (a skin patch), row-major when rows x cols is given.
 struct Patch {
@@ -70,10 +76,20 @@ struct Sensor {
   GraphSpec graph;
   std::vector<Patch> patches;
   std::vector<Hypergraph> hypergraphs;
+  std::vector<NamedGraph> graphs;
 
   const Hypergraph* FindHypergraph(const std::string& name) const {
     for (const Hypergraph& h : hypergraphs) if (h.name == name) return &h;
     return nullptr;
+  }
+  // The graph called `name`; the empty name is the sensor's own graph. Null when none is.
+  const GraphSpec* FindGraph(const std::string& graph_name) const {
+    if (graph_name.empty()) return &graph;
+    for (const NamedGraph& g : graphs) if (g.name == graph_name) return &g.graph;
+    return nullptr;
+  }
+  GraphSpec* FindGraph(const std::string& graph_name) {
+    return const_cast<GraphSpec*>(static_cast<const Sensor*>(this)->FindGraph(graph_name));
   }
 };
 
@@ -132,6 +148,7 @@ struct TagConv {
   bool symmetric_normalization = true;
   bool normalization_specified = false;
   bool add_self_loops = false;
+  std::string graph;                // a named graph of the sensor; empty: the sensor's graph
   std::vector<Tensor> hop_weights;  // K+1 of [out, in]
   Tensor bias;                      // [out] or absent
 

@@ -50,6 +50,7 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     c->set_out_channels(conv->out_channels);
     c->set_normalization(conv->symmetric_normalization ? pb::TAGConv::SYMMETRIC : pb::TAGConv::NONE);
     c->set_add_self_loops(conv->add_self_loops);
+    c->set_graph(conv->graph);
     for (size_t h = 0; h < conv->hop_weights.size(); ++h) {
       sink.Put(conv->hop_weights[h], n + ".lins." + std::to_string(h) + ".weight", c->add_hop_weights());
     }
@@ -121,6 +122,32 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
   return Status::Ok();
 }
 
+// The sensor's graph or a named graph (both messages have the same three rule fields).
+template <class Proto>
+void ExportGraphRule(const GraphSpec& graph, Proto* p) {
+  if (const auto* edges = std::get_if<EdgeList>(&graph)) {
+    for (uint32_t s : edges->source) p->mutable_edges()->add_source(s);
+    for (uint32_t t : edges->target) p->mutable_edges()->add_target(t);
+  } else if (const auto* knn = std::get_if<KnnRule>(&graph)) {
+    p->mutable_knn()->set_k(knn->k);
+  } else if (const auto* mst = std::get_if<MstRule>(&graph)) {
+    p->mutable_mst()->set_root(mst->root);
+    p->mutable_mst()->set_radius(mst->radius);
+  }
+}
+
+// The oldest version that has everything the model uses, so that older readers still read
+// models that need nothing newer: 3 for named graphs, 2 for static models and layers with
+// several inputs, else 1.
+uint32_t OldestVersionFor(const Model& model) {
+  if (!model.sensor.graphs.empty()) return 3;
+  if (model.is_static()) return 2;
+  for (const Layer& layer : model.layers) {
+    if (layer.inputs.size() > 1) return 2;
+  }
+  return 1;
+}
+
 void ExportSensor(const Sensor& sensor, pb::Sensor* p) {
   p->set_name(sensor.name);
   p->set_num_taxels(sensor.num_taxels);
@@ -130,14 +157,11 @@ void ExportSensor(const Sensor& sensor, pb::Sensor* p) {
     q->set_y(pos[1]);
     if (sensor.position_dims == 3) q->set_z(pos[2]);
   }
-  if (const auto* edges = std::get_if<EdgeList>(&sensor.graph)) {
-    for (uint32_t s : edges->source) p->mutable_edges()->add_source(s);
-    for (uint32_t t : edges->target) p->mutable_edges()->add_target(t);
-  } else if (const auto* knn = std::get_if<KnnRule>(&sensor.graph)) {
-    p->mutable_knn()->set_k(knn->k);
-  } else if (const auto* mst = std::get_if<MstRule>(&sensor.graph)) {
-    p->mutable_mst()->set_root(mst->root);
-    p->mutable_mst()->set_radius(mst->radius);
+  ExportGraphRule(sensor.graph, p);
+  for (const NamedGraph& graph : sensor.graphs) {
+    pb::NamedGraph* g = p->add_graphs();
+    g->set_name(graph.name);
+    ExportGraphRule(graph.graph, g);
   }
   for (const Patch& patch : sensor.patches) {
     pb::Patch* q = p->add_patches();
@@ -177,8 +201,7 @@ void ExportInput(const Input& input, pb::Input* in) {
 Expected<std::string> ModelToText(const Model& model, const std::string& weights_name,
                                   std::map<std::string, FloatTensor>* tensors_out) {
   pb::Model proto;
-  // Spiking models need nothing of version 2, so they stay readable by version-1 readers.
-  proto.set_ir_version(model.is_static() ? kCurrentIrVersion : 1);
+  proto.set_ir_version(OldestVersionFor(model));
   proto.set_producer(model.producer.empty() ? "taxel" : model.producer);
   proto.set_name(model.name);
   proto.set_description(model.description);

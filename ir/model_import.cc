@@ -148,6 +148,7 @@ Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& f
       conv.normalization_specified = p.normalization() != pb::TAGConv::NORMALIZATION_UNSPECIFIED;
       conv.symmetric_normalization = p.normalization() == pb::TAGConv::SYMMETRIC;
       conv.add_self_loops = p.add_self_loops();
+      conv.graph = p.graph();
       for (int i = 0; i < p.hop_weights_size(); ++i) {
         Tensor w;
         const std::string field = "hop_weights[" + std::to_string(i) + "]";
@@ -237,6 +238,17 @@ Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& f
   }
 }
 
+template <class Proto>
+GraphSpec ImportGraphRule(const Proto& p, bool has_edges, bool has_knn, bool has_mst) {
+  if (has_edges) {
+    return EdgeList{{p.edges().source().begin(), p.edges().source().end()},
+                    {p.edges().target().begin(), p.edges().target().end()}};
+  }
+  if (has_knn) return KnnRule{p.knn().k()};
+  if (has_mst) return MstRule{p.mst().root(), p.mst().radius()};
+  return std::monostate{};
+}
+
 Sensor ImportSensor(const pb::Sensor& p) {
   Sensor sensor;
   sensor.name = p.name();
@@ -248,19 +260,9 @@ Sensor ImportSensor(const pb::Sensor& p) {
     all_z = all_z && pos.has_z();
   }
   if (!sensor.positions.empty()) sensor.position_dims = all_z ? 3 : (any_z ? -1 : 2);
-  switch (p.graph_case()) {
-    case pb::Sensor::kEdges:
-      sensor.graph = EdgeList{{p.edges().source().begin(), p.edges().source().end()},
-                              {p.edges().target().begin(), p.edges().target().end()}};
-      break;
-    case pb::Sensor::kKnn:
-      sensor.graph = KnnRule{p.knn().k()};
-      break;
-    case pb::Sensor::kMst:
-      sensor.graph = MstRule{p.mst().root(), p.mst().radius()};
-      break;
-    default:
-      break;
+  sensor.graph = ImportGraphRule(p, p.has_edges(), p.has_knn(), p.has_mst());
+  for (const pb::NamedGraph& g : p.graphs()) {
+    sensor.graphs.push_back(NamedGraph{g.name(), ImportGraphRule(g, g.has_edges(), g.has_knn(), g.has_mst())});
   }
   for (const pb::Patch& patch : p.patches()) {
     sensor.patches.push_back(Patch{patch.name(), {patch.taxels().begin(), patch.taxels().end()},

@@ -50,19 +50,23 @@ Status CheckTensor(const Where& where, const std::string& field, const Tensor& t
   return Status::Ok();
 }
 
-Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed) {
+// `graph` is the sensor's own or one of its named graphs; `prefix` names it in fields ("" or
+// "graphs[1] 'knn6'.").
+Status ValidateGraph(const Sensor& sensor, const GraphSpec& graph, const std::string& prefix, const Where& where,
+                     bool graph_needed) {
   const uint32_t n = sensor.num_taxels;
-  if (std::holds_alternative<std::monostate>(sensor.graph)) {
+  if (std::holds_alternative<std::monostate>(graph)) {
     if (!graph_needed) return Status::Ok();
-    return where.Field("graph", "one of edges, knn or mst (a tag_conv or gcn_conv layer uses it)", "none");
+    return where.Field(prefix.empty() ? "graph" : prefix + "rule",
+                       "one of edges, knn or mst (a tag_conv or gcn_conv layer uses it)", "none");
   }
-  if (const auto* edges = std::get_if<EdgeList>(&sensor.graph)) {
+  if (const auto* edges = std::get_if<EdgeList>(&graph)) {
     if (edges->source.size() != edges->target.size()) {
-      return where.Field("edges", "as many targets as sources (" + Str(edges->source.size()) + ")",
+      return where.Field(prefix + "edges", "as many targets as sources (" + Str(edges->source.size()) + ")",
                          Str(edges->target.size()) + " targets");
     }
     if (uint64_t{edges->source.size()} + n > kMaxGraphNonzeros) {
-      return where.Field("edges", "at most " + Str(kMaxGraphNonzeros) +
+      return where.Field(prefix + "edges", "at most " + Str(kMaxGraphNonzeros) +
                                       " directed edges and taxels together (the graph operator's nonzeros, "
                                       "a self loop per taxel)",
                          Str(edges->source.size()) + " edges on " + Str(n) + " taxels");
@@ -70,7 +74,7 @@ Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed
     for (size_t e = 0; e < edges->source.size(); ++e) {
       for (auto [name, v] : {std::pair{"source", edges->source[e]}, {"target", edges->target[e]}}) {
         if (v >= n) {
-          return where.Field(std::string("edges.") + name + "[" + Str(e) + "]",
+          return where.Field(prefix + "edges." + name + "[" + Str(e) + "]",
                              "a taxel index below " + Str(n), Str(v));
         }
       }
@@ -78,23 +82,23 @@ Status ValidateGraph(const Sensor& sensor, const Where& where, bool graph_needed
     return Status::Ok();
   }
   if (sensor.positions.empty()) {
-    return where.Field("positions", "taxel positions for a knn or mst graph rule", "none");
+    return where.Field("positions", "taxel positions for a knn or mst graph rule" + (prefix.empty() ? "" : " (" + prefix.substr(0, prefix.size() - 1) + ")"), "none");
   }
-  if (const auto* knn = std::get_if<KnnRule>(&sensor.graph)) {
+  if (const auto* knn = std::get_if<KnnRule>(&graph)) {
     if (knn->k == 0 || knn->k >= n) {
-      return where.Field("knn.k", "1.." + Str(n - 1), Str(knn->k));
+      return where.Field(prefix + "knn.k", "1.." + Str(n - 1), Str(knn->k));
     }
     // Each taxel adds up to k pairs, two directed edges each: bounded like an edge list.
     const uint64_t max_k = (kMaxGraphNonzeros - n) / (uint64_t{2} * n);
     if (knn->k > max_k) {
-      return where.Field("knn.k", "at most " + Str(max_k) + " on " + Str(n) + " taxels (2 x taxels x k directed "
+      return where.Field(prefix + "knn.k", "at most " + Str(max_k) + " on " + Str(n) + " taxels (2 x taxels x k directed "
                          "edges and the taxels together at most " + Str(kMaxGraphNonzeros) + ")", Str(knn->k));
     }
   }
-  if (const auto* mst = std::get_if<MstRule>(&sensor.graph)) {
-    if (mst->root >= n) return where.Field("mst.root", "a taxel index below " + Str(n), Str(mst->root));
+  if (const auto* mst = std::get_if<MstRule>(&graph)) {
+    if (mst->root >= n) return where.Field(prefix + "mst.root", "a taxel index below " + Str(n), Str(mst->root));
     if (!(mst->radius >= 0.0) || !std::isfinite(mst->radius)) {
-      return where.Field("mst.radius", "a finite distance >= 0", Str(mst->radius));
+      return where.Field(prefix + "mst.radius", "a finite distance >= 0", Str(mst->radius));
     }
   }
   return Status::Ok();
@@ -205,7 +209,17 @@ Status ValidateSensor(const Sensor& sensor, const Where& where, bool graph_neede
   }
   TAXEL_RETURN_IF_ERROR(ValidatePatches(sensor, where));
   TAXEL_RETURN_IF_ERROR(ValidateHypergraphs(sensor, where));
-  return ValidateGraph(sensor, where, graph_needed);
+  std::set<std::string> names;
+  for (size_t g = 0; g < sensor.graphs.size(); ++g) {
+    const NamedGraph& graph = sensor.graphs[g];
+    const std::string field = "graphs[" + Str(g) + "]";
+    if (graph.name.empty()) return where.Field(field + ".name", "a graph name", "an empty name");
+    if (!names.insert(graph.name).second) {
+      return where.Field(field + ".name", "a unique graph name", "'" + graph.name + "' used twice");
+    }
+    TAXEL_RETURN_IF_ERROR(ValidateGraph(sensor, graph.graph, field + " '" + graph.name + "'.", where, true));
+  }
+  return ValidateGraph(sensor, sensor.graph, "", where, graph_needed);
 }
 
 Status ValidateInput(const Input& input, const Sensor& sensor, bool is_static, const Where& where) {
@@ -457,6 +471,12 @@ struct ShapeInference {
                          Str(conv.in_channels));
     }
     TAXEL_RETURN_IF_ERROR(NeedNodeMatrix(conv.in_channels, "in_channels"));
+    if (!conv.graph.empty() && !model.sensor.FindGraph(conv.graph)) {
+      std::string known;
+      for (const NamedGraph& g : model.sensor.graphs) known += (known.empty() ? "'" : ", '") + g.name + "'";
+      return where.Field("graph", "one of the sensor's graphs (" + (known.empty() ? std::string("it names none") : known) + ")",
+                         "'" + conv.graph + "'");
+    }
     if (conv.k > kMaxHops) return where.Field("k", "0.." + Str(kMaxHops), Str(conv.k));
     if (conv.out_channels == 0 || conv.out_channels > kMaxChannels) {
       return where.Field("out_channels", "1.." + Str(kMaxChannels), Str(conv.out_channels));
@@ -689,10 +709,10 @@ Expected<uint32_t> SpikingClock(const Layer& layer, const std::vector<ValueShape
 
 Expected<ModelAnalysis> ValidateModel(const Model& model) {
   const std::string file = model.source_path.empty() ? "<model>" : model.source_path;
-  bool graph_needed = false;
+  bool graph_needed = false;  // the sensor's own graph
   for (const Layer& layer : model.layers) {
-    graph_needed = graph_needed || std::holds_alternative<TagConv>(layer.kind) ||
-                   std::holds_alternative<GcnConv>(layer.kind);
+    const auto* conv = std::get_if<TagConv>(&layer.kind);
+    graph_needed = graph_needed || (conv && conv->graph.empty()) || std::holds_alternative<GcnConv>(layer.kind);
   }
   TAXEL_RETURN_IF_ERROR(ValidateSensor(model.sensor, Where(file + ": sensor"), graph_needed));
   TAXEL_RETURN_IF_ERROR(ValidateInputs(model, file));

@@ -34,12 +34,20 @@ Expected<std::vector<uint32_t>> MirrorOf(const ir::Model& model, char axis) {
   }
   std::vector<float> x, y;
   for (const auto& p : sensor.positions) x.push_back(static_cast<float>(p[0])), y.push_back(static_cast<float>(p[1]));
-  std::vector<LayoutEdge> edges;
-  if (const auto* list = std::get_if<ir::EdgeList>(&sensor.graph)) {
-    for (size_t e = 0; e < list->source.size(); ++e) edges.push_back({list->source[e], list->target[e]});
-  }
+  const auto edges_of = [](const ir::GraphSpec& graph) {
+    std::vector<LayoutEdge> edges;
+    if (const auto* list = std::get_if<ir::EdgeList>(&graph)) {
+      for (size_t e = 0; e < list->source.size(); ++e) edges.push_back({list->source[e], list->target[e]});
+    }
+    return edges;
+  };
   // Layout coordinates are given to 0.01 mm or so; a mirror partner within 0.05 is the same spot.
-  return MirrorPermutation(x, y, edges, axis, 0.05f);
+  // The permutation comes from the positions alone; every graph must map onto itself under it.
+  for (const ir::NamedGraph& named : sensor.graphs) {
+    auto checked = MirrorPermutation(x, y, edges_of(named.graph), axis, 0.05f);
+    if (!checked.ok()) return checked.status().WithContext("graph '" + named.name + "'");
+  }
+  return MirrorPermutation(x, y, edges_of(sensor.graph), axis, 0.05f);
 }
 
 }  // namespace

@@ -174,7 +174,7 @@ TEST_F(CliTest, BadInputGivesAClearErrorAndExitOne) {
   o = Taxel("compile " + Path("newer.pbtxt"));
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.output.find("version 7"), std::string::npos) << o.output;
-  EXPECT_NE(o.output.find("up to version 2"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("up to version 3"), std::string::npos) << o.output;
 
   std::ofstream(Path("garbage.plan")) << "not a plan";
   o = Taxel("run " + Path("garbage.plan") + " " + Path("x.npy"));

@@ -7,6 +7,10 @@
 #include <algorithm>
 #include <map>
 
+#include "ir/model_import.h"
+#include "tests/temp_dir.h"
+
+#include "ir/model_export.h"
 #include "plan/plan_io.h"
 #include "tests/test_models.h"
 
@@ -260,6 +264,139 @@ TEST(BranchRules, ThePlanCheckerRefusesJoinsOfTwoClocks) {
   EXPECT_TRUE(Contains(readouts.message(), "step 2 'early_rate' (spike_rate): expected one readout (the output, or the "
                                            "voting output's operand), found a second one"))
       << readouts.message();
+}
+
+}  // namespace
+}  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Named graphs: a TAGConv on one of the sensor's named graphs (a branch on the spanning tree,
+// another on the nearest neighbours).
+
+std::vector<std::array<double, 3>> Grid(uint32_t cols, uint32_t rows) {
+  std::vector<std::array<double, 3>> positions;
+  for (uint32_t r = 0; r < rows; ++r) {
+    for (uint32_t c = 0; c < cols; ++c) positions.push_back({1.0 * c, 1.3 * r + 0.1 * c, 0.0});
+  }
+  return positions;
+}
+
+ir::Model TreeAndNeighbours() {
+  testing::ModelBuilder b(8, 2, 12, true, 6);
+  b.Graph(ir::MstRule{0, 0.0}).Positions(Grid(4, 2));
+  b.Conv("tree_conv", 2, 3).Lif("tree_spike").Flatten("tree_flat");
+  b.From("events", 2).Conv("near_conv", 2, 3).Lif("near_spike").Flatten("near_flat");
+  b.Concat("join", {"tree_flat", "near_flat"}, 0, 48).SpikeRate("rate");
+  ir::Model model = b.Build();
+  model.num_classes = 0;
+  model.sensor.graphs.push_back(ir::NamedGraph{"near", ir::KnnRule{3}});
+  for (ir::Layer& layer : model.layers) {
+    if (layer.name == "near_conv") std::get<ir::TagConv>(layer.kind).graph = "near";
+  }
+  return model;
+}
+
+TEST(NamedGraphs, AConvOnANamedGraphIsTheConvOnThatGraphAsTheSensorGraph) {
+  const ir::Model model = TreeAndNeighbours();
+  ir::Model tree = Branch(model, {"tree_conv", "tree_spike", "tree_flat"});
+  ir::Model near = Branch(model, {"near_conv", "near_spike", "near_flat"});
+  near.sensor.graph = ir::KnnRule{3};  // the named graph as the sensor's own: no name needed
+  std::get<ir::TagConv>(near.layers[0].kind).graph.clear();
+  near.sensor.graphs.clear();
+  tree.sensor.graphs.clear();
+  const executor::Executor exec = testing::MakeExecutor(model);
+  std::mt19937 rng(2);
+  const std::vector<float> input = testing::RandomBinary(4 * 8 * 2 * 12, rng, 0.35);
+  const auto joined = StreamScores(exec, input, 4);
+  const auto tree_scores = StreamScores(testing::MakeExecutor(tree), input, 4);
+  const auto near_scores = StreamScores(testing::MakeExecutor(near), input, 4);
+  bool graphs_differ = false;
+  for (size_t s = 0; s < 4; ++s) {
+    std::vector<float> expected = tree_scores[s];
+    expected.insert(expected.end(), near_scores[s].begin(), near_scores[s].end());
+    EXPECT_EQ(joined[s], expected) << "sample " << s;
+    graphs_differ = graphs_differ || tree_scores[s] != near_scores[s];
+  }
+  // The two convs have different weights anyway; the propagation operators must differ too.
+  const compiler::CompileResult compiled = testing::Compile(model);
+  std::vector<uint32_t> nonzeros;
+  for (const ir::Layer& layer : compiled.optimized.layers) {
+    const auto* conv = std::get_if<ir::TagConv>(&layer.kind);
+    if (conv && conv->propagation) nonzeros.push_back(static_cast<uint32_t>(conv->propagation->nonzeros()));
+  }
+  ASSERT_EQ(nonzeros.size(), 2u);
+  EXPECT_NE(nonzeros[0], nonzeros[1]) << "a spanning tree and a 3-nearest graph should not have the same edges";
+  EXPECT_TRUE(graphs_differ);
+}
+
+// The version a model file states: the oldest that has what the model uses.
+uint32_t ExportedVersion(const ir::Model& model) {
+  std::map<std::string, FloatTensor> tensors;
+  const std::string text = testing::Must(ir::ModelToText(model, "w.safetensors", &tensors));
+  const size_t at = text.find("ir_version: ");
+  return at == std::string::npos ? 0 : static_cast<uint32_t>(std::stoul(text.substr(at + 12)));
+}
+
+TEST(NamedGraphs, RoundTripThroughTheModelFileAsVersion3) {
+  const ir::Model model = TreeAndNeighbours();
+  testing::TempDir dir;
+  ASSERT_TRUE(ir::ExportModel(model, dir.file("m.pbtxt"), "m.safetensors").ok());
+  const ir::Model back = testing::Must(ir::ImportModelFile(dir.file("m.pbtxt")));
+  EXPECT_EQ(back.ir_version, 3u);
+  ASSERT_EQ(back.sensor.graphs.size(), 1u);
+  EXPECT_EQ(back.sensor.graphs[0].name, "near");
+  ASSERT_TRUE(std::holds_alternative<ir::KnnRule>(back.sensor.graphs[0].graph));
+  EXPECT_EQ(std::get<ir::KnnRule>(back.sensor.graphs[0].graph).k, 3u);
+  size_t named = 0;
+  for (const ir::Layer& layer : back.layers) {
+    if (const auto* conv = std::get_if<ir::TagConv>(&layer.kind)) named += conv->graph == "near";
+  }
+  EXPECT_EQ(named, 1u);
+  // A spiking model with a join but no named graph needs version 2; a chain, version 1.
+  ir::Model no_names = model;
+  no_names.sensor.graphs.clear();
+  for (ir::Layer& layer : no_names.layers) {
+    if (auto* conv = std::get_if<ir::TagConv>(&layer.kind)) conv->graph.clear();
+  }
+  EXPECT_EQ(ExportedVersion(no_names), 2u);
+  EXPECT_EQ(ExportedVersion(testing::SmallNetwork{}.Build()), 1u);
+}
+
+TEST(NamedGraphs, EachRuleIsRejectedWithWhereAndWhat) {
+  struct Case {
+    const char* name;
+    void (*edit)(ir::Model&);
+    const char* message;
+  };
+  const Case cases[] = {
+      {"unknown name", [](ir::Model& m) { std::get<ir::TagConv>(m.layers[3].kind).graph = "far"; },
+       "layer 'near_conv' (tag_conv), field 'graph': expected one of the sensor's graphs ('near'), found 'far'"},
+      {"empty name", [](ir::Model& m) { m.sensor.graphs[0].name.clear(); },
+       "sensor, field 'graphs[0].name': expected a graph name, found an empty name"},
+      {"used twice", [](ir::Model& m) { m.sensor.graphs.push_back(m.sensor.graphs[0]); },
+       "sensor, field 'graphs[1].name': expected a unique graph name, found 'near' used twice"},
+      {"no rule", [](ir::Model& m) { m.sensor.graphs[0].graph = std::monostate{}; },
+       "sensor, field 'graphs[0] 'near'.rule': expected one of edges, knn or mst"},
+      {"k too large", [](ir::Model& m) { m.sensor.graphs[0].graph = ir::KnnRule{8}; },
+       "sensor, field 'graphs[0] 'near'.knn.k': expected 1..7, found 8"},
+      {"edge off the skin", [](ir::Model& m) { m.sensor.graphs[0].graph = ir::EdgeList{{0, 9}, {1, 2}}; },
+       "sensor, field 'graphs[0] 'near'.edges.source[1]': expected a taxel index below 8, found 9"},
+      {"rule without positions",
+       [](ir::Model& m) {
+         m.sensor.positions.clear();
+         m.sensor.position_dims = 0;
+         m.sensor.graph = ir::EdgeList{{0}, {1}};
+       },
+       "sensor, field 'positions': expected taxel positions for a knn or mst graph rule (graphs[0] 'near'), found none"},
+  };
+  for (const Case& c : cases) {
+    ir::Model model = TreeAndNeighbours();
+    c.edit(model);
+    EXPECT_TRUE(Contains(ValidationError(model), c.message)) << c.name << ": " << ValidationError(model);
+  }
 }
 
 }  // namespace

@@ -132,9 +132,9 @@ INSTANTIATE_TEST_SUITE_P(
     Rules, ImportRejects,
     ::testing::Values(
         ImportCase{"ir_version_missing", {RemoveText("ir_version: 1\n")},
-                   {"field 'ir_version': expected a version (1..2), found none"}},
+                   {"field 'ir_version': expected a version (1..3), found none"}},
         ImportCase{"ir_version_newer", {{"ir_version: 1", "ir_version: 7"}},
-                   {"field 'ir_version': file is version 7, this taxel reads up to version 2"}},
+                   {"field 'ir_version': file is version 7, this taxel reads up to version 3"}},
         ImportCase{"inline_too_few_values", {{"values: [0.1, 0.2, 0.3]", "values: [0.1, 0.2]"}},
                    {"layer 0 'conv': field 'bias': inline tensor declares shape [3] (3 values), "
                     "found 2 values"}},
@@ -268,12 +268,12 @@ TEST(ImportModel, MissingFileIsNamed) {
 
 TEST(ImportModel, BinaryFormat) {
   TempDir dir;
-  // Field 1 (ir_version), varint 3: a binary model of a version this build does not read.
-  ASSERT_TRUE(WriteFileAtomically(dir.file("newer.pb"), std::string("\x08\x03", 2)).ok());
+  // Field 1 (ir_version), varint 4: a binary model of a version this build does not read.
+  ASSERT_TRUE(WriteFileAtomically(dir.file("newer.pb"), std::string("\x08\x04", 2)).ok());
   auto newer = ir::ImportModelFile(dir.file("newer.pb"));
   ASSERT_FALSE(newer.ok());
   ExpectMessageHas(newer.status().message(),
-                   {dir.file("newer.pb") + ": field 'ir_version': file is version 3", "up to version 2"});
+                   {dir.file("newer.pb") + ": field 'ir_version': file is version 4", "up to version 3"});
 
   // Field 7 (layers), length 5, but only one byte follows.
   ASSERT_TRUE(WriteFileAtomically(dir.file("cut.pb"), std::string("\x3a\x05\x0a", 3)).ok());
