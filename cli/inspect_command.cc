@@ -75,12 +75,15 @@ int InspectPlan(const std::string& path) {
       std::printf("input '%s': %u features\n", in.name.c_str(), in.features);
     }
   }
-  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s\n", "step", "op", "detail", "in", "out", "steps", "floats");
+  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s  %s\n", "step", "op", "detail", "in", "out", "steps", "floats",
+              "reads");
   for (const auto& s : steps) {
-    std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu\n", s["name"].get<std::string>().c_str(),
+    std::string reads;
+    for (const auto& name : s["reads"]) reads += (reads.empty() ? "" : ", ") + name.get<std::string>();
+    std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu  %s\n", s["name"].get<std::string>().c_str(),
                 s["op"].get<std::string>().c_str(), s["detail"].get<std::string>().c_str(),
                 s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
-                static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()));
+                static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()), reads.c_str());
   }
   if (plan->is_static) {
     uint64_t buffers = 0;

@@ -6,6 +6,7 @@ test split, as the papers report).
 
   summarize_training.py explore runs/explore      # the training changes of explore_training.sh
   summarize_training.py table1 runs/table1        # reproduce_training.sh's sweep
+  summarize_training.py seeds runs/two_branch     # <set>/seed<N> runs of one model per data set
 """
 import json
 import math
@@ -119,10 +120,21 @@ def table1(root):
           "highest test accuracy of the same run.")
 
 
+def seeds(root):
+    print("| data set | seeds | test at validation-chosen epoch | validation there | best test epoch (test-chosen) |")
+    print("|---|---|---|---|---|")
+    for data in ("objects", "containers"):
+        runs = runs_of(os.path.join(root, data))
+        if runs:
+            print(f"| Ev-{data.capitalize()} | {len(runs)} | " + " | ".join(protocols(runs)) + " |")
+    print("\nMean +- sample standard deviation over seeds, in %; the epoch chosen as in table1.")
+
+
 def main():
-    if len(sys.argv) != 3 or sys.argv[1] not in ("explore", "table1"):
+    modes = {"explore": explore, "table1": table1, "seeds": seeds}
+    if len(sys.argv) != 3 or sys.argv[1] not in modes:
         sys.exit(__doc__)
-    (explore if sys.argv[1] == "explore" else table1)(sys.argv[2])
+    modes[sys.argv[1]](sys.argv[2])
 
 
 if __name__ == "__main__":

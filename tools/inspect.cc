@@ -193,9 +193,16 @@ Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
   const plan::Plan& plan = report.exec.plan();
   for (const plan::Step& step : plan.steps) {
     report.floats += OpFloats(step.op);
+    // What the step reads, by name: a model input or an earlier step.
+    nlohmann::json reads = nlohmann::json::array();
+    for (uint32_t v : step.operands) {
+      const int64_t producer = plan.StepOf(v);
+      reads.push_back(producer < 0 ? plan.inputs[v].name : plan.steps[static_cast<size_t>(producer)].name);
+    }
     report.steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
                             {"in_width", step.in_width}, {"out_width", step.out_width},
-                            {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)}});
+                            {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)},
+                            {"reads", reads}});
   }
   if (plan.is_static) {
     auto session = report.exec.NewStaticSession(1);

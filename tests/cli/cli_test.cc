@@ -114,6 +114,9 @@ TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
   const nlohmann::json j = nlohmann::json::parse(p.output);
   EXPECT_EQ(j["version"], 4);
   EXPECT_EQ(j["steps"][0]["in_width"], 78);
+  // What each step reads: the model input first, then the step before it (a chain).
+  EXPECT_EQ(j["steps"][0]["reads"], nlohmann::json::array({"events"}));
+  EXPECT_EQ(j["steps"][1]["reads"], nlohmann::json::array({j["steps"][0]["name"]}));
   // Parameter count of the model, against the weights file itself.
   const Outcome m = Taxel("inspect " + Model() + " --json");
   if (m.exit_code == 0) {  // the model's own weights_file resolves only with ../shared beside the repo
