@@ -3,6 +3,7 @@
 #include <thread>
 
 #include "executor/executor.h"
+#include "executor/kernels.h"
 #include "executor/static_kernels.h"
 #include "support/overloaded.h"
 #include "support/tensor_io.h"
@@ -17,6 +18,7 @@ size_t ScratchFloats(const plan::Step& step, const kernels::PackedWeights& packe
   if (std::holds_alternative<plan::FullyConnectedOp>(step.op)) {
     return kernels::PackedFullyConnectedScratchSize(packed, capacity);
   }
+  if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) return kernels::GraphConvScratchSize(*conv);
   return 0;
 }
 
@@ -127,9 +129,21 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
                      kernels::Concat(operand_ptrs_.data(), operand_widths_.data(), step.operands.size(), concat.rows,
                                      batch, out);
                    },
-                   // CheckPlan admits no spiking op into a static plan.
+                   [&](const plan::GraphConvOp& conv) {
+                     // The spiking kernels, frame by frame: a frame is one time step of real values
+                     // (CheckPlan admits no event columns or pooling here).
+                     for (uint32_t b = 0; b < batch; ++b) {
+                       const float* frame = x + size_t{b} * step.in_width;
+                       float* frame_out = out + size_t{b} * step.out_width;
+                       if (conv.strategy == plan::ConvStrategy::kHopsOnOutputs) {
+                         kernels::GraphConvHopsOnOutputs(conv, frame, frame_out, scratch_);
+                       } else {
+                         kernels::GraphConvHopsOnInputs(conv, frame, frame_out, scratch_);
+                       }
+                     }
+                   },
+                   // CheckPlan admits no spiking-only op into a static plan.
                    [](const plan::TemporalMaxPoolOp&) {},
-                   [](const plan::GraphConvOp&) {},
                    [](const plan::ChannelAffineOp&) {},
                    [](const plan::LifOp&) {},
                    [](const plan::LinearOp&) {},

@@ -49,6 +49,9 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
       }
       s.scratch.assign(kernels::GraphConvScratchSize(*conv), 0.f);
     }
+    if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
+      s.scratch.assign(kernels::StaticGraphConvScratchSize(*conv), 0.f);
+    }
     if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
       s.rate_sums.assign(step.out_width, 0.0);
       rate_step_ = i;
@@ -255,8 +258,11 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
           },
           // Voting works on the readout, in scores(): the stream stops before it.
           [](const plan::VotingOp&) { return false; },
-          // CheckPlan admits no static op into a spiking plan.
-          [](const plan::StaticGraphConvOp&) { return false; },
+          [&](const plan::StaticGraphConvOp& conv) {
+            kernels::StaticGraphConv(conv, x, 1, s.out.data(), s.scratch.data());  // one step, dense
+            return true;
+          },
+          // CheckPlan admits no static-only op into a spiking plan.
           [](const plan::FullyConnectedOp&) { return false; },
           [](const plan::ActivationOp&) { return false; },
           [](const plan::FeatureMaxPoolOp&) { return false; },

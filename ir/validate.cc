@@ -438,8 +438,12 @@ struct ShapeInference {
     return Status::Ok();
   }
 
+  // Per-taxel values: per time step in spiking models, per frame in static ones.
   Status NeedNodeMatrix(uint32_t channels, const char* field) const {
-    if (!in.has_time() || in.dims.size() != 2) {
+    if (model.is_static() && in.dims.size() != 2) {
+      return where.Field("input", "per-taxel values [taxels, channels]", in.ToString());
+    }
+    if (!model.is_static() && (!in.has_time() || in.dims.size() != 2)) {
       return where.Field("input", "per-step values [taxels, channels] over time", in.ToString());
     }
     if (in.dims[1] != channels) {
@@ -595,8 +599,9 @@ struct ShapeInference {
   Expected<ValueShape> GraphConvShape(uint32_t in_channels, uint32_t out_channels, const Tensor& weight,
                                       const Tensor& bias, const Epilogue& epilogue) const {
     const uint32_t n = model.sensor.num_taxels;
-    if (in.dims.size() != 2 || in.dims[0] != n) {
-      return where.Field("input", "per-taxel features [" + Str(n) + ", channels]", in.ToString());
+    if (in.dims.size() != 2 || in.dims[0] != n || model.is_static() == in.has_time()) {
+      return where.Field("input", "per-taxel features [" + Str(n) + ", channels]" + (model.is_static() ? "" : " over time"),
+                         in.ToString());
     }
     if (in.dims[1] != in_channels) {
       return where.Field("in_channels", Str(in.dims[1]) + " (the input's channels)", Str(in_channels));
@@ -604,11 +609,11 @@ struct ShapeInference {
     if (out_channels == 0 || out_channels > kMaxChannels) {
       return where.Field("out_channels", "1.." + Str(kMaxChannels), Str(out_channels));
     }
-    TAXEL_RETURN_IF_ERROR(CheckPerTaxelWidth("out_channels", out_channels, 0));
+    TAXEL_RETURN_IF_ERROR(CheckPerTaxelWidth("out_channels", out_channels, in.time_steps));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "weight", weight, {out_channels, in_channels}, true));
     TAXEL_RETURN_IF_ERROR(CheckTensor(where, "bias", bias, {out_channels}, false));
     TAXEL_RETURN_IF_ERROR(CheckEpilogue(epilogue, out_channels));
-    return ValueShape{{n, out_channels / epilogue.pool_ratio}, 0, false};
+    return ValueShape{{n, out_channels / epilogue.pool_ratio}, in.time_steps, false};
   }
   Status CheckEpilogue(const Epilogue& epilogue, uint32_t channels) const {
     if (epilogue.pool_ratio == 0 || channels % epilogue.pool_ratio != 0) {

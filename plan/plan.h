@@ -109,8 +109,9 @@ struct Epilogue {
 enum class PropagationForm : uint32_t { kFactored = 1, kSparse = 2, kDense = 3 };
 const char* PropagationFormName(PropagationForm form);
 
-// Static graph convolution (hypergraph or GCN): out = G (X Theta^T) + bias, then the epilogue,
-// per sample on X [nodes, in_channels]. theta_first: G (X Theta^T), else (G X) Theta^T.
+// Hypergraph or GCN convolution: out = G (X Theta^T) + bias, then the epilogue, on X [nodes,
+// in_channels] per frame (static plans) or per time step (spiking plans, where the epilogue is
+// none: the layers it fuses are static-only). theta_first: G (X Theta^T), else (G X) Theta^T.
 struct StaticGraphConvOp {
   uint32_t nodes = 0;
   uint32_t in_channels = 0;

@@ -47,8 +47,16 @@ uint64_t StreamFloats(const Step& step) {
                                  [](const LinearOp&) { return uint64_t{0}; },
                                  [](const VotingOp&) { return uint64_t{0}; },
                                  [](const ConcatOp&) { return uint64_t{0}; },
+                                 // Its per-step scratch (executor::kernels::StaticGraphConvScratchSize),
+                                 // bounded from above: the operands, the accumulator, the factored form's
+                                 // hyperedge rows, the dense form's or the product's blocking.
+                                 [](const StaticGraphConvOp& conv) {
+                                   const uint64_t n = conv.nodes, wide = std::max(conv.in_channels, conv.out_channels);
+                                   const uint64_t edges = conv.form == PropagationForm::kFactored ? conv.right.rows : 0;
+                                   return n * wide + n * conv.out_channels + edges * wide + 2 * n * wide +
+                                          uint64_t{conv.in_channels} * conv.out_channels + (uint64_t{1} << 16);
+                                 },
                                  // Not in a spiking plan (CheckPlan): no stream state.
-                                 [](const StaticGraphConvOp&) { return uint64_t{0}; },
                                  [](const FullyConnectedOp&) { return uint64_t{0}; },
                                  [](const ActivationOp&) { return uint64_t{0}; },
                                  [](const FeatureMaxPoolOp&) { return uint64_t{0}; },
@@ -77,6 +85,11 @@ struct OpChecker {
   }
 
   Status Window(uint32_t window, uint32_t stride) const {
+    if (time_steps_in == 0) {  // a static plan's frame: nothing to pool over
+      if (window == 1 && stride == 1) return Status::Ok();
+      return Status::Error(where + ": expected no temporal pooling in a static plan (window 1, stride 1), found window " +
+                           std::to_string(window) + ", stride " + std::to_string(stride));
+    }
     if (window == 0 || stride == 0 || window > time_steps_in) {
       return Status::Error(where + ": expected a window of 1.." + std::to_string(time_steps_in) +
                            " steps and a stride >= 1, found window " + std::to_string(window) +

@@ -395,13 +395,13 @@ const char* OpName(const Op& op) {
 OpFamily FamilyOf(const Op& op) {
   return std::visit(Overloaded{
                         [](const TemporalMaxPoolOp&) { return OpFamily::kSpiking; },
-                        [](const GraphConvOp&) { return OpFamily::kSpiking; },
+                        [](const GraphConvOp&) { return OpFamily::kBoth; },
                         [](const ChannelAffineOp&) { return OpFamily::kSpiking; },
                         [](const LifOp&) { return OpFamily::kSpiking; },
                         [](const LinearOp&) { return OpFamily::kSpiking; },
                         [](const SpikeRateOp&) { return OpFamily::kSpiking; },
                         [](const VotingOp&) { return OpFamily::kSpiking; },
-                        [](const StaticGraphConvOp&) { return OpFamily::kStatic; },
+                        [](const StaticGraphConvOp&) { return OpFamily::kBoth; },
                         [](const FullyConnectedOp&) { return OpFamily::kStatic; },
                         [](const ActivationOp&) { return OpFamily::kStatic; },
                         [](const FeatureMaxPoolOp&) { return OpFamily::kStatic; },

@@ -52,9 +52,10 @@ class GraphConvLayer final : public TrainLayer {
     bias_.grad.assign(out_, 0.f);
   }
 
+  // A row is one frame or one time step: [nodes][channels] either way.
   void Forward(const Activation& in, Activation& out, Mode) override {
-    const uint32_t batch = in.batch;
-    out.Resize(batch, 1, nodes_ * out_);
+    const uint32_t batch = static_cast<uint32_t>(in.rows());
+    out.Resize(in.batch, in.steps, nodes_ * out_);
     z_.resize(size_t{batch} * nodes_ * out_);
     if (factored_) hidden_.resize(size_t{batch} * right_.rows * out_);
     For(batch, [&](size_t first, size_t last) {
@@ -74,7 +75,7 @@ class GraphConvLayer final : public TrainLayer {
 
   void Backward(const Activation& in, const Activation&, const float* grad_out, float* grad_in,
                 const RowBits*) override {
-    const uint32_t batch = in.batch;
+    const uint32_t batch = static_cast<uint32_t>(in.rows());
     const size_t per_sample = size_t{nodes_} * out_;
     if (has_bias_) {
       for (size_t r = 0; r < size_t{batch} * nodes_; ++r) {

@@ -6,6 +6,7 @@
 #include "compiler/passes.h"
 #include "ir/validate.h"
 #include "support/overloaded.h"
+#include "train/static_layers.h"
 
 namespace taxel::train {
 namespace {
@@ -24,7 +25,9 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   ir::Model graph = model;
   compiler::PassLog log;
   TAXEL_RETURN_IF_ERROR(compiler::MaterializeGraph(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::MaterializeHypergraphs(graph, log));
   TAXEL_RETURN_IF_ERROR(compiler::NormalizeGraph(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildGraphOperators(graph, log));
 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;
@@ -110,8 +113,22 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
             },
             // Static-model layers (and an empty kind) have no spiking training layer.
             [&](const std::monostate&) { return no_backward(); },
-            [&](const ir::HypergraphConv&) { return no_backward(); },
-            [&](const ir::GcnConv&) { return no_backward(); },
+            [&](const ir::HypergraphConv& conv) -> Status {
+              if (!conv.epilogue.fused_layers.empty()) {
+                return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
+              }
+              has_parameters = true;
+              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+              return Status::Ok();
+            },
+            [&](const ir::GcnConv& conv) -> Status {
+              if (!conv.epilogue.fused_layers.empty()) {
+                return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
+              }
+              has_parameters = true;
+              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+              return Status::Ok();
+            },
             [&](const ir::Relu&) { return no_backward(); },
             [&](const ir::Sigmoid&) { return no_backward(); },
             [&](const ir::FeatureMaxPool&) { return no_backward(); },

@@ -33,7 +33,9 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
+  TAXEL_RETURN_IF_ERROR(compiler::MaterializeGraph(graph, log));
   TAXEL_RETURN_IF_ERROR(compiler::MaterializeHypergraphs(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::NormalizeGraph(graph, log));
   TAXEL_RETURN_IF_ERROR(compiler::BuildGraphOperators(graph, log));
 
   std::unique_ptr<StaticNetwork> net(new StaticNetwork());
@@ -58,6 +60,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
     const bool operand_gradient = g.any_needs_gradient(node.operands);
     bool has_parameters = false;
     bool alias = false;
+    bool compiled = false;
     // One case per layer kind: a training layer, a node kind of the graph's own, or (flatten) none.
     const bool trainable = std::visit(
         Overloaded{
@@ -68,6 +71,13 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
             },
             [&](const ir::GcnConv&) {
               node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+              has_parameters = true;
+              return true;
+            },
+            [&](const ir::TagConv& conv) {
+              // The spiking models' TAGConv layer: a frame is one row, as a time step is.
+              compiled = conv.fused_input_pool || conv.folded_batch_norm;
+              node.layer = MakeTagConv(layer.name, conv, graph.sensor.num_taxels, operand_gradient);
               has_parameters = true;
               return true;
             },
@@ -102,7 +112,6 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
             // Spiking-model layers (and an empty kind) have no static training layer.
             [](const std::monostate&) { return false; },
             [](const ir::TemporalMaxPool&) { return false; },
-            [](const ir::TagConv&) { return false; },
             [](const ir::BatchNorm&) { return false; },
             [](const ir::Lif&) { return false; },
             [](const ir::SpikeRate&) { return false; },
@@ -110,6 +119,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
         },
         layer.kind);
     if (!trainable) return Refuse(layer, "it has no backward pass for static models").WithContext(where);
+    if (compiled) return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
     if (alias) {
       value_of[layer.name] = node.operands[0];
       g.AddAlias(layer.name, node.operands[0]);

@@ -72,6 +72,14 @@ class StaticBuilder {
     c.bias = RandomTensor({out}, rng_, 0.5f);
     return Add(name, {input}, std::move(c));
   }
+  StaticBuilder& Tag(const std::string& name, const std::string& input, uint32_t k, uint32_t in, uint32_t out) {
+    ir::TagConv c;
+    c.k = k, c.in_channels = in, c.out_channels = out;
+    c.symmetric_normalization = true, c.normalization_specified = true;
+    for (uint32_t h = 0; h <= k; ++h) c.hop_weights.push_back(RandomTensor({out, in}, rng_, 1.f));
+    c.bias = RandomTensor({out}, rng_, 0.5f);
+    return Add(name, {input}, std::move(c));
+  }
   StaticBuilder& Fc(const std::string& name, const std::string& input, uint32_t in, uint32_t out) {
     const float scale = 2.f / std::sqrt(static_cast<float>(in));
     ir::Linear l{in, out, RandomTensor({out, in}, rng_, scale), RandomTensor({out}, rng_, 0.5f), {}};

@@ -401,3 +401,58 @@ TEST(NamedGraphs, EachRuleIsRejectedWithWhereAndWhat) {
 
 }  // namespace
 }  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// A GCN convolution in a spiking model: its output at every time bin is G X_t W^T + b with
+// G = D^-1/2 (A + I) D^-1/2, built here by hand for a path graph (degree with the self loop).
+TEST(SpikingGcn, EachBinIsTheGraphConvolutionOfThatBin) {
+  constexpr uint32_t kNodes = 5, kIn = 2, kOut = 3, kBins = 6;
+  testing::ModelBuilder b(kNodes, kIn, kBins, true, 12);
+  ir::EdgeList path;
+  for (uint32_t i = 0; i + 1 < kNodes; ++i) {
+    path.source.push_back(i), path.target.push_back(i + 1);
+    path.source.push_back(i + 1), path.target.push_back(i);
+  }
+  b.Graph(path);
+  ir::Model model = b.Build();
+  std::mt19937 rng(3);
+  ir::GcnConv gcn;
+  gcn.in_channels = kIn, gcn.out_channels = kOut, gcn.self_loops = true;
+  gcn.weight = testing::RandomTensor({kOut, kIn}, rng, 1.f);
+  gcn.bias = testing::RandomTensor({kOut}, rng, 0.5f);
+  model.layers = {{"gcn", {"events"}, gcn},
+                  {"spike", {"gcn"}, ir::Lif{0.5f, 0.75f, ir::LifReset::kToZero}},
+                  {"flat", {"spike"}, ir::Flatten{}},
+                  {"rate", {"flat"}, ir::SpikeRate{}}};
+  model.output = "rate";
+  model.num_classes = 0;
+  std::vector<std::vector<double>> g(kNodes, std::vector<double>(kNodes, 0.0));
+  const auto degree = [&](uint32_t i) { return (i == 0 || i + 1 == kNodes) ? 2.0 : 3.0; };
+  for (uint32_t i = 0; i < kNodes; ++i) {
+    g[i][i] = 1.0 / degree(i);
+    if (i + 1 < kNodes) g[i][i + 1] = g[i + 1][i] = 1.0 / std::sqrt(degree(i) * degree(i + 1));
+  }
+  const executor::Executor exec = testing::MakeExecutor(model);
+  executor::Stream stream = exec.NewStream();
+  const std::vector<float> events = testing::RandomBinary(kNodes * kIn * kBins, rng, 0.5);  // [taxel][channel][bin]
+  for (uint32_t t = 0; t < kBins; ++t) {
+    std::vector<float> bin(kNodes * kIn);
+    for (uint32_t i = 0; i < kNodes * kIn; ++i) bin[i] = events[i * kBins + t];
+    ASSERT_TRUE(stream.Push(bin.data(), bin.size()).ok());
+    const std::vector<float>& out = stream.step_output(0);
+    for (uint32_t i = 0; i < kNodes; ++i) {
+      for (uint32_t o = 0; o < kOut; ++o) {
+        double want = gcn.bias.values[o];
+        for (uint32_t j = 0; j < kNodes; ++j) {
+          for (uint32_t c = 0; c < kIn; ++c) want += g[i][j] * bin[j * kIn + c] * gcn.weight.values[o * kIn + c];
+        }
+        EXPECT_NEAR(out[i * kOut + o], want, 1e-5) << "bin " << t << ", taxel " << i << ", channel " << o;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace taxel

@@ -136,3 +136,100 @@ TEST(BranchTraining, TheExecutorRunsWhatTheTrainerComputes) {
 
 }  // namespace
 }  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// Hypergraph and GCN convolutions in a spiking model: a GCN branch and a hypergraph branch over
+// two patches, each LIF -> flatten -> fc -> LIF, joined, fc -> LIF -> rate.
+ir::Model GraphConvBranches() {
+  testing::ModelBuilder b(6, 2, 10, true, 41);
+  ir::Model model = b.Build();
+  std::mt19937 rng(43);
+  model.sensor.hypergraphs.push_back(ir::Hypergraph{"patches", "", false,
+                                                    {ir::Hyperedge{"a", "", {0, 1, 2}, {}, 1.f},
+                                                     ir::Hyperedge{"b", "", {3, 4, 5}, {}, 1.f},
+                                                     ir::Hyperedge{"across", "", {2, 3}, {}, 2.f}}});
+  ir::GcnConv gcn;
+  gcn.in_channels = 2, gcn.out_channels = 3, gcn.self_loops = true;
+  gcn.weight = testing::RandomTensor({3, 2}, rng, 1.5f);
+  gcn.bias = testing::RandomTensor({3}, rng, 0.5f);
+  ir::HypergraphConv hconv;
+  hconv.hypergraph = "patches", hconv.in_channels = 2, hconv.out_channels = 4;
+  hconv.normalization = ir::HypergraphNormalization::kSymmetric;
+  hconv.weight = testing::RandomTensor({4, 2}, rng, 1.5f);
+  hconv.bias = testing::RandomTensor({4}, rng, 0.5f);
+  const auto linear = [&](uint32_t in, uint32_t out) {
+    const float scale = 2.f / std::sqrt(static_cast<float>(in));
+    return ir::Linear{in, out, testing::RandomTensor({out, in}, rng, scale), testing::RandomTensor({out}, rng, 0.5f), {}};
+  };
+  model.layers = {
+      {"gcn", {"events"}, gcn},
+      {"gcn_spike", {"gcn"}, ir::Lif{0.2f, 0.5f, ir::LifReset::kToZero}},
+      {"gcn_flat", {"gcn_spike"}, ir::Flatten{}},
+      {"gcn_fc", {"gcn_flat"}, linear(18, 6)},
+      {"gcn_fc_spike", {"gcn_fc"}, ir::Lif{0.2f, 0.5f, ir::LifReset::kToZero}},
+      {"hconv", {"events"}, hconv},
+      {"hconv_spike", {"hconv"}, ir::Lif{0.2f, 0.5f, ir::LifReset::kToZero}},
+      {"hconv_flat", {"hconv_spike"}, ir::Flatten{}},
+      {"hconv_fc", {"hconv_flat"}, linear(24, 5)},
+      {"hconv_fc_spike", {"hconv_fc"}, ir::Lif{0.2f, 0.5f, ir::LifReset::kToZero}},
+      {"join", {"gcn_fc_spike", "hconv_fc_spike"}, ir::Concat{}},
+      {"fc_out", {"join"}, linear(11, 3)},
+      {"out_spike", {"fc_out"}, ir::Lif{0.2f, 0.5f, ir::LifReset::kToZero}},
+      {"rate", {"out_spike"}, ir::SpikeRate{}},
+  };
+  model.output = "rate";
+  return model;
+}
+
+TEST(SpikingGraphConvs, AnalyticGradientsMatchCentralDifferences) {
+  const ir::Model model = GraphConvBranches();
+  train::NetworkOptions options;
+  options.spike.kind = train::SpikeFunction::kSmooth;
+  options.spike.smooth_width = 0.25f;
+  auto net = testing::MustBuild(model, options);
+  const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 3, 3, 7);
+  testing::LossAndGradients(*net, batch.samples, batch.labels);
+  const double step = 1e-2;
+  size_t checked = 0;
+  for (train::Parameter* p : net->parameters()) {
+    const std::vector<float> analytic = p->grad;
+    double largest = 0;
+    for (float g : analytic) largest = std::max(largest, double{std::fabs(g)});
+    EXPECT_GT(largest, 0.0) << p->name << " has no gradient at all";
+    const size_t stride = std::max<size_t>(1, p->value.size() / 10);
+    for (size_t i = 0; i < p->value.size(); i += stride) {
+      const float saved = p->value[i];
+      p->value[i] = static_cast<float>(saved + step);
+      const double up = testing::TrainingLoss(*net, batch.samples, batch.labels);
+      p->value[i] = static_cast<float>(saved - step);
+      const double down = testing::TrainingLoss(*net, batch.samples, batch.labels);
+      p->value[i] = saved;
+      EXPECT_NEAR(analytic[i], (up - down) / (2 * step), 2e-3 * largest + 2e-5) << p->name << "[" << i << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 40u);
+}
+
+TEST(SpikingGraphConvs, TheExecutorRunsWhatTheTrainerComputes) {
+  const ir::Model model = GraphConvBranches();
+  const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 6, 3, 17);
+  auto net = testing::MustBuild(model);
+  const train::Activation& rates = net->Forward(batch.samples.data(), 6, train::Mode::kEval);
+  const executor::Executor exec = testing::MakeExecutor(model);
+  const executor::BatchResult result = testing::Must(exec.RunBatch(batch.samples.data(), {6, 6, 2, 10}));
+  ASSERT_EQ(result.scores.size(), rates.values.size());
+  size_t differ = 0;
+  double total = 0;
+  for (size_t i = 0; i < rates.values.size(); ++i) {
+    differ += std::fabs(result.scores[i] - rates.values[i]) > 1e-6f;
+    total += rates.values[i];
+  }
+  EXPECT_LE(differ, 1u);
+  EXPECT_GT(total, 0.0) << "nothing spiked: the comparison says nothing";
+}
+
+}  // namespace
+}  // namespace taxel

@@ -72,6 +72,16 @@ ir::Model PerTaxelConcatModel(uint32_t seed) {
   return b.Build();
 }
 
+// TAGConv in a static model (one frame per sample): tag(2 -> 5, K=2) relu tag(5 -> 3, K=1)
+// flatten concat(joints) fc(27 -> 2) sigmoid.
+ir::Model TagConvModel(uint32_t seed) {
+  StaticBuilder b = Sensor(2, seed);
+  b.Tag("t1", "x", 2, 2, 5).Add("r1", {"t1"}, ir::Relu{}).Tag("t2", "r1", 1, 5, 3);
+  b.Add("flat", {"t2"}, ir::Flatten{}).Add("cat", {"flat", "joints"}, ir::Concat{});
+  b.Fc("f1", "cat", kTaxels * 3 + kJoints, 2).Add("out", {"f1"}, ir::Sigmoid{}).Output("out");
+  return b.Build();
+}
+
 struct Frames {
   std::vector<float> x, joints, targets;
   size_t count = 0;
@@ -164,7 +174,8 @@ INSTANTIATE_TEST_SUITE_P(
         GradientCase{"gcn_bce", GraphModel(true, ir::HypergraphNormalization::kSymmetric, 9),
                      train::StaticLoss::kBinaryCrossEntropy},
         GradientCase{"fnn_bce", FeedForwardModel(11), train::StaticLoss::kBinaryCrossEntropy},
-        GradientCase{"per_taxel_concat_bce", PerTaxelConcatModel(13), train::StaticLoss::kBinaryCrossEntropy}),
+        GradientCase{"per_taxel_concat_bce", PerTaxelConcatModel(13), train::StaticLoss::kBinaryCrossEntropy},
+        GradientCase{"tag_conv_bce", TagConvModel(15), train::StaticLoss::kBinaryCrossEntropy}),
     [](const auto& info) { return std::string(info.param.name); });
 
 // The training forward of `model` against its compiled plan on the same random frames.
@@ -189,6 +200,23 @@ TEST(StaticTrainingForward, MatchesTheCompiledExecutor) {
 
 TEST(StaticTrainingForward, PerTaxelConcatMatchesTheCompiledExecutor) {
   ExpectForwardMatchesExecutor(PerTaxelConcatModel(23), 3);
+}
+
+TEST(StaticTrainingForward, TagConvMatchesTheCompiledExecutor) {
+  ExpectForwardMatchesExecutor(TagConvModel(25), 4);
+  // Each evaluation order the compiler may choose for a frame.
+  for (ir::ConvOrder order : {ir::ConvOrder::kHopsOnInputs, ir::ConvOrder::kHopsOnOutputs}) {
+    const ir::Model model = TagConvModel(27);
+    auto net = testing::Must(train::StaticNetwork::Build(model), "build");
+    const Frames frames = RandomFrames(3, 2, 9);
+    const train::Activation& out = net->Forward({frames.x.data(), frames.joints.data()}, 3, train::Mode::kEval);
+    compiler::CompileOptions options;
+    options.force_conv_order = order;
+    const executor::Executor exec = testing::MakeExecutor(model, options);
+    auto run = exec.RunStatic({{frames.x.data(), {3, kTaxels, 2}}, {frames.joints.data(), {3, kJoints}}});
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    for (size_t i = 0; i < out.values.size(); ++i) EXPECT_NEAR(out.values[i], run->scores[i], 2e-6) << ir::ConvOrderName(order);
+  }
 }
 
 TEST(StaticLosses, BinaryCrossEntropyAndMseByHand) {
