@@ -209,6 +209,26 @@ Status ValidateSensor(const Sensor& sensor, const Where& where, bool graph_neede
   }
   TAXEL_RETURN_IF_ERROR(ValidatePatches(sensor, where));
   TAXEL_RETURN_IF_ERROR(ValidateHypergraphs(sensor, where));
+  if (sensor.graphs.size() > kMaxNamedGraphs) {
+    return where.Field("graphs", "at most " + Str(kMaxNamedGraphs) + " named graphs", Str(sensor.graphs.size()));
+  }
+  // Directed edges each graph will have (a rule's before it is built: 2 x taxels x k for knn, 2 x
+  // (taxels - 1) for an MST, whose radius pairs the compiler bounds), plus a self loop per taxel.
+  const auto nonzeros = [&](const GraphSpec& graph) -> uint64_t {
+    const uint64_t n = sensor.num_taxels;
+    if (const auto* edges = std::get_if<EdgeList>(&graph)) return edges->source.size() + n;
+    if (const auto* knn = std::get_if<KnnRule>(&graph)) return 2 * n * knn->k + n;
+    if (std::holds_alternative<MstRule>(graph)) return 3 * n;
+    return 0;
+  };
+  uint64_t total = nonzeros(sensor.graph);
+  for (const NamedGraph& graph : sensor.graphs) total += nonzeros(graph.graph);
+  if (!sensor.graphs.empty() && total > kMaxGraphNonzeros) {
+    return where.Field("graphs", "at most " + Str(kMaxGraphNonzeros) +
+                                     " graph-operator nonzeros in all graphs together (directed edges and a self "
+                                     "loop per taxel each)",
+                       Str(total));
+  }
   std::set<std::string> names;
   for (size_t g = 0; g < sensor.graphs.size(); ++g) {
     const NamedGraph& graph = sensor.graphs[g];

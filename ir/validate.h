@@ -30,6 +30,9 @@ inline constexpr uint32_t kMaxInputs = 16;
 inline constexpr uint32_t kMaxLayerInputs = 64;
 inline constexpr size_t kMaxHyperedges = size_t{1} << 20;
 inline constexpr uint64_t kMaxIncidence = uint64_t{1} << 24;  // (taxel, hyperedge) pairs
+// Named graphs of a sensor besides its own; every graph is materialized, so their operators'
+// nonzeros together stay within kMaxGraphNonzeros too.
+inline constexpr size_t kMaxNamedGraphs = 16;
 
 struct ModelAnalysis {
   std::vector<size_t> order;        // layer indices, each after every layer it reads

@@ -392,6 +392,28 @@ TEST(NamedGraphs, EachRuleIsRejectedWithWhereAndWhat) {
        },
        "sensor, field 'positions': expected taxel positions for a knn or mst graph rule (graphs[0] 'near'), found none"},
   };
+  const Case bounds[] = {
+      {"too many graphs",
+       [](ir::Model& m) {
+         for (int g = 0; g < 16; ++g) m.sensor.graphs.push_back(ir::NamedGraph{"g" + std::to_string(g), ir::KnnRule{1}});
+       },
+       "sensor, field 'graphs': expected at most 16 named graphs, found 17"},
+      {"too many edges together",
+       [](ir::Model& m) {
+         // Each k is valid alone on 2^26 taxels; together the graphs pass the nonzero bound.
+         m.sensor.num_taxels = 1u << 26;
+         m.sensor.positions.clear();
+         m.sensor.position_dims = 0;
+         m.sensor.graph = ir::EdgeList{{0}, {1}};
+         m.sensor.graphs = {{"a", ir::EdgeList{{0}, {1}}}, {"b", ir::KnnRule{7}}};
+       },
+       "sensor, field 'graphs': expected at most 1073741824 graph-operator nonzeros in all graphs together"},
+  };
+  for (const Case& c : bounds) {
+    ir::Model model = TreeAndNeighbours();
+    c.edit(model);
+    EXPECT_TRUE(Contains(ValidationError(model), c.message)) << c.name << ": " << ValidationError(model);
+  }
   for (const Case& c : cases) {
     ir::Model model = TreeAndNeighbours();
     c.edit(model);
