@@ -19,7 +19,8 @@ bool LayerGraph::any_needs_gradient(const std::vector<size_t>& values) const {
   return false;
 }
 
-size_t LayerGraph::AddNode(Node node, bool has_parameters) {
+size_t LayerGraph::AddNode(Node node, bool has_parameters, WorkerPool* pool) {
+  if (node.layer) node.layer->set_pool(pool);
   node.value = needs_gradient_.size();
   needs_gradient_.push_back(has_parameters || any_needs_gradient(node.operands));
   producer_.push_back(static_cast<int64_t>(nodes_.size()));
@@ -160,8 +161,7 @@ void LayerGraph::Backward(size_t from, const float* grad, size_t end) {
 std::vector<Parameter*> LayerGraph::parameters() {
   std::vector<Parameter*> all;
   for (Node& node : nodes_) {
-    if (!node.layer) continue;
-    for (Parameter* p : node.layer->parameters()) all.push_back(p);
+    if (node.layer) for (Parameter* p : node.layer->parameters()) all.push_back(p);
   }
   return all;
 }
@@ -169,10 +169,19 @@ std::vector<Parameter*> LayerGraph::parameters() {
 std::vector<Parameter*> LayerGraph::buffers() {
   std::vector<Parameter*> all;
   for (Node& node : nodes_) {
-    if (!node.layer) continue;
-    for (Parameter* p : node.layer->buffers()) all.push_back(p);
+    if (node.layer) for (Parameter* p : node.layer->buffers()) all.push_back(p);
   }
   return all;
+}
+
+Status LayerGraph::WriteBack(ir::Model& model) const {
+  for (const Node& node : nodes_) {
+    if (node.ir_index >= model.layers.size() || model.layers[node.ir_index].name != node.name) {
+      return Status::Error("model does not match the trained network at layer '" + node.name + "'");
+    }
+    if (node.layer) node.layer->WriteBack(model.layers[node.ir_index].kind);
+  }
+  return Status::Ok();
 }
 
 const LayerGraph::Node* LayerGraph::node_named(const std::string& name) const {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "support/status.h"
 #include "train/layers.h"
 
 namespace taxel::train {
@@ -44,10 +45,13 @@ class LayerGraph {
   bool needs_gradient(size_t v) const { return needs_gradient_[v]; }
   bool any_needs_gradient(const std::vector<size_t>& values) const;
   // Appends a node (operands defined before it) and returns the value it writes; has_parameters:
-  // its layer has parameters (so its value needs a gradient).
-  size_t AddNode(Node node, bool has_parameters);
-  // Another name for value v (a flatten), for value_named.
-  void AddAlias(const std::string& name, size_t v) { aliases_.push_back({name, v}); }
+  // its layer has parameters (so its value needs a gradient); its layer's loops run on `pool`.
+  size_t AddNode(Node node, bool has_parameters, WorkerPool* pool);
+  // Another name for value v (a flatten), for value_named; returns v.
+  size_t AddAlias(const std::string& name, size_t v) {
+    aliases_.push_back({name, v});
+    return v;
+  }
   // Sizes what Forward and Backward use; call once, after the last node.
   void Finish();
 
@@ -64,6 +68,9 @@ class LayerGraph {
   const std::vector<Node>& nodes() const { return nodes_; }
   std::vector<Parameter*> parameters();
   std::vector<Parameter*> buffers();
+  // Copies every node's trained tensors into the IR layer it came from (ir_index), which must
+  // have the node's name.
+  Status WriteBack(ir::Model& model) const;
 
   // The node named `name` (an IR layer), or null.
   const Node* node_named(const std::string& name) const;

@@ -49,6 +49,15 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
     for (const std::string& in : layer.inputs) node.operands.push_back(value_of.at(in));
     const bool operand_gradient = g.any_needs_gradient(node.operands);
     bool has_parameters = false;
+    // Hypergraph and GCN convs: the static models' layer, over rows of time steps.
+    const auto graph_conv = [&](const ir::Epilogue& epilogue) {
+      if (!epilogue.fused_layers.empty()) {
+        return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
+      }
+      has_parameters = true;
+      node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
+      return Status::Ok();
+    };
     const auto no_backward = [&] {
       return Refuse(layer, "it has no backward pass; the output must be a spike_rate readout").WithContext(where);
     };
@@ -113,36 +122,18 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
             },
             // Static-model layers (and an empty kind) have no spiking training layer.
             [&](const std::monostate&) { return no_backward(); },
-            [&](const ir::HypergraphConv& conv) -> Status {
-              if (!conv.epilogue.fused_layers.empty()) {
-                return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
-              }
-              has_parameters = true;
-              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
-              return Status::Ok();
-            },
-            [&](const ir::GcnConv& conv) -> Status {
-              if (!conv.epilogue.fused_layers.empty()) {
-                return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
-              }
-              has_parameters = true;
-              node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
-              return Status::Ok();
-            },
+            [&](const ir::HypergraphConv& conv) { return graph_conv(conv.epilogue); },
+            [&](const ir::GcnConv& conv) { return graph_conv(conv.epilogue); },
             [&](const ir::Relu&) { return no_backward(); },
             [&](const ir::Sigmoid&) { return no_backward(); },
             [&](const ir::FeatureMaxPool&) { return no_backward(); },
         },
         layer.kind);
     TAXEL_RETURN_IF_ERROR(built);
-    if (std::holds_alternative<ir::Flatten>(layer.kind)) {
-      value_of[layer.name] = node.operands[0];
-      g.AddAlias(layer.name, node.operands[0]);
-      continue;
-    }
-    if (node.layer) node.layer->set_pool(net->pool_.get());
     any_parameters = any_parameters || has_parameters;
-    value_of[layer.name] = g.AddNode(std::move(node), has_parameters);
+    value_of[layer.name] = std::holds_alternative<ir::Flatten>(layer.kind)
+                               ? g.AddAlias(layer.name, node.operands[0])
+                               : g.AddNode(std::move(node), has_parameters, net->pool_.get());
   }
   if (!(std::holds_alternative<ir::SpikeRate>(output.kind) || std::holds_alternative<ir::Voting>(output.kind))) {
     return Status::Error(where + ": cannot be trained: the output must be a spike_rate readout, or a voting one over it "
@@ -184,15 +175,7 @@ std::vector<Parameter*> Network::parameters() { return graph_.parameters(); }
 
 std::vector<Parameter*> Network::buffers() { return graph_.buffers(); }
 
-Status Network::WriteBack(ir::Model& model) const {
-  for (const LayerGraph::Node& node : graph_.nodes()) {
-    if (node.ir_index >= model.layers.size() || model.layers[node.ir_index].name != node.name) {
-      return Status::Error("model does not match the trained network at layer '" + node.name + "'");
-    }
-    if (node.layer) node.layer->WriteBack(model.layers[node.ir_index].kind);
-  }
-  return Status::Ok();
-}
+Status Network::WriteBack(ir::Model& model) const { return graph_.WriteBack(model); }
 
 const Activation* Network::output_of(const std::string& layer_name) const {
   const LayerGraph::Node* node = graph_.node_named(layer_name);

@@ -120,14 +120,9 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
         layer.kind);
     if (!trainable) return Refuse(layer, "it has no backward pass for static models").WithContext(where);
     if (compiled) return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
-    if (alias) {
-      value_of[layer.name] = node.operands[0];
-      g.AddAlias(layer.name, node.operands[0]);
-      continue;
-    }
-    if (node.layer) node.layer->set_pool(net->pool_.get());
     any_parameters = any_parameters || has_parameters;
-    value_of[layer.name] = g.AddNode(std::move(node), has_parameters);
+    value_of[layer.name] = alias ? g.AddAlias(layer.name, node.operands[0])
+                                 : g.AddNode(std::move(node), has_parameters, net->pool_.get());
   }
   if (!any_parameters) return Status::Error(where + ": cannot be trained: no layer has parameters");
   g.Finish();
@@ -164,15 +159,7 @@ void StaticNetwork::Backward(const float* grad, bool grad_is_for_logits) {
 
 std::vector<Parameter*> StaticNetwork::parameters() { return graph_.parameters(); }
 
-Status StaticNetwork::WriteBack(ir::Model& model) const {
-  for (const LayerGraph::Node& node : graph_.nodes()) {
-    if (node.ir_index >= model.layers.size() || model.layers[node.ir_index].name != node.name) {
-      return Status::Error("model does not match the trained network at layer '" + node.name + "'");
-    }
-    if (node.layer) node.layer->WriteBack(model.layers[node.ir_index].kind);
-  }
-  return Status::Ok();
-}
+Status StaticNetwork::WriteBack(ir::Model& model) const { return graph_.WriteBack(model); }
 
 const Activation* StaticNetwork::output_of(const std::string& layer_name) const {
   const int64_t v = graph_.value_named(layer_name);

@@ -43,26 +43,7 @@ TEST_P(BranchGradients, AnalyticGradientsMatchCentralDifferences) {
   auto net = testing::MustBuild(model, options);
   const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 3, net->outputs(), 5);
   testing::LossAndGradients(*net, batch.samples, batch.labels);
-  const double step = 1e-2;
-  size_t checked = 0;
-  for (train::Parameter* p : net->parameters()) {
-    const std::vector<float> analytic = p->grad;
-    double largest = 0;
-    for (float g : analytic) largest = std::max(largest, double{std::fabs(g)});
-    EXPECT_GT(largest, 0.0) << p->name << " has no gradient at all";
-    const size_t stride = std::max<size_t>(1, p->value.size() / 10);
-    for (size_t i = 0; i < p->value.size(); i += stride) {
-      const float saved = p->value[i];
-      p->value[i] = static_cast<float>(saved + step);
-      const double up = testing::TrainingLoss(*net, batch.samples, batch.labels);
-      p->value[i] = static_cast<float>(saved - step);
-      const double down = testing::TrainingLoss(*net, batch.samples, batch.labels);
-      p->value[i] = saved;
-      EXPECT_NEAR(analytic[i], (up - down) / (2 * step), 2e-3 * largest + 2e-5) << p->name << "[" << i << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 40u);
+  EXPECT_GT(testing::ExpectGradientsMatchCentralDifferences(*net, batch.samples, batch.labels, 10), 40u);
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, BranchGradients,
@@ -109,6 +90,25 @@ TEST(BranchTraining, FastPathsAndThreadsGiveThePlainBits) {
   }
 }
 
+// The compiled plan's rates on `batch` against the training forward's.
+void ExpectExecutorRates(const ir::Model& model, const testing::RandomBatch& batch, const train::Activation& rates) {
+  const executor::Executor exec = testing::MakeExecutor(model);
+  const ir::Input& in = model.inputs[0];
+  const executor::BatchResult result = testing::Must(exec.RunBatch(
+      batch.samples.data(), {static_cast<int64_t>(batch.labels.size()), static_cast<int64_t>(in.taxels),
+                             static_cast<int64_t>(in.channels), static_cast<int64_t>(in.time_bins)}));
+  ASSERT_EQ(result.scores.size(), rates.values.size());
+  size_t differ = 0;
+  double total = 0;
+  for (size_t i = 0; i < rates.values.size(); ++i) {
+    // The trainer may contract multiply-adds: a membrane at the threshold may land either side.
+    differ += std::fabs(result.scores[i] - rates.values[i]) > 1e-6f;
+    total += rates.values[i];
+  }
+  EXPECT_LE(differ, 1u) << model.layers.size() << " layers";
+  EXPECT_GT(total, 0.0) << model.layers.size() << " layers: nothing spiked, the comparison says nothing";
+}
+
 // The training forward (eval mode) and the compiled plan give the same rates: the trainer
 // trains the network the executor runs.
 TEST(BranchTraining, TheExecutorRunsWhatTheTrainerComputes) {
@@ -116,21 +116,7 @@ TEST(BranchTraining, TheExecutorRunsWhatTheTrainerComputes) {
     const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 6, 4, 13);
     auto net = testing::MustBuild(model);
     const train::Activation& rates = net->Forward(batch.samples.data(), 6, train::Mode::kEval);
-    const executor::Executor exec = testing::MakeExecutor(model);
-    const ir::Input& in = model.inputs[0];
-    const executor::BatchResult result = testing::Must(exec.RunBatch(
-        batch.samples.data(), {6, static_cast<int64_t>(in.taxels), static_cast<int64_t>(in.channels),
-                               static_cast<int64_t>(in.time_bins)}));
-    ASSERT_EQ(result.scores.size(), rates.values.size());
-    size_t differ = 0;
-    double total = 0;
-    for (size_t i = 0; i < rates.values.size(); ++i) {
-      // The trainer may contract multiply-adds: a membrane at the threshold may land either side.
-      differ += std::fabs(result.scores[i] - rates.values[i]) > 1e-6f;
-      total += rates.values[i];
-    }
-    EXPECT_LE(differ, 1u) << model.layers.size() << " layers";
-    EXPECT_GT(total, 0.0) << model.layers.size() << " layers: nothing spiked, the comparison says nothing";
+    ExpectExecutorRates(model, batch, rates);
   }
 }
 
@@ -191,26 +177,7 @@ TEST(SpikingGraphConvs, AnalyticGradientsMatchCentralDifferences) {
   auto net = testing::MustBuild(model, options);
   const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 3, 3, 7);
   testing::LossAndGradients(*net, batch.samples, batch.labels);
-  const double step = 1e-2;
-  size_t checked = 0;
-  for (train::Parameter* p : net->parameters()) {
-    const std::vector<float> analytic = p->grad;
-    double largest = 0;
-    for (float g : analytic) largest = std::max(largest, double{std::fabs(g)});
-    EXPECT_GT(largest, 0.0) << p->name << " has no gradient at all";
-    const size_t stride = std::max<size_t>(1, p->value.size() / 10);
-    for (size_t i = 0; i < p->value.size(); i += stride) {
-      const float saved = p->value[i];
-      p->value[i] = static_cast<float>(saved + step);
-      const double up = testing::TrainingLoss(*net, batch.samples, batch.labels);
-      p->value[i] = static_cast<float>(saved - step);
-      const double down = testing::TrainingLoss(*net, batch.samples, batch.labels);
-      p->value[i] = saved;
-      EXPECT_NEAR(analytic[i], (up - down) / (2 * step), 2e-3 * largest + 2e-5) << p->name << "[" << i << "]";
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 40u);
+  EXPECT_GT(testing::ExpectGradientsMatchCentralDifferences(*net, batch.samples, batch.labels, 10), 40u);
 }
 
 TEST(SpikingGraphConvs, TheExecutorRunsWhatTheTrainerComputes) {
@@ -218,17 +185,7 @@ TEST(SpikingGraphConvs, TheExecutorRunsWhatTheTrainerComputes) {
   const testing::RandomBatch batch = testing::MakeRandomBatch(model, true, 6, 3, 17);
   auto net = testing::MustBuild(model);
   const train::Activation& rates = net->Forward(batch.samples.data(), 6, train::Mode::kEval);
-  const executor::Executor exec = testing::MakeExecutor(model);
-  const executor::BatchResult result = testing::Must(exec.RunBatch(batch.samples.data(), {6, 6, 2, 10}));
-  ASSERT_EQ(result.scores.size(), rates.values.size());
-  size_t differ = 0;
-  double total = 0;
-  for (size_t i = 0; i < rates.values.size(); ++i) {
-    differ += std::fabs(result.scores[i] - rates.values[i]) > 1e-6f;
-    total += rates.values[i];
-  }
-  EXPECT_LE(differ, 1u);
-  EXPECT_GT(total, 0.0) << "nothing spiked: the comparison says nothing";
+  ExpectExecutorRates(model, batch, rates);
 }
 
 }  // namespace

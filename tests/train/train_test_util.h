@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <utility>
 #include <vector>
 
@@ -46,6 +48,33 @@ inline ir::Model GradientsAsModel(train::Network& net, const ir::Model& model) {
   for (train::Parameter* p : params) std::swap(p->value, p->grad);
   EXPECT_TRUE(written.ok()) << written.message();
   return out;
+}
+
+// Compares every parameter's gradient (up to `per_tensor` entries, spread over it) with central
+// differences of the training loss; returns how many entries it checked. The gradients must be
+// in the parameters already (LossAndGradients).
+inline size_t ExpectGradientsMatchCentralDifferences(train::Network& net, const std::vector<float>& samples,
+                                                     const std::vector<int32_t>& labels, size_t per_tensor,
+                                                     double step = 1e-2) {
+  size_t checked = 0;
+  for (train::Parameter* p : net.parameters()) {
+    const std::vector<float> analytic = p->grad;
+    double largest = 0;
+    for (float g : analytic) largest = std::max(largest, double{std::fabs(g)});
+    EXPECT_GT(largest, 0.0) << p->name << " has no gradient at all";
+    const size_t stride = std::max<size_t>(1, p->value.size() / per_tensor);
+    for (size_t i = 0; i < p->value.size(); i += stride) {
+      const float saved = p->value[i];
+      p->value[i] = static_cast<float>(saved + step);
+      const double up = TrainingLoss(net, samples, labels);
+      p->value[i] = static_cast<float>(saved - step);
+      const double down = TrainingLoss(net, samples, labels);
+      p->value[i] = saved;
+      EXPECT_NEAR(analytic[i], (up - down) / (2 * step), 2e-3 * largest + 2e-5) << p->name << "[" << i << "]";
+      ++checked;
+    }
+  }
+  return checked;
 }
 
 inline size_t SampleSize(const ir::Model& model) {
