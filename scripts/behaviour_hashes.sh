@@ -27,7 +27,8 @@ print(json.dumps(d, sort_keys=True))' "$1" | sha256sum | cut -c1-16
 
 for pair in tactile_sgnet_objects:Ev-Objects sgcn_nobn_objects:Ev-Objects sgcn_objects:Ev-Objects \
             sgcn_subtract_objects:Ev-Objects tactile_sgnet_containers:Ev-Containers \
-            sgcn_nobn_containers:Ev-Containers sgcn_containers:Ev-Containers sgcn_plif_containers:Ev-Containers; do
+            sgcn_nobn_containers:Ev-Containers sgcn_containers:Ev-Containers sgcn_plif_containers:Ev-Containers \
+            two_branch_objects:Ev-Objects two_branch_containers:Ev-Containers; do
   model="${pair%%:*}" set="${pair##*:}"
   for mode in batch stream; do
     "$taxel" run "$root/models/$model.pbtxt" "$data/$set/test" --mode "$mode" -j 2 -p "$work/$model.$mode.json" >/dev/null

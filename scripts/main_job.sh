@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job: set up, build, unpack both EvTouch data sets, compile the six spiking models in
+# The main job: set up, build, unpack both EvTouch data sets, compile the eight spiking models in
 # models/ and run each over its data set's test split (accuracy, throughput, confusion matrix);
 # then train the hand models on simulated grasps and run and time them, time an untrained HGCN at
 # batch 16 and check the HGCN plan against the PyTorch golden case (the README's Quick start).
@@ -12,7 +12,8 @@ data="$root/build/data"
 "$root/scripts/unpack_data.sh"
 # The models' weights were trained by `taxel train` (see the README's Training section).
 for pair in tactile_sgnet_objects:Ev-Objects sgcn_nobn_objects:Ev-Objects sgcn_objects:Ev-Objects \
-            tactile_sgnet_containers:Ev-Containers sgcn_nobn_containers:Ev-Containers sgcn_containers:Ev-Containers; do
+            tactile_sgnet_containers:Ev-Containers sgcn_nobn_containers:Ev-Containers sgcn_containers:Ev-Containers \
+            two_branch_objects:Ev-Objects two_branch_containers:Ev-Containers; do
   model="${pair%%:*}" set="${pair##*:}"
   echo "== $model on $set"
   "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v

@@ -125,7 +125,9 @@ INSTANTIATE_TEST_SUITE_P(
                       ShippedModel{"sgcn_nobn_objects.pbtxt", "Ev-Objects"},
                       ShippedModel{"sgcn_nobn_containers.pbtxt", "Ev-Containers"},
                       ShippedModel{"sgcn_subtract_objects.pbtxt", "Ev-Objects"},
-                      ShippedModel{"sgcn_plif_containers.pbtxt", "Ev-Containers"}),
+                      ShippedModel{"sgcn_plif_containers.pbtxt", "Ev-Containers"},
+                      ShippedModel{"two_branch_objects.pbtxt", "Ev-Objects"},
+                      ShippedModel{"two_branch_containers.pbtxt", "Ev-Containers"}),
     [](const auto& info) { return std::regex_replace(std::string(info.param.file), std::regex("\\.pbtxt$"), ""); });
 
 }  // namespace
