@@ -46,6 +46,8 @@ void BM_TrainedSample(benchmark::State& state, const char* model_file) {
 }
 BENCHMARK_CAPTURE(BM_TrainedSample, tactile_sgnet, "tactile_sgnet_objects.pbtxt")->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_TrainedSample, sgcn, "sgcn_objects.pbtxt")->Unit(benchmark::kMicrosecond);
+// Two branches (a pool both convs read, a join): the stream's DAG path.
+BENCHMARK_CAPTURE(BM_TrainedSample, two_branch, "two_branch_objects.pbtxt")->Unit(benchmark::kMicrosecond);
 
 void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
   const auto exec = MakeExecutor(c);

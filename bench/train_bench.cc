@@ -79,6 +79,8 @@ BENCHMARK_CAPTURE(BM_TrainStep, tactile_sgnet, std::string("tactile_sgnet_object
     ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_TrainStep, sgcn_tdbn, std::string("sgcn_objects.pbtxt"))
     ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_TrainStep, two_branch, std::string("two_branch_objects.pbtxt"))
+    ->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_TrainingForward(benchmark::State& state, const std::string& model_file) {
   auto trainer = Prepare(state, model_file);
