@@ -1,2 +1,2 @@
-add_library(taxel_ir model_import.cc model_export.cc validate.cc value_shape.cc graph_edit.cc)
+add_library(taxel_ir model_import.cc model_export.cc validate.cc validate_sensor.cc value_shape.cc graph_edit.cc)
 target_link_libraries(taxel_ir PUBLIC taxel_support PRIVATE taxel_schemas)
