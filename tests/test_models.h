@@ -80,7 +80,7 @@ class ModelBuilder {
     model_.sensor.name = "test sensor";
     model_.sensor.num_taxels = taxels;
     model_.sensor.graph = RingWithChords(taxels);
-    model_.inputs = {ir::Input{"events", taxels, channels, time_bins, binary, true}};
+    model_.inputs = {ir::Input{"events", taxels, channels, time_bins, binary, true, 0, {}}};
     last_ = "events";
   }
 
@@ -135,7 +135,7 @@ class ModelBuilder {
   ModelBuilder& Linear(const std::string& name, uint32_t out) {
     const float scale = 2.f / std::sqrt(static_cast<float>(features_));
     ir::Linear linear{features_, out, RandomTensor({out, features_}, rng_, scale),
-                      RandomTensor({out}, rng_, 0.5f)};
+                      RandomTensor({out}, rng_, 0.5f), {}};
     features_ = out;
     return Add(name, std::move(linear));
   }

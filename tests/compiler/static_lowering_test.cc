@@ -375,7 +375,7 @@ plan::Plan PlanOf(uint32_t inputs, const std::vector<std::pair<std::vector<uint3
                   uint32_t output) {
   plan::Plan p;
   p.is_static = true;
-  for (uint32_t i = 0; i < inputs; ++i) p.inputs.push_back({"in" + std::to_string(i), 0, 0, 0, false, 4});
+  for (uint32_t i = 0; i < inputs; ++i) p.inputs.push_back({"in" + std::to_string(i), 0, 0, 0, false, 4, {}});
   for (const auto& [operands, width] : steps) {
     plan::Step s;
     s.operands = operands;

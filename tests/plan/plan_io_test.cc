@@ -34,7 +34,7 @@ Plan SmallPlan() {
   Plan plan;
   plan.model_name = "tiny";
   plan.producer = "taxel test";
-  plan.inputs = {InputSpec{"events", 3, 2, 8, true}};
+  plan.inputs = {InputSpec{"events", 3, 2, 8, true, 0, {}}};
 
   GraphConvOp conv1;
   conv1.nodes = 3;
@@ -62,7 +62,7 @@ Plan SmallPlan() {
   conv2.event_columns = Pattern(12 * 3, 0.25f);
 
   auto step = [](std::string name, Op op, uint32_t in, uint32_t out, bool binary, uint32_t t) {
-    return Step{std::move(name), std::move(op), in, out, binary, t};
+    return Step{std::move(name), std::move(op), in, out, binary, t, {}, 0};
   };
   plan.steps = {
       step("pool", TemporalMaxPoolOp{2, 2}, 6, 6, true, 4),
@@ -84,7 +84,7 @@ Plan SmallPlan() {
 // A plan of one step, for byte-level surgery at known offsets (need not pass CheckPlan).
 Plan OneStepPlan(Op op) {
   Plan plan;
-  plan.inputs = {InputSpec{"", 1, 1, 1, false}};
+  plan.inputs = {InputSpec{"", 1, 1, 1, false, 0, {}}};
   plan.steps = {Step{"", std::move(op), 1, 1, false, 0, {0}}};
   plan.output = 1;
   return plan;
@@ -96,7 +96,7 @@ Plan OneStepPlan(Op op) {
 Plan SmallStaticPlan() {
   Plan plan;
   plan.is_static = true;
-  plan.inputs = {InputSpec{"x", 2, 3, 0, false}, InputSpec{"joints", 0, 0, 0, false, 2}};
+  plan.inputs = {InputSpec{"x", 2, 3, 0, false, 0, {}}, InputSpec{"joints", 0, 0, 0, false, 2, {}}};
   StaticGraphConvOp conv;
   conv.nodes = 2, conv.in_channels = 3, conv.out_channels = 4;
   conv.form = PropagationForm::kFactored;
@@ -550,9 +550,9 @@ INSTANTIATE_TEST_SUITE_P(Rules, CheckPlanRejects, ::testing::ValuesIn(CheckCases
 TEST(CheckPlan, WholeStreamStateIsBounded) {
   Plan plan;
   plan.model_name = "huge";
-  plan.inputs = {InputSpec{"events", 1u << 23, 2, 1u << 20, true}};
+  plan.inputs = {InputSpec{"events", 1u << 23, 2, 1u << 20, true, 0, {}}};
   const uint32_t width = 1u << 24;
-  plan.steps = {Step{"pool", TemporalMaxPoolOp{1024, 1}, width, width, true, (1u << 20) - 1023}};
+  plan.steps = {Step{"pool", TemporalMaxPoolOp{1024, 1}, width, width, true, (1u << 20) - 1023, {0}, 0}};
   plan.steps[0].operands = {0};
   plan.output = 1;
   ExpectMessageHas(CheckPlan(plan, kName).message(),
