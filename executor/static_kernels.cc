@@ -215,7 +215,6 @@ float* AlignedStart(float* p) {
   const uintptr_t a = reinterpret_cast<uintptr_t>(p);
   return reinterpret_cast<float*>((a + 63) / 64 * 64);
 }
-const float* AlignedStart(const float* p) { return AlignedStart(const_cast<float*>(p)); }
 
 // Visits W's blocks in the order the product consumes them: row blocks, then depth blocks.
 template <class Fn>

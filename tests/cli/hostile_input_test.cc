@@ -86,9 +86,8 @@ TEST_F(HostileInput, ZeroDimensionNpyDoesNotBecomeBillionsOfSamples) {
 TEST_F(HostileInput, PlanWhoseStreamStateIsTooLarge) {
   plan::Plan huge;
   huge.model_name = "huge";
-  huge.inputs = {plan::InputSpec{"events", 1u << 23, 2, 1u << 20, true}};
-  huge.steps = {plan::Step{"pool", plan::TemporalMaxPoolOp{1024, 1}, 1u << 24, 1u << 24, true, (1u << 20) - 1023}};
-  huge.steps[0].operands = {0};
+  huge.inputs = {plan::InputSpec{"events", 1u << 23, 2, 1u << 20, true, 0, {}}};
+  huge.steps = {plan::Step{"pool", plan::TemporalMaxPoolOp{1024, 1}, 1u << 24, 1u << 24, true, (1u << 20) - 1023, {0}, 0}};
   huge.output = 1;
   ASSERT_TRUE(plan::WritePlanFile(huge, Path("huge.plan")).ok());
   for (const char* verb : {"inspect ", "bench "}) {

@@ -180,7 +180,7 @@ TEST(StaticSession, AbsurdBuffersAreRefusedBeforeAllocating) {
   plan::Plan plan;
   plan.is_static = true;
   const uint32_t width = 1u << 24;
-  plan.inputs = {plan::InputSpec{"x", 0, 0, 0, false, width}};
+  plan.inputs = {plan::InputSpec{"x", 0, 0, 0, false, width, {}}};
   for (uint32_t i = 0; i < 16; ++i) {
     plan.steps.push_back(plan::Step{"relu" + std::to_string(i), plan::ActivationOp{plan::Activation::kRelu}, width,
                                     width, false, 0, {i}, i});

@@ -553,7 +553,6 @@ TEST(CheckPlan, WholeStreamStateIsBounded) {
   plan.inputs = {InputSpec{"events", 1u << 23, 2, 1u << 20, true, 0, {}}};
   const uint32_t width = 1u << 24;
   plan.steps = {Step{"pool", TemporalMaxPoolOp{1024, 1}, width, width, true, (1u << 20) - 1023, {0}, 0}};
-  plan.steps[0].operands = {0};
   plan.output = 1;
   ExpectMessageHas(CheckPlan(plan, kName).message(),
                    {"step 0 'pool' (temporal_max_pool): the plan's streaming state passes 1024 MiB (the limit)"});
