@@ -7,6 +7,13 @@
 
 namespace taxel::compiler {
 
+Status BuildLayerOperators(ir::Model& model, PassLog& log) {
+  TAXEL_RETURN_IF_ERROR(MaterializeGraph(model, log));
+  TAXEL_RETURN_IF_ERROR(MaterializeHypergraphs(model, log));
+  TAXEL_RETURN_IF_ERROR(NormalizeGraph(model, log));
+  return BuildGraphOperators(model, log);
+}
+
 Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& options) {
   const std::string where = model.source_path.empty() ? "<model>" : model.source_path;
   auto analysis = ir::ValidateModel(model);
@@ -15,16 +22,13 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
   CompileResult result;
   PassLog& log = result.log;
   auto run = [&](Status status) { return status.WithContext(where); };
-  TAXEL_RETURN_IF_ERROR(run(MaterializeGraph(model, log)));
+  TAXEL_RETURN_IF_ERROR(run(BuildLayerOperators(model, log)));
   {
     const auto* edges = std::get_if<ir::EdgeList>(&model.sensor.graph);
     for (const std::string& w : LintModel(model, *analysis, edges ? edges->source.size() : 0)) {
       result.warnings.push_back(where + ": " + w);
     }
   }
-  TAXEL_RETURN_IF_ERROR(run(MaterializeHypergraphs(model, log)));
-  TAXEL_RETURN_IF_ERROR(run(NormalizeGraph(model, log)));
-  TAXEL_RETURN_IF_ERROR(run(BuildGraphOperators(model, log)));
   TAXEL_RETURN_IF_ERROR(run(ChoosePropagation(model, options.propagation_cost_model, options.force_propagation,
                                               options.force_theta_first, log)));
   if (options.fuse_epilogue) TAXEL_RETURN_IF_ERROR(run(FuseEpilogue(model, log)));

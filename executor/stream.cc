@@ -63,9 +63,11 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
   // lists the pooled events, a concat those of what it joined.
   bool events_read = false;
   size_t most_operands = 0;
+  is_chain_ = true;
   for (size_t i = 0; i < p.steps.size(); ++i) {
     const plan::Step& step = p.steps[i];
     most_operands = std::max(most_operands, step.operands.size());
+    is_chain_ = is_chain_ && step.operands.size() == 1 && step.operands[0] == i;
     if (std::holds_alternative<plan::ConcatOp>(step.op)) {
       for (uint32_t v : step.operands) states_[i].operand_widths.push_back(p.ValueWidth(v));
     }
@@ -75,10 +77,6 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
     events_read = events_read || !pools;
   }
   operand_ptrs_.resize(most_operands);
-  is_chain_ = true;
-  for (size_t i = 0; i < p.steps.size(); ++i) {
-    is_chain_ = is_chain_ && p.steps[i].operands == std::vector<uint32_t>{static_cast<uint32_t>(i)};
-  }
   gather_input_ = p.inputs[0].binary && events_read;
 }
 

@@ -265,6 +265,9 @@ bool IsSpikingOnly(const LayerKind& kind);
 // The epilogue of a layer that has one (hypergraph conv, GCN conv, linear), else null.
 Epilogue* EpilogueOf(LayerKind& kind);
 const Epilogue* EpilogueOf(const LayerKind& kind);
+// What the compiler put into a layer, as a phrase ("a temporal pool is fused into it"), or null
+// for an authored layer: the fields the passes fill that an authored model never has.
+const char* CompilerResultIn(const LayerKind& kind);
 
 struct Layer {
   std::string name;

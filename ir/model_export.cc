@@ -137,13 +137,17 @@ void ExportGraphRule(const GraphSpec& graph, Proto* p) {
 }
 
 // The oldest version that has everything the model uses, so that older readers still read
-// models that need nothing newer: 3 for named graphs, 2 for static models and layers with
-// several inputs, else 1.
+// models that need nothing newer: 3 for named graphs; 2 for static models, patches,
+// hypergraphs, the graph convs and layers of version 2 (which a spiking model may now hold)
+// and layers with several inputs; else 1.
 uint32_t OldestVersionFor(const Model& model) {
   if (!model.sensor.graphs.empty()) return 3;
-  if (model.is_static()) return 2;
+  if (model.is_static() || !model.sensor.patches.empty() || !model.sensor.hypergraphs.empty()) return 2;
   for (const Layer& layer : model.layers) {
-    if (layer.inputs.size() > 1) return 2;
+    if (layer.inputs.size() > 1 || IsStaticOnly(layer.kind) || std::holds_alternative<HypergraphConv>(layer.kind) ||
+        std::holds_alternative<GcnConv>(layer.kind) || std::holds_alternative<Concat>(layer.kind)) {
+      return 2;
+    }
   }
   return 1;
 }

@@ -101,6 +101,16 @@ const Epilogue* EpilogueOf(const LayerKind& kind) {
                     kind);
 }
 
+const char* CompilerResultIn(const LayerKind& kind) {
+  if (const auto* conv = std::get_if<TagConv>(&kind)) {
+    if (conv->fused_input_pool) return "a temporal pool is fused into it";
+    if (conv->folded_batch_norm) return "a batch norm is folded into it";
+  }
+  const Epilogue* epilogue = EpilogueOf(kind);
+  if (epilogue != nullptr && !epilogue->fused_layers.empty()) return "an epilogue is fused into it";
+  return nullptr;
+}
+
 Epilogue* EpilogueOf(LayerKind& kind) {
   return const_cast<Epilogue*>(EpilogueOf(static_cast<const LayerKind&>(kind)));
 }

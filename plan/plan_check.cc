@@ -47,9 +47,10 @@ uint64_t StreamFloats(const Step& step) {
                                  [](const LinearOp&) { return uint64_t{0}; },
                                  [](const VotingOp&) { return uint64_t{0}; },
                                  [](const ConcatOp&) { return uint64_t{0}; },
-                                 // Its per-step scratch (executor::kernels::StaticGraphConvScratchSize),
-                                 // bounded from above: the operands, the accumulator, the factored form's
-                                 // hyperedge rows, the dense form's or the product's blocking.
+                                 // Its per-step scratch (executor::kernels::StaticGraphConvScratchSize):
+                                 // the operands, the accumulator and the factored form's hyperedge rows,
+                                 // plus 2^16 floats for the GEMM blocking space, which the cache
+                                 // sizes bound (the plan library cannot ask Eigen for it).
                                  [](const StaticGraphConvOp& conv) {
                                    const uint64_t n = conv.nodes, wide = std::max(conv.in_channels, conv.out_channels);
                                    const uint64_t edges = conv.form == PropagationForm::kFactored ? conv.right.rows : 0;

@@ -6,6 +6,16 @@
 
 namespace taxel::train {
 
+Status CannotTrain(const ir::Layer& layer, const std::string& why) {
+  return Status::Error("layer '" + layer.name + "' (" + ir::LayerKindName(layer.kind) + "): cannot be trained: " + why);
+}
+
+Status RefuseCompiled(const ir::Layer& layer) {
+  const char* result = ir::CompilerResultIn(layer.kind);
+  if (result == nullptr) return Status::Ok();
+  return CannotTrain(layer, std::string("it was compiled (") + result + "); train the authored model");
+}
+
 size_t LayerGraph::AddInput(bool needs_gradient) {
   needs_gradient_.push_back(needs_gradient);
   producer_.push_back(-1);

@@ -10,10 +10,17 @@
 #include <string>
 #include <vector>
 
+#include "ir/model.h"
 #include "support/status.h"
 #include "train/layers.h"
 
 namespace taxel::train {
+
+// "layer 'x' (kind): cannot be trained: why", the trainers' refusal of a layer.
+Status CannotTrain(const ir::Layer& layer, const std::string& why);
+// Refuses a layer holding compiler results (ir::CompilerResultIn): the trainers take authored
+// models. Ok for an authored layer.
+Status RefuseCompiled(const ir::Layer& layer);
 
 class LayerGraph {
  public:

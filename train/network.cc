@@ -3,7 +3,8 @@
 #include <algorithm>
 #include <map>
 
-#include "compiler/passes.h"
+#include "compiler/pipeline.h"
+#include "ir/graph_edit.h"
 #include "ir/validate.h"
 #include "support/overloaded.h"
 #include "train/static_layers.h"
@@ -11,10 +12,6 @@
 namespace taxel::train {
 namespace {
 
-Status Refuse(const ir::Layer& layer, const std::string& why) {
-  return Status::Error("layer '" + layer.name + "' (" + ir::LayerKindName(layer.kind) +
-                       "): cannot be trained: " + why);
-}
 
 }  // namespace
 
@@ -24,10 +21,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::MaterializeGraph(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::MaterializeHypergraphs(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::NormalizeGraph(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::BuildGraphOperators(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log));
 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;
@@ -49,17 +43,15 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
     for (const std::string& in : layer.inputs) node.operands.push_back(value_of.at(in));
     const bool operand_gradient = g.any_needs_gradient(node.operands);
     bool has_parameters = false;
+    TAXEL_RETURN_IF_ERROR(RefuseCompiled(layer).WithContext(where));
     // Hypergraph and GCN convs: the static models' layer, over rows of time steps.
-    const auto graph_conv = [&](const ir::Epilogue& epilogue) {
-      if (!epilogue.fused_layers.empty()) {
-        return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
-      }
+    const auto graph_conv = [&] {
       has_parameters = true;
       node.layer = MakeGraphConv(layer.name, layer.kind, operand_gradient);
       return Status::Ok();
     };
     const auto no_backward = [&] {
-      return Refuse(layer, "it has no backward pass; the output must be a spike_rate readout").WithContext(where);
+      return CannotTrain(layer, "it has no backward pass; the output must be a spike_rate readout").WithContext(where);
     };
     // One case per layer kind: a training layer, a node kind of the graph's own, or (flatten) none.
     Status built = std::visit(
@@ -69,9 +61,6 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
               return Status::Ok();
             },
             [&](const ir::TagConv& conv) -> Status {
-              if (conv.fused_input_pool || conv.folded_batch_norm) {
-                return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
-              }
               has_parameters = true;
               node.layer = MakeTagConv(layer.name, conv, graph.sensor.num_taxels, operand_gradient,
                                        options.register_kernels);
@@ -104,7 +93,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
             [&](const ir::SpikeRate&) -> Status {
               const bool voted = std::holds_alternative<ir::Voting>(output.kind) && output.inputs[0] == layer.name;
               if (index != analysis->output && !voted) {
-                return Refuse(layer, "the spike-rate readout must be the output, or feed only a voting output (found "
+                return CannotTrain(layer, "the spike-rate readout must be the output, or feed only a voting output (found "
                                      "another layer after it)")
                     .WithContext(where);
               }
@@ -112,18 +101,17 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
               return Status::Ok();
             },
             [&](const ir::Voting& voting) -> Status {
-              const ir::Layer* rates = nullptr;
-              for (const ir::Layer& l : graph.layers) if (l.name == layer.inputs[0]) rates = &l;
+              const ir::Layer* rates = ir::FindLayer(graph, layer.inputs[0]);
               if (rates == nullptr || !std::holds_alternative<ir::SpikeRate>(rates->kind)) {
-                return Refuse(layer, "a voting readout must take the spike-rate readout's rates").WithContext(where);
+                return CannotTrain(layer, "a voting readout must take the spike-rate readout's rates").WithContext(where);
               }
               node.layer = MakeVoting(layer.name, voting);
               return Status::Ok();
             },
             // Static-model layers (and an empty kind) have no spiking training layer.
             [&](const std::monostate&) { return no_backward(); },
-            [&](const ir::HypergraphConv& conv) { return graph_conv(conv.epilogue); },
-            [&](const ir::GcnConv& conv) { return graph_conv(conv.epilogue); },
+            [&](const ir::HypergraphConv&) { return graph_conv(); },
+            [&](const ir::GcnConv&) { return graph_conv(); },
             [&](const ir::Relu&) { return no_backward(); },
             [&](const ir::Sigmoid&) { return no_backward(); },
             [&](const ir::FeatureMaxPool&) { return no_backward(); },

@@ -3,26 +3,13 @@
 #include <algorithm>
 #include <map>
 
-#include "compiler/passes.h"
+#include "compiler/pipeline.h"
 #include "executor/static_kernels.h"
 #include "ir/validate.h"
 #include "support/overloaded.h"
 #include "train/static_layers.h"
 
 namespace taxel::train {
-namespace {
-
-Status Refuse(const ir::Layer& layer, const std::string& why) {
-  return Status::Error("layer '" + layer.name + "' (" + ir::LayerKindName(layer.kind) +
-                       "): cannot be trained: " + why);
-}
-
-bool HasFusedEpilogue(const ir::LayerKind& kind) {
-  const ir::Epilogue* epilogue = ir::EpilogueOf(kind);
-  return epilogue != nullptr && !epilogue->fused_layers.empty();
-}
-
-}  // namespace
 
 Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& model,
                                                               const StaticNetworkOptions& options) {
@@ -33,10 +20,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::MaterializeGraph(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::MaterializeHypergraphs(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::NormalizeGraph(graph, log));
-  TAXEL_RETURN_IF_ERROR(compiler::BuildGraphOperators(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log));
 
   std::unique_ptr<StaticNetwork> net(new StaticNetwork());
   net->options_ = options;
@@ -50,9 +34,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   bool any_parameters = false;
   for (size_t index : analysis->order) {
     const ir::Layer& layer = graph.layers[index];
-    if (HasFusedEpilogue(layer.kind)) {
-      return Refuse(layer, "it was compiled (an epilogue is fused into it); train the authored model").WithContext(where);
-    }
+    TAXEL_RETURN_IF_ERROR(RefuseCompiled(layer).WithContext(where));
     LayerGraph::Node node;
     node.ir_index = index;
     node.name = layer.name;
@@ -60,7 +42,6 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
     const bool operand_gradient = g.any_needs_gradient(node.operands);
     bool has_parameters = false;
     bool alias = false;
-    bool compiled = false;
     // One case per layer kind: a training layer, a node kind of the graph's own, or (flatten) none.
     const bool trainable = std::visit(
         Overloaded{
@@ -76,7 +57,6 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
             },
             [&](const ir::TagConv& conv) {
               // The spiking models' TAGConv layer: a frame is one row, as a time step is.
-              compiled = conv.fused_input_pool || conv.folded_batch_norm;
               node.layer = MakeTagConv(layer.name, conv, graph.sensor.num_taxels, operand_gradient);
               has_parameters = true;
               return true;
@@ -118,8 +98,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
             [](const ir::Voting&) { return false; },
         },
         layer.kind);
-    if (!trainable) return Refuse(layer, "it has no backward pass for static models").WithContext(where);
-    if (compiled) return Refuse(layer, "it was compiled (fused or folded); train the authored model").WithContext(where);
+    if (!trainable) return CannotTrain(layer, "it has no backward pass for static models").WithContext(where);
     any_parameters = any_parameters || has_parameters;
     value_of[layer.name] = alias ? g.AddAlias(layer.name, node.operands[0])
                                  : g.AddNode(std::move(node), has_parameters, net->pool_.get());

@@ -363,6 +363,10 @@ TEST(NamedGraphs, RoundTripThroughTheModelFileAsVersion3) {
   }
   EXPECT_EQ(ExportedVersion(no_names), 2u);
   EXPECT_EQ(ExportedVersion(testing::SmallNetwork{}.Build()), 1u);
+  // A spiking model with a hypergraph (which version 2 added) is version 2, chain or not.
+  ir::Model with_hypergraph = testing::SmallNetwork{}.Build();
+  with_hypergraph.sensor.hypergraphs.push_back(ir::Hypergraph{"h", "", false, {ir::Hyperedge{"e", "", {0, 1}, {}, 1.f}}});
+  EXPECT_EQ(ExportedVersion(with_hypergraph), 2u);
 }
 
 TEST(NamedGraphs, EachRuleIsRejectedWithWhereAndWhat) {
