@@ -15,7 +15,7 @@ set(taxel_executor_targets taxel_support taxel_plan taxel_executor)
 set(taxel_compiler_targets taxel_schemas taxel_ir taxel_compiler)
 set(taxel_train_targets taxel_train)
 set(taxel_executor_headers support/status.h support/tensor_io.h plan/plan.h plan/plan_io.h executor/executor.h)
-set(taxel_compiler_headers ir/model.h ir/model_import.h ir/model_export.h ir/validate.h
+set(taxel_compiler_headers ir/model.h ir/defined_op.h ir/model_import.h ir/model_export.h ir/validate.h
     compiler/pipeline.h compiler/passes.h)
 # The trainers' public face only: their layers, networks and optimizer stay internal.
 set(taxel_train_headers train/trainer.h train/static_trainer.h train/train_options.h train/init.h)

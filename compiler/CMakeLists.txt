@@ -1,5 +1,6 @@
 add_library(taxel_compiler
   cxsparse.cc
+  expand_defined_ops.cc
   materialize_graph.cc
   kd_tree_graphs.cc
   normalize_graph.cc

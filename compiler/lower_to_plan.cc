@@ -282,6 +282,9 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
               return emit(plan::ConcatOp{static_cast<uint32_t>(in_shape.elements() / in_shape.dims.back())});
             },
             [&](const std::monostate&) -> Lowered { return Status::Error("layer '" + layer.name + "' cannot be lowered"); },
+            [&](const ir::DefinedLayer&) -> Lowered {
+              return Status::Error("layer '" + layer.name + "': a defined op reached lowering (expand_defined_ops runs first)");
+            },
         },
         layer.kind);
     if (!lowered.ok()) return lowered.status();

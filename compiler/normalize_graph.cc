@@ -11,12 +11,13 @@ namespace {
 // its incoming edges (with self loops when asked), duplicate edges add up, and a taxel of
 // degree 0 gets no messages.
 Expected<ir::SparseMatrix> BuildOperator(const ir::EdgeList& edges, uint32_t n, bool symmetric,
-                                         bool self_loops) {
+                                         bool self_loops, bool drop_self_loops) {
   const size_t nnz = edges.source.size() + (self_loops ? n : 0);
   CsMatrix triplets(cs_di_spalloc(n, n, static_cast<int>(nnz), 1, 1));
   if (!triplets) return Status::Error("out of memory building the adjacency matrix");
   for (size_t e = 0; e < edges.source.size(); ++e) {
-    if (self_loops && edges.source[e] == edges.target[e]) continue;  // replaced by the loop below
+    // Replaced by the loop below, or dropped.
+    if ((self_loops || drop_self_loops) && edges.source[e] == edges.target[e]) continue;
     cs_di_entry(triplets.get(), static_cast<int>(edges.target[e]), static_cast<int>(edges.source[e]), 1.0);
   }
   if (self_loops) {
@@ -74,7 +75,7 @@ Status NormalizeGraph(ir::Model& model, PassLog& log) {
     const auto* edges = graph ? std::get_if<ir::EdgeList>(graph) : nullptr;
     if (!edges) return Status::Error("normalize_graph: the graph must be materialized first");
     auto op = BuildOperator(*edges, model.sensor.num_taxels, conv->symmetric_normalization,
-                            conv->add_self_loops);
+                            conv->add_self_loops, conv->drop_self_loops);
     if (!op.ok()) return op.status().WithContext("layer '" + layer.name + "'");
     log.push_back("normalize_graph: " + layer.name + (conv->graph.empty() ? "" : " on graph '" + conv->graph + "'") +
                   ": P " + std::to_string(op->rows) + "x" +

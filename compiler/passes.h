@@ -15,6 +15,12 @@ namespace taxel::compiler {
 // What the passes print (evaluation-order costs, folds, fusions) for `taxel compile -v`.
 using PassLog = std::vector<std::string>;
 
+// expand_defined_ops.cc: replaces each defined op (ir/defined_op.h) by its definition, first
+// of all passes. kMixed: the tensors inference uses; kUnmixed: the op's own tensors, for the
+// trainers, which mix them themselves.
+enum class DefinedTensors { kMixed, kUnmixed };
+Status ExpandDefinedOps(ir::Model& model, DefinedTensors tensors, PassLog& log);
+
 // materialize_graph.cc: replaces a knn or mst rule by the explicit edge list it builds.
 Status MaterializeGraph(ir::Model& model, PassLog& log);
 Expected<ir::EdgeList> BuildKnnEdges(const ir::Sensor& sensor, uint32_t k);

@@ -7,7 +7,8 @@
 
 namespace taxel::compiler {
 
-Status BuildLayerOperators(ir::Model& model, PassLog& log) {
+Status BuildLayerOperators(ir::Model& model, PassLog& log, DefinedTensors defined_tensors) {
+  TAXEL_RETURN_IF_ERROR(ExpandDefinedOps(model, defined_tensors, log));
   TAXEL_RETURN_IF_ERROR(MaterializeGraph(model, log));
   TAXEL_RETURN_IF_ERROR(MaterializeHypergraphs(model, log));
   TAXEL_RETURN_IF_ERROR(NormalizeGraph(model, log));

@@ -35,7 +35,10 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
 // The operators graph layers read, as the compiler builds them: rule graphs materialized,
 // hypergraphs resolved, each TAGConv's P (and powers), each hypergraph and GCN conv's G. The
 // trainers build their networks from these, so that they train the operators the plan runs.
-Status BuildLayerOperators(ir::Model& model, PassLog& log);
+// Defined ops are replaced by their definitions first, with `defined_tensors` (the trainers
+// take them unmixed).
+Status BuildLayerOperators(ir::Model& model, PassLog& log,
+                           DefinedTensors defined_tensors = DefinedTensors::kMixed);
 Expected<CompileResult> CompileModelFile(const std::string& path, const CompileOptions& options,
                                          const std::string& weights_file_override = "");
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <variant>
@@ -148,6 +149,9 @@ struct TagConv {
   bool symmetric_normalization = true;
   bool normalization_specified = false;
   bool add_self_loops = false;
+  // Self loops of the graph left out of A (PyG's ChebConv removes them; TAGConv keeps them). Set
+  // only by a definition (ir/ops/cheb_conv.cc); the model format has no such field.
+  bool drop_self_loops = false;
   std::string graph;                // a named graph of the sensor; empty: the sensor's graph
   std::vector<Tensor> hop_weights;  // K+1 of [out, in]
   Tensor bias;                      // [out] or absent
@@ -254,9 +258,26 @@ struct FeatureMaxPool {
 };
 struct Concat {};
 
+// An op defined as another op of the set with mixed tensors (ir/defined_op.h), e.g. ChebConv.
+class DefinedOp;
+class DefinedLayer {
+ public:
+  explicit DefinedLayer(std::unique_ptr<DefinedOp> op);
+  DefinedLayer(const DefinedLayer& other);
+  DefinedLayer& operator=(const DefinedLayer& other);
+  DefinedLayer(DefinedLayer&&) noexcept;
+  DefinedLayer& operator=(DefinedLayer&&) noexcept;
+  ~DefinedLayer();
+  DefinedOp& op() { return *op_; }
+  const DefinedOp& op() const { return *op_; }
+
+ private:
+  std::unique_ptr<DefinedOp> op_;
+};
+
 using LayerKind = std::variant<std::monostate, TemporalMaxPool, TagConv, BatchNorm, Lif, Linear,
                                Flatten, SpikeRate, Voting, HypergraphConv, GcnConv, Relu, Sigmoid,
-                               FeatureMaxPool, Concat>;
+                               FeatureMaxPool, Concat, DefinedLayer>;
 const char* LayerKindName(const LayerKind& kind);
 // Layers that only static (one frame per sample) models have.
 bool IsStaticOnly(const LayerKind& kind);

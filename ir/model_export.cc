@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 
+#include "ir/defined_op.h"
 #include "schemas/taxel_model.pb.h"
 
 namespace taxel::ir {
@@ -19,7 +20,7 @@ class TensorSink {
   void Put(const Tensor& tensor, const std::string& key, pb::Tensor* proto) {
     for (int64_t d : tensor.shape) proto->add_shape(static_cast<uint32_t>(d));
     proto->mutable_external()->set_key(key);
-    (*out_)[key] = FloatTensor{tensor.shape, tensor.values};
+    if (out_ != nullptr) (*out_)[key] = FloatTensor{tensor.shape, tensor.values};
   }
   void PutIfPresent(const Tensor& tensor, const std::string& key, pb::Tensor* proto) {
     if (tensor.present) Put(tensor, key, proto);
@@ -28,6 +29,75 @@ class TensorSink {
  private:
   std::map<std::string, FloatTensor>* out_;
 };
+
+// A defined op's scalar fields, written by name through protobuf reflection.
+class ReflectedFieldWriter final : public FieldWriter {
+ public:
+  explicit ReflectedFieldWriter(google::protobuf::Message* message) : message_(message) {}
+  void SetUint32(const char* field, uint32_t value) override {
+    if (const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_UINT32)) {
+      message_->GetReflection()->SetUInt32(message_, f, value);
+    }
+  }
+  void SetBool(const char* field, bool value) override {
+    if (const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_BOOL)) {
+      message_->GetReflection()->SetBool(message_, f, value);
+    }
+  }
+  void SetString(const char* field, const std::string& value) override {
+    if (const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_STRING)) {
+      message_->GetReflection()->SetString(message_, f, value);
+    }
+  }
+  const Status& status() const { return status_; }
+
+ private:
+  const google::protobuf::FieldDescriptor* Find(const char* field, google::protobuf::FieldDescriptor::CppType type) {
+    const auto* f = message_->GetDescriptor()->FindFieldByName(field);
+    if (f == nullptr || f->cpp_type() != type || f->is_repeated()) {
+      if (status_.ok()) {
+        status_ = Status::Error(std::string("internal: the op writes field '") + field + "', which " +
+                                message_->GetDescriptor()->full_name() + " lacks or types differently");
+      }
+      return nullptr;
+    }
+    return f;
+  }
+  google::protobuf::Message* message_;
+  Status status_;
+};
+
+// A layer of a defined op: the schema's field of its kind name, its scalar fields, its tensors
+// under "<layer>.<key>".
+Status ExportDefinedLayer(const Layer& layer, const DefinedOp& op, TensorSink& sink, pb::Layer* p) {
+  const google::protobuf::FieldDescriptor* kind = pb::Layer::descriptor()->FindFieldByName(op.kind());
+  if (kind == nullptr || kind->containing_oneof() == nullptr) {
+    return Status::Error(std::string("internal: the schema has no layer kind '") + op.kind() + "'");
+  }
+  google::protobuf::Message* message = p->GetReflection()->MutableMessage(p, kind);
+  ReflectedFieldWriter fields(message);
+  op.WriteFields(fields);
+  TAXEL_RETURN_IF_ERROR(fields.status());
+  const std::vector<TensorSpec> specs = op.tensor_specs();
+  const google::protobuf::Reflection* reflection = message->GetReflection();
+  for (size_t i = 0; i < specs.size() && i < op.tensors().size(); ++i) {
+    const auto* f = message->GetDescriptor()->FindFieldByName(specs[i].field);
+    if (f == nullptr || f->message_type() != pb::Tensor::descriptor() || f->is_repeated() != specs[i].repeated) {
+      return Status::Error("internal: the op declares tensor field '" + specs[i].field + "', which " +
+                           message->GetDescriptor()->full_name() + " lacks or types differently");
+    }
+    const std::vector<Tensor>& tensors = op.tensors()[i];
+    for (size_t t = 0; t < tensors.size(); ++t) {
+      if (!tensors[t].present && tensors[t].origin.empty()) continue;  // an optional tensor left out
+      std::string key = specs[i].key;
+      if (const size_t at = key.find("{}"); at != std::string::npos) key.replace(at, 2, std::to_string(t));
+      auto* proto = static_cast<pb::Tensor*>(f->is_repeated() ? reflection->AddMessage(message, f)
+                                                              : reflection->MutableMessage(message, f));
+      sink.Put(tensors[t], layer.name + "." + key, proto);
+    }
+  }
+  return Status::Ok();
+}
 
 Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
   p->set_name(layer.name);
@@ -41,7 +111,7 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     p->mutable_temporal_max_pool()->set_window(pool->window);
     p->mutable_temporal_max_pool()->set_stride(pool->stride);
   } else if (const auto* conv = std::get_if<TagConv>(&layer.kind)) {
-    if (conv->propagation || conv->fused_input_pool || conv->folded_batch_norm) {
+    if (conv->propagation || conv->fused_input_pool || conv->folded_batch_norm || conv->drop_self_loops) {
       return Status::Error("layer '" + n + "': compiled layers cannot be exported as a model file");
     }
     pb::TAGConv* c = p->mutable_tag_conv();
@@ -116,6 +186,8 @@ Status ExportLayer(const Layer& layer, TensorSink& sink, pb::Layer* p) {
     p->mutable_feature_max_pool()->set_ratio(fpool->ratio);
   } else if (std::holds_alternative<Concat>(layer.kind)) {
     p->mutable_concat();
+  } else if (const auto* defined = std::get_if<DefinedLayer>(&layer.kind)) {
+    return ExportDefinedLayer(layer, defined->op(), sink, p);
   } else {
     return Status::Error("layer '" + n + "' has no kind");
   }
@@ -142,6 +214,9 @@ void ExportGraphRule(const GraphSpec& graph, Proto* p) {
 // and layers with several inputs; else 1.
 uint32_t OldestVersionFor(const Model& model) {
   if (!model.sensor.graphs.empty()) return 3;
+  for (const Layer& layer : model.layers) {
+    if (std::holds_alternative<DefinedLayer>(layer.kind)) return 3;
+  }
   if (model.is_static() || !model.sensor.patches.empty() || !model.sensor.hypergraphs.empty()) return 2;
   for (const Layer& layer : model.layers) {
     if (layer.inputs.size() > 1 || IsStaticOnly(layer.kind) || std::holds_alternative<HypergraphConv>(layer.kind) ||

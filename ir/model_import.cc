@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 
+#include "ir/defined_op.h"
 #include "schemas/taxel_model.pb.h"
 
 namespace taxel::ir {
@@ -133,6 +134,70 @@ Status ImportField(bool has, const pb::Tensor& proto, const char* field, const s
   return Status::Ok();
 }
 
+// A defined op's scalar fields, read by name through protobuf reflection.
+class ReflectedFields final : public FieldReader {
+ public:
+  explicit ReflectedFields(const google::protobuf::Message& message) : message_(message) {}
+  uint32_t Uint32(const char* field) override {
+    const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_UINT32);
+    return f ? message_.GetReflection()->GetUInt32(message_, f) : 0;
+  }
+  bool Bool(const char* field) override {
+    const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_BOOL);
+    return f ? message_.GetReflection()->GetBool(message_, f) : false;
+  }
+  std::string String(const char* field) override {
+    const auto* f = Find(field, google::protobuf::FieldDescriptor::CPPTYPE_STRING);
+    return f ? message_.GetReflection()->GetString(message_, f) : std::string();
+  }
+  const Status& status() const { return status_; }
+
+ private:
+  const google::protobuf::FieldDescriptor* Find(const char* field, google::protobuf::FieldDescriptor::CppType type) {
+    const auto* f = message_.GetDescriptor()->FindFieldByName(field);
+    if (f == nullptr || f->cpp_type() != type || f->is_repeated()) {
+      if (status_.ok()) {
+        status_ = Status::Error(std::string("internal: the op reads field '") + field + "', which " +
+                                message_.GetDescriptor()->full_name() + " lacks or types differently");
+      }
+      return nullptr;
+    }
+    return f;
+  }
+  const google::protobuf::Message& message_;
+  Status status_;
+};
+
+// A layer of a defined op (ir/defined_op.h): its scalar fields, then the tensors it declares.
+Expected<LayerKind> ImportDefinedLayer(const google::protobuf::Message& message, const std::string& kind,
+                                       const std::string& file, WeightFiles& files) {
+  std::unique_ptr<DefinedOp> op = NewDefinedOp(kind);
+  if (!op) return LayerKind(std::monostate{});  // rejected by validation as "no layer kind"
+  ReflectedFields fields(message);
+  op->ReadFields(fields);
+  TAXEL_RETURN_IF_ERROR(fields.status());
+  const std::vector<TensorSpec> specs = op->tensor_specs();
+  op->tensors().assign(specs.size(), {});
+  const google::protobuf::Reflection* reflection = message.GetReflection();
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const auto* f = message.GetDescriptor()->FindFieldByName(specs[i].field);
+    if (f == nullptr || f->message_type() != pb::Tensor::descriptor() || f->is_repeated() != specs[i].repeated) {
+      return Status::Error("internal: the op declares tensor field '" + specs[i].field + "', which " +
+                           message.GetDescriptor()->full_name() + " lacks or types differently");
+    }
+    const int count = f->is_repeated() ? reflection->FieldSize(message, f) : (reflection->HasField(message, f) ? 1 : 0);
+    for (int t = 0; t < count; ++t) {
+      const auto& proto = static_cast<const pb::Tensor&>(f->is_repeated() ? reflection->GetRepeatedMessage(message, f, t)
+                                                                          : reflection->GetMessage(message, f));
+      const std::string field = specs[i].field + (f->is_repeated() ? "[" + std::to_string(t) + "]" : "");
+      Tensor tensor;
+      TAXEL_RETURN_IF_ERROR(ImportField(true, proto, field.c_str(), file, files, tensor));
+      op->tensors()[i].push_back(std::move(tensor));
+    }
+  }
+  return LayerKind(DefinedLayer(std::move(op)));
+}
+
 Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& file,
                                     WeightFiles& files) {
   switch (layer.kind_case()) {
@@ -233,8 +298,13 @@ Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& f
       return LayerKind(FeatureMaxPool{layer.feature_max_pool().ratio()});
     case pb::Layer::kConcat:
       return LayerKind(Concat{});
-    default:
+    case pb::Layer::KIND_NOT_SET:
       return LayerKind(std::monostate{});  // rejected by validation as "no layer kind"
+    default: {  // every other kind is a defined op, read by its field name
+      const google::protobuf::FieldDescriptor* f = pb::Layer::descriptor()->FindFieldByNumber(layer.kind_case());
+      if (f == nullptr) return LayerKind(std::monostate{});
+      return ImportDefinedLayer(layer.GetReflection()->GetMessage(layer, f), f->name(), file, files);
+    }
   }
 }
 

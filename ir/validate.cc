@@ -7,6 +7,7 @@
 #include <string>
 #include <type_traits>
 
+#include "ir/defined_op.h"
 #include "ir/validation_messages.h"
 #include "support/time_clocks.h"
 
@@ -261,9 +262,35 @@ struct ShapeInference {
   }
 
   Expected<ValueShape> operator()(const std::monostate&) const {
-    return where.Plain("expected a layer kind (temporal_max_pool, tag_conv, batch_norm, lif, "
-                       "linear, flatten, spike_rate, voting, hypergraph_conv, gcn_conv, relu, "
-                       "sigmoid, feature_max_pool, concat), found none");
+    std::string kinds = "temporal_max_pool, tag_conv, batch_norm, lif, linear, flatten, spike_rate, voting, "
+                        "hypergraph_conv, gcn_conv, relu, sigmoid, feature_max_pool, concat";
+    for (const std::string& kind : DefinedOpKinds()) kinds += ", " + kind;
+    return where.Plain("expected a layer kind (" + kinds + "), found none");
+  }
+  // A defined op: its own rules and tensors, then its definition's rules (which name the same
+  // scalar fields) and shape.
+  Expected<ValueShape> operator()(const DefinedLayer& defined) const {
+    const DefinedOp& op = defined.op();
+    if (const std::optional<FieldProblem> problem = op.CheckFields()) {
+      return where.Field(problem->field, problem->expected, problem->found);
+    }
+    const std::vector<TensorSpec> specs = op.tensor_specs();
+    for (size_t i = 0; i < specs.size(); ++i) {
+      const TensorSpec& spec = specs[i];
+      const std::vector<Tensor>& tensors = op.tensors_of(spec.field);
+      if (!spec.repeated) {
+        TAXEL_RETURN_IF_ERROR(CheckTensor(where, spec.field, tensors.empty() ? Tensor{} : tensors[0], spec.shape,
+                                          spec.required));
+        continue;
+      }
+      if (tensors.size() != spec.count) {
+        return where.Field(spec.field, Str(spec.count) + " tensors", Str(tensors.size()));
+      }
+      for (size_t t = 0; t < tensors.size(); ++t) {
+        TAXEL_RETURN_IF_ERROR(CheckTensor(where, spec.field + "[" + Str(t) + "]", tensors[t], spec.shape, true));
+      }
+    }
+    return std::visit(*this, op.Define(false));
   }
   Expected<ValueShape> operator()(const TemporalMaxPool& pool) const {
     if (!in.has_time()) return where.Field("input", "values over time", in.ToString());
@@ -518,15 +545,18 @@ Expected<uint32_t> SpikingClock(const Layer& layer, const std::vector<ValueShape
   return clock;
 }
 
+bool ReadsSensorGraph(const LayerKind& kind) {
+  if (const auto* defined = std::get_if<DefinedLayer>(&kind)) return ReadsSensorGraph(defined->op().Define(false));
+  const auto* conv = std::get_if<TagConv>(&kind);
+  return (conv && conv->graph.empty()) || std::holds_alternative<GcnConv>(kind);
+}
+
 }  // namespace
 
 Expected<ModelAnalysis> ValidateModel(const Model& model) {
   const std::string file = model.source_path.empty() ? "<model>" : model.source_path;
   bool graph_needed = false;  // the sensor's own graph
-  for (const Layer& layer : model.layers) {
-    const auto* conv = std::get_if<TagConv>(&layer.kind);
-    graph_needed = graph_needed || (conv && conv->graph.empty()) || std::holds_alternative<GcnConv>(layer.kind);
-  }
+  for (const Layer& layer : model.layers) graph_needed = graph_needed || ReadsSensorGraph(layer.kind);
   TAXEL_RETURN_IF_ERROR(ValidateSensor(model.sensor, Where(file + ": sensor"), graph_needed));
   TAXEL_RETURN_IF_ERROR(ValidateInputs(model, file));
 

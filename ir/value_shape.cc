@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <string>
 
+#include "ir/defined_op.h"
 #include "ir/model.h"
 #include "support/overloaded.h"
 
@@ -48,6 +49,7 @@ const char* LayerKindName(const LayerKind& kind) {
     const char* operator()(const Sigmoid&) const { return "sigmoid"; }
     const char* operator()(const FeatureMaxPool&) const { return "feature_max_pool"; }
     const char* operator()(const Concat&) const { return "concat"; }
+    const char* operator()(const DefinedLayer& defined) const { return defined.op().kind(); }
   };
   return std::visit(Namer{}, kind);
 }
@@ -74,6 +76,7 @@ Family FamilyOf(const LayerKind& kind) {
                         [](const Sigmoid&) { return Family::kStatic; },
                         [](const FeatureMaxPool&) { return Family::kStatic; },
                         [](const Concat&) { return Family::kBoth; },
+                        [](const DefinedLayer& defined) { return FamilyOf(defined.op().Define(false)); },
                     },
                     kind);
 }
@@ -97,6 +100,7 @@ const Epilogue* EpilogueOf(const LayerKind& kind) {
                         [](const Sigmoid&) -> const Epilogue* { return nullptr; },
                         [](const FeatureMaxPool&) -> const Epilogue* { return nullptr; },
                         [](const Concat&) -> const Epilogue* { return nullptr; },
+                        [](const DefinedLayer&) -> const Epilogue* { return nullptr; },
                     },
                     kind);
 }

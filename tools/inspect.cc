@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <map>
 
+#include "ir/defined_op.h"
 #include "ir/model_import.h"
 #include "plan/plan.h"
 #include "support/overloaded.h"
@@ -68,6 +69,13 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
             f.ops_per_step = static_cast<double>(model.sensor.num_taxels) * g.in_channels * g.out_channels +
                              edges * std::min(g.in_channels, g.out_channels);
             f.steps = 1;
+          },
+          // A defined op costs what its definition does.
+          [&](const ir::DefinedLayer& defined) {
+            const ir::Layer definition{layer.name, layer.inputs, defined.op().Define(false)};
+            const auto kind = f.kind;
+            f = DescribeLayer(model, definition, in, out);
+            f.kind = kind;
           },
           // No parameters and no arithmetic worth counting.
           [](const std::monostate&) {},

@@ -8,6 +8,7 @@ add_library(taxel_train
   linear_input_gradient.cc
   time_layers.cc
   layer_graph.cc
+  defined_layer.cc
   network.cc
   init.cc
   adam.cc

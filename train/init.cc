@@ -1,8 +1,10 @@
 #include "train/init.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
+#include "ir/defined_op.h"
 #include "support/overloaded.h"
 
 namespace taxel::train {
@@ -78,6 +80,26 @@ void InitializeParameters(ir::Model& model, uint64_t seed) {
               Constant(bn.beta, bn.channels, 0.f);
               Constant(bn.running_mean, bn.channels, 0.f);
               Constant(bn.running_var, bn.channels, 1.f);
+            },
+            [&](ir::DefinedLayer& defined) {
+              ir::DefinedOp& op = defined.op();
+              for (const ir::TensorSpec& spec : op.tensor_specs()) {
+                std::vector<ir::Tensor>& tensors = op.tensors_of(spec.field);
+                // As for the built-in layers: an optional tensor the author left out stays out.
+                const bool authored = !tensors.empty() && (tensors[0].present || !tensors[0].origin.empty());
+                if (!spec.required && !authored) continue;
+                tensors.resize(spec.count);
+                double fan = 0.0;
+                for (int64_t d : spec.shape) fan += static_cast<double>(d);
+                for (ir::Tensor& t : tensors) {
+                  if (spec.init == ir::TensorInit::kGlorotUniform && spec.shape.size() == 2) {
+                    Fill(t, spec.shape, draw, std::sqrt(6.0 / fan));
+                  } else {
+                    Fill(t, spec.shape, draw, 0.0);
+                    std::fill(t.values.begin(), t.values.end(), 0.f);  // kZeros
+                  }
+                }
+              }
             },
             // No tensors to draw (a LIF layer's decay and threshold are authored values).
             [](std::monostate&) {},

@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "ir/defined_op.h"
 #include "ir/model.h"
 #include "train/linear_input_gradient.h"
 #include "train/worker_pool.h"
@@ -138,5 +139,9 @@ std::unique_ptr<TrainLayer> MakeSpikeRate(const std::string& name);
 // The mean rate of each class's population of group_size neurons (neurons c*group_size ..
 // (c+1)*group_size - 1), summed in double as the executor's vote is.
 std::unique_ptr<TrainLayer> MakeVoting(const std::string& name, const ir::Voting& voting);
+// A defined op (ir/defined_op.h) trained through `definition`, its definition's layer built
+// from the unmixed definition (compiler::DefinedTensors::kUnmixed).
+std::unique_ptr<TrainLayer> MakeDefinedLayer(const std::string& name, const ir::DefinedOp& op,
+                                             std::unique_ptr<TrainLayer> definition);
 
 }  // namespace taxel::train

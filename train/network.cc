@@ -21,7 +21,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, compiler::DefinedTensors::kUnmixed));
 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;
@@ -115,9 +115,16 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
             [&](const ir::Relu&) { return no_backward(); },
             [&](const ir::Sigmoid&) { return no_backward(); },
             [&](const ir::FeatureMaxPool&) { return no_backward(); },
+            [&](const ir::DefinedLayer&) {  // expanded by BuildLayerOperators
+              return CannotTrain(layer, "internal: a defined op was not expanded").WithContext(where);
+            },
         },
         layer.kind);
     TAXEL_RETURN_IF_ERROR(built);
+    // A defined op trains its own tensors through its definition's layer.
+    if (const auto* defined = std::get_if<ir::DefinedLayer>(&model.layers[index].kind); defined && node.layer) {
+      node.layer = MakeDefinedLayer(layer.name, defined->op(), std::move(node.layer));
+    }
     any_parameters = any_parameters || has_parameters;
     value_of[layer.name] = std::holds_alternative<ir::Flatten>(layer.kind)
                                ? g.AddAlias(layer.name, node.operands[0])

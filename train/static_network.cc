@@ -20,7 +20,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, compiler::DefinedTensors::kUnmixed));
 
   std::unique_ptr<StaticNetwork> net(new StaticNetwork());
   net->options_ = options;
@@ -96,9 +96,14 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
             [](const ir::Lif&) { return false; },
             [](const ir::SpikeRate&) { return false; },
             [](const ir::Voting&) { return false; },
+            [](const ir::DefinedLayer&) { return false; },  // expanded by BuildLayerOperators
         },
         layer.kind);
     if (!trainable) return CannotTrain(layer, "it has no backward pass for static models").WithContext(where);
+    // A defined op trains its own tensors through its definition's layer.
+    if (const auto* defined = std::get_if<ir::DefinedLayer>(&model.layers[index].kind); defined && node.layer) {
+      node.layer = MakeDefinedLayer(layer.name, defined->op(), std::move(node.layer));
+    }
     any_parameters = any_parameters || has_parameters;
     value_of[layer.name] = alias ? g.AddAlias(layer.name, node.operands[0])
                                  : g.AddNode(std::move(node), has_parameters, net->pool_.get());

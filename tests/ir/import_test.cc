@@ -1,5 +1,6 @@
 // Model import (text and binary, inline and external tensors), the project's real models, and
 // export round trips.
+#include "ir/defined_op.h"
 #include "ir/model_import.h"
 
 #include <gtest/gtest.h>
@@ -485,6 +486,19 @@ struct SameKind {
   // Static layers: the same alternative here; the static export test compares their text.
   template <class T, std::enable_if_t<IsStaticLayerType<T>, int> = 0>
   void operator()(const T&) const { Other<T>(); }
+  // A defined op: the same kind, fields (through its export) and tensors.
+  void operator()(const ir::DefinedLayer& a) const {
+    const auto* b = Other<ir::DefinedLayer>();
+    if (!b) return;
+    EXPECT_STREQ(a.op().kind(), b->op().kind()) << what;
+    ASSERT_EQ(a.op().tensors().size(), b->op().tensors().size()) << what;
+    for (size_t i = 0; i < a.op().tensors().size(); ++i) {
+      ASSERT_EQ(a.op().tensors()[i].size(), b->op().tensors()[i].size()) << what;
+      for (size_t t = 0; t < a.op().tensors()[i].size(); ++t) {
+        ExpectSameTensor(a.op().tensors()[i][t], b->op().tensors()[i][t], what + " tensor " + std::to_string(i));
+      }
+    }
+  }
   void operator()(const ir::TemporalMaxPool& a) const {
     if (const auto* b = Other<ir::TemporalMaxPool>()) {
       EXPECT_EQ(a.window, b->window) << what;
