@@ -6,6 +6,7 @@
 namespace taxel::ir {
 
 // Each defined op's factory (ir/ops/<op>.cc), and one line of the table below per op.
+std::unique_ptr<DefinedOp> NewChebConv();
 
 namespace {
 
@@ -14,6 +15,7 @@ struct DefinedOpEntry {
   std::unique_ptr<DefinedOp> (*make)();
 };
 const std::vector<DefinedOpEntry> kDefinedOps = {
+    {"cheb_conv", NewChebConv},
 };
 
 }  // namespace

@@ -33,6 +33,7 @@ add_dependencies(cli_tests taxel control_loop)
 taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc LIBS taxel_runs)
 taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc LIBS taxel_tools)
 # Its own binary: it replaces the global operator new.
+taxel_test(cheb_conv_tests SOURCES executor/cheb_conv_test.cc LIBS taxel_compiler taxel_executor taxel_train)
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)
 
 taxel_test(train_tests

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -13,6 +14,7 @@
 
 #include "compiler/pipeline.h"
 #include "executor/executor.h"
+#include "ir/defined_op.h"
 #include "ir/model.h"
 
 namespace taxel::testing {
@@ -69,6 +71,33 @@ inline ir::EdgeList RingWithChords(uint32_t n) {
   return Undirected(pairs);
 }
 
+// A defined op's scalar fields from a table, for building defined ops in code.
+class TableFields final : public ir::FieldReader {
+ public:
+  TableFields(std::map<std::string, uint32_t> numbers, std::map<std::string, std::string> strings = {})
+      : numbers_(std::move(numbers)), strings_(std::move(strings)) {}
+  uint32_t Uint32(const char* field) override { return numbers_.count(field) ? numbers_.at(field) : 0; }
+  bool Bool(const char* field) override { return Uint32(field) != 0; }
+  std::string String(const char* field) override { return strings_.count(field) ? strings_.at(field) : ""; }
+
+ private:
+  std::map<std::string, uint32_t> numbers_;
+  std::map<std::string, std::string> strings_;
+};
+
+// A ChebConv (PyG's ChebConv(in, out, K)) with random Theta_k and bias, on the sensor's graph
+// or a named one.
+inline ir::LayerKind RandomChebConv(uint32_t k, uint32_t in, uint32_t out, std::mt19937& rng,
+                                    const std::string& graph = "", bool bias = true) {
+  std::unique_ptr<ir::DefinedOp> op = ir::NewDefinedOp("cheb_conv");
+  TableFields fields({{"k", k}, {"in_channels", in}, {"out_channels", out}}, {{"graph", graph}});
+  op->ReadFields(fields);
+  std::vector<ir::Tensor>& lins = op->tensors_of("lins");
+  for (uint32_t i = 0; i < k; ++i) lins.push_back(RandomTensor({out, in}, rng, 1.f));
+  if (bias) op->tensors_of("bias").push_back(RandomTensor({out}, rng, 0.5f));
+  return ir::DefinedLayer(std::move(op));
+}
+
 // Builds a chain of layers, each reading the previous one (the first reads the input).
 class ModelBuilder {
  public:
@@ -92,6 +121,11 @@ class ModelBuilder {
     model_.sensor.positions = std::move(positions);
     model_.sensor.position_dims = dims;
     return *this;
+  }
+  ModelBuilder& Cheb(const std::string& name, uint32_t k, uint32_t out) {
+    ir::LayerKind conv = RandomChebConv(k, channels_, out, rng_);
+    channels_ = out;
+    return Add(name, std::move(conv));
   }
   ModelBuilder& Pool(const std::string& name, uint32_t window, uint32_t stride) {
     return Add(name, ir::TemporalMaxPool{window, stride});

@@ -122,7 +122,7 @@ std::vector<RejectionCase> GraphOfLayersCases() {
       {"layer_without_kind", {RemoveText(" flatten {}")},
        {"layer 'flat' ((none)): expected a layer kind (temporal_max_pool, tag_conv, batch_norm, lif, "
         "linear, flatten, spike_rate, voting, hypergraph_conv, gcn_conv, relu, sigmoid, feature_max_pool, "
-        "concat), found none"}},
+        "concat, cheb_conv), found none"}},
       {"layer_name_empty", {{"name: \"flat\"", "name: \"\""}},
        {"layer 2, field 'name': expected a layer name, found an empty name"}},
       {"layer_name_duplicate", {{"name: \"flat\"", "name: \"spike1\""}},

@@ -82,6 +82,18 @@ ir::Model TagConvModel(uint32_t seed) {
   return b.Build();
 }
 
+// ChebConv in a static model: cheb(2 -> 5, K=3) relu cheb(5 -> 3, K=2) flatten concat(joints)
+// fc(27 -> 2) sigmoid.
+ir::Model ChebConvModel(uint32_t seed) {
+  StaticBuilder b = Sensor(2, seed);
+  std::mt19937 rng(seed);
+  b.Add("c1", {"x"}, testing::RandomChebConv(3, 2, 5, rng)).Add("r1", {"c1"}, ir::Relu{});
+  b.Add("c2", {"r1"}, testing::RandomChebConv(2, 5, 3, rng));
+  b.Add("flat", {"c2"}, ir::Flatten{}).Add("cat", {"flat", "joints"}, ir::Concat{});
+  b.Fc("f1", "cat", kTaxels * 3 + kJoints, 2).Add("out", {"f1"}, ir::Sigmoid{}).Output("out");
+  return b.Build();
+}
+
 struct Frames {
   std::vector<float> x, joints, targets;
   size_t count = 0;
@@ -175,7 +187,8 @@ INSTANTIATE_TEST_SUITE_P(
                      train::StaticLoss::kBinaryCrossEntropy},
         GradientCase{"fnn_bce", FeedForwardModel(11), train::StaticLoss::kBinaryCrossEntropy},
         GradientCase{"per_taxel_concat_bce", PerTaxelConcatModel(13), train::StaticLoss::kBinaryCrossEntropy},
-        GradientCase{"tag_conv_bce", TagConvModel(15), train::StaticLoss::kBinaryCrossEntropy}),
+        GradientCase{"tag_conv_bce", TagConvModel(15), train::StaticLoss::kBinaryCrossEntropy},
+        GradientCase{"cheb_conv_bce", ChebConvModel(17), train::StaticLoss::kBinaryCrossEntropy}),
     [](const auto& info) { return std::string(info.param.name); });
 
 // The training forward of `model` against its compiled plan on the same random frames.
@@ -201,6 +214,8 @@ TEST(StaticTrainingForward, MatchesTheCompiledExecutor) {
 TEST(StaticTrainingForward, PerTaxelConcatMatchesTheCompiledExecutor) {
   ExpectForwardMatchesExecutor(PerTaxelConcatModel(23), 3);
 }
+
+TEST(StaticTrainingForward, ChebConvMatchesTheCompiledExecutor) { ExpectForwardMatchesExecutor(ChebConvModel(29), 4); }
 
 TEST(StaticTrainingForward, TagConvMatchesTheCompiledExecutor) {
   ExpectForwardMatchesExecutor(TagConvModel(25), 4);
