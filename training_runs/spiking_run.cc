@@ -4,7 +4,7 @@
 #include <filesystem>
 
 #include "training_runs/curves_svg.h"
-#include "training_runs/progress.h"
+#include "training_runs/epoch_loop.h"
 #include "training_runs/run_folder.h"
 #include "data/validation_split.h"
 #include "ir/model_export.h"
@@ -83,6 +83,71 @@ nlohmann::json RunSummaryJson(const RunSummary& summary) {
   return json;
 }
 
+namespace {
+
+// The spiking trainer as the epoch loop drives it: accuracy on the test split, the validation
+// part's choice, MSE on rates.
+class SpikingEpochs final : public EpochTrainer {
+ public:
+  SpikingEpochs(train::Trainer& trainer, const TrainingRun& run, const train::LabeledSamples& train_set,
+                const train::LabeledSamples& test_set, const train::LabeledSamples& validation_set)
+      : trainer_(trainer), run_(run), train_set_(train_set), test_set_(test_set), validation_set_(validation_set) {}
+  uint32_t epochs_done() const override { return trainer_.epochs_done(); }
+  Status LoadState(const std::string& path) override { return trainer_.LoadState(path); }
+  Status SaveState(const std::string& path) override { return trainer_.SaveState(path); }
+  Expected<ir::Model> TrainedModel() const override { return trainer_.TrainedModel(); }
+
+  EpochRecord RunEpoch(const std::function<void(size_t, size_t)>& progress) override {
+    const bool has_validation = validation_set_.count > 0;
+    const uint32_t epoch = trainer_.epochs_done() + 1;
+    const train::EpochMetrics metrics =
+        trainer_.RunEpoch(train_set_, test_set_, progress, has_validation ? &validation_set_ : nullptr);
+    const RunSummary so_far = SummarizeHistory(trainer_.history());
+    EpochRecord record;
+    record.metrics_csv = MetricsCsv(trainer_.history());
+    record.curves_svg = CurvesSvg(trainer_.history(), run_.label);
+    char what[160];
+    if (has_validation) {
+      std::snprintf(what, sizeof what, "epoch %u, validation accuracy %.2f%%, test accuracy %.2f%%", metrics.epoch,
+                    100.0 * metrics.validation_accuracy, 100.0 * metrics.test_accuracy);
+    } else {
+      std::snprintf(what, sizeof what, "epoch %u, test accuracy %.2f%%", metrics.epoch, 100.0 * metrics.test_accuracy);
+    }
+    record.checkpoint_note = what;
+    record.checkpoints = {"final"};
+    if (so_far.best_epoch == epoch) record.checkpoints.push_back("best");
+    if (so_far.selected_epoch == epoch) record.checkpoints.push_back("selected");  // 0 without a validation part
+    char validation_text[96] = "";
+    if (has_validation) {
+      std::snprintf(validation_text, sizeof validation_text, "  validation acc %6.2f%% (chosen @%u)",
+                    100 * metrics.validation_accuracy, so_far.selected_epoch);
+    }
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "%s epoch %3u  lr %.0e  train loss %.4f acc %6.2f%%  test loss %.4f acc %6.2f%%  (best %.2f%% @%u)%s  %.2fs",
+                  run_.label.c_str(), epoch, metrics.learning_rate, metrics.train_loss, 100 * metrics.train_accuracy,
+                  metrics.test_loss, 100 * metrics.test_accuracy, 100 * so_far.best_accuracy, so_far.best_epoch,
+                  validation_text, metrics.train_seconds);
+    record.progress_line = line;
+    record.row = {{"epoch", metrics.epoch},           {"learning_rate", metrics.learning_rate},
+                  {"train_loss", metrics.train_loss}, {"train_accuracy", metrics.train_accuracy},
+                  {"test_loss", metrics.test_loss},   {"test_accuracy", metrics.test_accuracy},
+                  {"train_seconds", metrics.train_seconds}};
+    if (has_validation) {
+      record.row["validation_loss"] = metrics.validation_loss;
+      record.row["validation_accuracy"] = metrics.validation_accuracy;
+    }
+    return record;
+  }
+
+ private:
+  train::Trainer& trainer_;
+  const TrainingRun& run_;
+  const train::LabeledSamples train_set_, test_set_, validation_set_;
+};
+
+}  // namespace
+
 Expected<RunSummary> RunTraining(const TrainingRun& run, const data::TrainingData& data) {
   auto created = train::Trainer::Create(run.model, run.options);
   if (!created.ok()) return created.status();
@@ -96,71 +161,19 @@ Expected<RunSummary> RunTraining(const TrainingRun& run, const data::TrainingDat
     TAXEL_RETURN_IF_ERROR(train::CheckLabeledSamples(validation_set, trainer.network(),
                                                      "validation part of '" + data.dir + "/train'"));
   }
-
-  auto resumed = OpenRunFolder(run.out_dir, run.config, run.restart,
-                               [&](const std::string& state) { return trainer.LoadState(state); });
-  if (!resumed.ok()) return resumed.status();
+  SpikingEpochs epochs(trainer, run, train_set, test_set, validation_set);
+  EpochLoopOptions loop{run.out_dir, run.config, run.restart, run.verbose, run.label, run.options.epochs,
+                        train_set.count, run.on_epoch, nullptr};
   if (has_validation) {
-    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((fs::path(run.out_dir) / "validation.txt").string(),
-                                              ValidationFileText(data.validation, data.validation_source)));
+    loop.on_open = [&] {
+      return WriteFileAtomically((fs::path(run.out_dir) / "validation.txt").string(),
+                                 ValidationFileText(data.validation, data.validation_source));
+    };
   }
-  const uint32_t resumed_after = *resumed ? trainer.epochs_done() : 0;
-  const std::string state_path = (fs::path(run.out_dir) / "state.safetensors").string();
-  if (run.verbose && resumed_after > 0) {
-    std::printf("%s: resuming after epoch %u of %u\n", run.label.c_str(), resumed_after, run.options.epochs);
-  }
-
-  while (trainer.epochs_done() < run.options.epochs) {
-    const uint32_t epoch = trainer.epochs_done() + 1;
-    EpochProgress progress(run.label, epoch, run.options.epochs, train_set.count, run.verbose);
-    const train::EpochMetrics metrics =
-        trainer.RunEpoch(train_set, test_set, progress.callback(), has_validation ? &validation_set : nullptr);
-    progress.Finish();
-    const RunSummary so_far = SummarizeHistory(trainer.history());
-    // Checkpoints first and the state last: a run stopped in between redoes this epoch, which
-    // is deterministic, and rewrites the same files.
-    const fs::path dir(run.out_dir);
-    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "metrics.csv").string(), MetricsCsv(trainer.history())));
-    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "curves.svg").string(), CurvesSvg(trainer.history(), run.label)));
-    char what[160];
-    if (has_validation) {
-      std::snprintf(what, sizeof what, "epoch %u, validation accuracy %.2f%%, test accuracy %.2f%%", metrics.epoch,
-                    100.0 * metrics.validation_accuracy, 100.0 * metrics.test_accuracy);
-    } else {
-      std::snprintf(what, sizeof what, "epoch %u, test accuracy %.2f%%", metrics.epoch, 100.0 * metrics.test_accuracy);
-    }
-    TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "final", what));
-    if (so_far.best_epoch == epoch) TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "best", what));
-    if (so_far.selected_epoch == epoch) {  // 0 without a validation part
-      TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "selected", what));
-    }
-    TAXEL_RETURN_IF_ERROR(trainer.SaveState(state_path));
-    if (run.verbose) {
-      char validation_text[96] = "";
-      if (has_validation) {
-        std::snprintf(validation_text, sizeof validation_text, "  validation acc %6.2f%% (chosen @%u)",
-                      100 * metrics.validation_accuracy, so_far.selected_epoch);
-      }
-      std::printf("%s epoch %3u  lr %.0e  train loss %.4f acc %6.2f%%  test loss %.4f acc %6.2f%%  (best %.2f%% @%u)%s  %.2fs\n",
-                  run.label.c_str(), epoch, metrics.learning_rate, metrics.train_loss, 100 * metrics.train_accuracy,
-                  metrics.test_loss, 100 * metrics.test_accuracy, 100 * so_far.best_accuracy, so_far.best_epoch,
-                  validation_text, metrics.train_seconds);
-      std::fflush(stdout);
-    }
-    if (run.on_epoch) {
-      nlohmann::json row = {{"epoch", metrics.epoch},           {"learning_rate", metrics.learning_rate},
-                            {"train_loss", metrics.train_loss}, {"train_accuracy", metrics.train_accuracy},
-                            {"test_loss", metrics.test_loss},   {"test_accuracy", metrics.test_accuracy},
-                            {"train_seconds", metrics.train_seconds}};
-      if (has_validation) {
-        row["validation_loss"] = metrics.validation_loss;
-        row["validation_accuracy"] = metrics.validation_accuracy;
-      }
-      TAXEL_RETURN_IF_ERROR(run.on_epoch(row));
-    }
-  }
+  auto resumed_after = RunEpochLoop(epochs, loop);
+  if (!resumed_after.ok()) return resumed_after.status();
   RunSummary summary = SummarizeHistory(trainer.history());
-  summary.resumed_after = resumed_after;
+  summary.resumed_after = *resumed_after;
   return summary;
 }
 

@@ -4,8 +4,7 @@
 #include <filesystem>
 
 #include "training_runs/curves_svg.h"
-#include "training_runs/progress.h"
-#include "training_runs/run_folder.h"
+#include "training_runs/epoch_loop.h"
 
 namespace taxel::runs {
 namespace {
@@ -72,6 +71,59 @@ nlohmann::json StaticEpochJson(const train::StaticEpochMetrics& m, const std::ve
           {"test", metrics(m.test)}, {"train_seconds", m.train_seconds}};
 }
 
+namespace {
+
+train::StaticEpochMetrics BestOf(const std::vector<train::StaticEpochMetrics>& history) {
+  train::StaticEpochMetrics best;
+  for (const train::StaticEpochMetrics& m : history) {
+    if (best.epoch == 0 || m.test.exact_match > best.test.exact_match) best = m;
+  }
+  return best;
+}
+
+// The static trainer as the epoch loop drives it: multi-label metrics, the best epoch by test
+// exact-match accuracy.
+class StaticEpochs final : public EpochTrainer {
+ public:
+  StaticEpochs(train::StaticTrainer& trainer, const StaticTrainingRun& run, const train::LabeledFrames& train_set,
+               const train::LabeledFrames& test_set)
+      : trainer_(trainer), run_(run), train_set_(train_set), test_set_(test_set) {}
+  uint32_t epochs_done() const override { return trainer_.epochs_done(); }
+  Status LoadState(const std::string& path) override { return trainer_.LoadState(path); }
+  Status SaveState(const std::string& path) override { return trainer_.SaveState(path); }
+  Expected<ir::Model> TrainedModel() const override { return trainer_.TrainedModel(); }
+
+  EpochRecord RunEpoch(const std::function<void(size_t, size_t)>& progress) override {
+    const uint32_t epoch = trainer_.epochs_done() + 1;
+    const train::StaticEpochMetrics m = trainer_.RunEpoch(train_set_, test_set_, progress);
+    EpochRecord record;
+    record.metrics_csv = StaticMetricsCsv(trainer_.history(), run_.property_names);
+    record.curves_svg = CurvesSvg(ForCurves(trainer_.history()), run_.label);
+    char what[128];
+    std::snprintf(what, sizeof what, "epoch %u, test exact-match %.2f%%, detection rate %.2f%%", m.epoch,
+                  100 * m.test.exact_match, 100 * m.test.detection_rate);
+    record.checkpoint_note = what;
+    record.checkpoints = {"final"};
+    if (BestOf(trainer_.history()).epoch == epoch) record.checkpoints.push_back("best");
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "%s epoch %3u  lr %.0e  train loss %.4f exact %6.2f%%  test loss %.4f exact %6.2f%% detection "
+                  "%6.2f%% mean %6.2f%%  %.2fs",
+                  run_.label.c_str(), epoch, m.learning_rate, m.train.loss, 100 * m.train.exact_match, m.test.loss,
+                  100 * m.test.exact_match, 100 * m.test.detection_rate, 100 * m.test.mean_accuracy, m.train_seconds);
+    record.progress_line = line;
+    record.row = StaticEpochJson(m, run_.property_names);
+    return record;
+  }
+
+ private:
+  train::StaticTrainer& trainer_;
+  const StaticTrainingRun& run_;
+  const train::LabeledFrames train_set_, test_set_;
+};
+
+}  // namespace
+
 Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const data::BoundFrames& train_frames,
                                              const data::BoundFrames& test_frames) {
   auto created = train::StaticTrainer::Create(run.model, run.options);
@@ -80,52 +132,16 @@ Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const
   const train::LabeledFrames train_set = View(train_frames), test_set = View(test_frames);
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledFrames(train_set, trainer.network(), "training frames"));
   TAXEL_RETURN_IF_ERROR(train::CheckLabeledFrames(test_set, trainer.network(), "test frames"));
-  auto resumed = OpenRunFolder(run.out_dir, run.config, run.restart,
-                               [&](const std::string& state) { return trainer.LoadState(state); });
-  if (!resumed.ok()) return resumed.status();
+  StaticEpochs epochs(trainer, run, train_set, test_set);
+  const EpochLoopOptions loop{run.out_dir, run.config, run.restart, run.verbose, run.label, run.options.epochs,
+                              train_set.count, run.on_epoch, nullptr};
+  auto resumed_after = RunEpochLoop(epochs, loop);
+  if (!resumed_after.ok()) return resumed_after.status();
   StaticRunSummary summary;
-  summary.resumed_after = *resumed ? trainer.epochs_done() : 0;
-  if (run.verbose && summary.resumed_after > 0) {
-    std::printf("%s: resuming after epoch %u of %u\n", run.label.c_str(), summary.resumed_after, run.options.epochs);
-  }
-  const fs::path dir(run.out_dir);
-  auto best_of = [](const std::vector<train::StaticEpochMetrics>& history) {
-    train::StaticEpochMetrics best;
-    for (const train::StaticEpochMetrics& m : history) {
-      if (best.epoch == 0 || m.test.exact_match > best.test.exact_match) best = m;
-    }
-    return best;
-  };
-  while (trainer.epochs_done() < run.options.epochs) {
-    const uint32_t epoch = trainer.epochs_done() + 1;
-    EpochProgress progress(run.label, epoch, run.options.epochs, train_set.count, run.verbose);
-    const train::StaticEpochMetrics m = trainer.RunEpoch(train_set, test_set, progress.callback());
-    progress.Finish();
-    const train::StaticEpochMetrics best = best_of(trainer.history());
-    // Checkpoints first and the state last: a run stopped in between redoes this epoch, which
-    // is deterministic, and rewrites the same files.
-    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((dir / "metrics.csv").string(),
-                                              StaticMetricsCsv(trainer.history(), run.property_names)));
-    TAXEL_RETURN_IF_ERROR(
-        WriteFileAtomically((dir / "curves.svg").string(), CurvesSvg(ForCurves(trainer.history()), run.label)));
-    char what[128];
-    std::snprintf(what, sizeof what, "epoch %u, test exact-match %.2f%%, detection rate %.2f%%", m.epoch,
-                  100 * m.test.exact_match, 100 * m.test.detection_rate);
-    TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "final", what));
-    if (best.epoch == epoch) TAXEL_RETURN_IF_ERROR(WriteCheckpoint(trainer.TrainedModel(), run.out_dir, "best", what));
-    TAXEL_RETURN_IF_ERROR(trainer.SaveState((dir / "state.safetensors").string()));
-    if (run.verbose) {
-      std::printf("%s epoch %3u  lr %.0e  train loss %.4f exact %6.2f%%  test loss %.4f exact %6.2f%% detection "
-                  "%6.2f%% mean %6.2f%%  %.2fs\n",
-                  run.label.c_str(), epoch, m.learning_rate, m.train.loss, 100 * m.train.exact_match, m.test.loss,
-                  100 * m.test.exact_match, 100 * m.test.detection_rate, 100 * m.test.mean_accuracy, m.train_seconds);
-      std::fflush(stdout);
-    }
-    if (run.on_epoch) TAXEL_RETURN_IF_ERROR(run.on_epoch(StaticEpochJson(m, run.property_names)));
-  }
+  summary.resumed_after = *resumed_after;
   summary.epochs = trainer.epochs_done();
   summary.final_epoch = trainer.history().back();
-  summary.best_epoch = best_of(trainer.history());
+  summary.best_epoch = BestOf(trainer.history());
   double seconds = 0;
   for (const train::StaticEpochMetrics& m : trainer.history()) seconds += m.train_seconds;
   summary.mean_train_seconds = seconds / static_cast<double>(trainer.history().size());
