@@ -4,7 +4,8 @@ set -euo pipefail
 packages=(cmake g++ make libsuitesparse-dev libprotobuf-dev protobuf-compiler
           libgtest-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
           libeigen3-dev libnanoflann-dev zlib1g-dev pkg-config
-          python3 python3-dev python3-numpy python3-pytest pybind11-dev)
+          python3 python3-dev python3-numpy python3-pytest pybind11-dev
+          slurm-wlm munge)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,6 +1,8 @@
 #include "training_runs/sweep.h"
 
 #include <algorithm>
+#include <cctype>
+#include <optional>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -90,15 +92,38 @@ struct Outcome {
   size_t validation_samples = 0;
 };
 
+// The SGCN paper's figure for a configuration on the data set the sweep trains on (its Table 5
+// without tdBN; its Table 4's mean of five repeats with tdBN, window 5 and stride 3), or none. The set is told by the data folder's name.
+std::optional<double> PaperFigure(const std::string& data, const Variant& v) {
+  std::string name = data;
+  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+  const bool containers = name.find("containers") != std::string::npos;
+  if (!containers && name.find("objects") == std::string::npos) return std::nullopt;
+  if (v.tdbn) {
+    if (v.window == 5 && v.stride == 3) return containers ? 74.46 : 93.10;
+    return std::nullopt;
+  }
+  struct Row { uint32_t window, stride; double objects, containers; };
+  static constexpr Row kTable5[] = {{2, 2, 89.58, 70.00}, {3, 3, 90.97, 70.00}, {4, 2, 91.67, 70.00},
+                                    {4, 3, 91.67, 70.00}, {4, 4, 90.28, 73.33}, {5, 2, 91.67, 70.00},
+                                    {5, 3, 91.67, 73.33}, {5, 5, 91.67, 70.00}};
+  for (const Row& row : kTable5) {
+    if (row.window == v.window && row.stride == v.stride) return containers ? row.containers : row.objects;
+  }
+  return std::nullopt;
+}
+
 std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepRequest& args) {
   std::ostringstream csv, md;
   const bool validation = !outcomes.empty() && outcomes.front().summary.has_validation();
   csv << "window,stride,tdbn,seed,best_accuracy,best_epoch,final_accuracy,epochs,train_seconds_per_epoch,"
          "selected_epoch,selected_validation_accuracy,selected_test_accuracy\n";
+  bool paper = false;
+  for (const Outcome& o : outcomes) paper = paper || PaperFigure(args.data, o.variant).has_value();
   md << "| window-stride | tdBN | best test accuracy, mean +- std (%) | per seed | mean best epoch |"
      << (validation ? " test accuracy at the validation-chosen epoch, mean +- std (%) | per seed | mean chosen epoch |" : "")
-     << " s/epoch |\n"
-     << "|---|---|---|---|---|" << (validation ? "---|---|---|" : "") << "---|\n";
+     << (paper ? " paper (%) |" : "") << " s/epoch |\n"
+     << "|---|---|---|---|---|" << (validation ? "---|---|---|" : "") << (paper ? "---|" : "") << "---|\n";
   // Mean and sample standard deviation (0 for one value) as "m +- s".
   auto mean_std = [](const std::vector<double>& values) {
     const double n = static_cast<double>(values.size());
@@ -157,6 +182,15 @@ std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepReque
       std::snprintf(tail, sizeof tail, " %.1f |", chosen_epochs / n);
       md << " " << mean_std(chosen) << " | " << listed(chosen) << " |" << tail;
     }
+    if (paper) {
+      const std::optional<double> figure = PaperFigure(args.data, outcomes[first].variant);
+      if (figure) {
+        std::snprintf(tail, sizeof tail, " %.2f |", *figure);
+        md << tail;
+      } else {
+        md << " |";
+      }
+    }
     std::snprintf(tail, sizeof tail, " %.2f |\n", seconds / n);
     md << tail;
     first = last;
@@ -167,22 +201,16 @@ std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepReque
           "epoch: chosen on " << outcomes.front().validation_samples << " samples held out of the training split ("
        << args.common.validation << ")";
   }
+  if (paper) {
+    md << "; paper: the SGCN paper's Table 5 (no tdBN) and Table 4's mean of five repeats (tdBN, 5-3), each its best "
+          "test accuracy";
+  }
   md << "\n";
   return csv.str() + "\n" + md.str();
 }
 
-}  // namespace
-
-Expected<std::string> RunSweep(const SweepRequest& args, const std::function<void(const std::string&)>& report) {
-  auto data = data::LoadTrainingData(args.data);
-  if (!data.ok()) return data.status();
-  if (!args.common.validation.empty()) {
-    TAXEL_RETURN_IF_ERROR(data::HoldOutValidation(*data, args.common.validation, args.common.validation_seed));
-  }
-  TrainSettings fresh = args.common;
-  fresh.init_from_model = false;
-  auto base = LoadModelForTraining(args.model, fresh);
-  if (!base.ok()) return base.status();
+// Every run of the sweep, in task order: configurations, then tdBN on/off, then seeds.
+Expected<std::vector<Variant>> VariantsOf(const SweepRequest& args) {
   std::vector<Variant> variants;
   for (const std::string& text : args.configs) {
     auto config = ParseConfig(text);
@@ -193,68 +221,308 @@ Expected<std::string> RunSweep(const SweepRequest& args, const std::function<voi
       }
     }
   }
+  return variants;
+}
+
+std::string RunDir(const SweepRequest& args, const Variant& v) {
+  return (std::filesystem::path(args.out) / v.name()).string();
+}
+
+std::string RunConfig(const SweepRequest& args, const Variant& v) {
+  TrainSettings common = args.common;
+  common.seed = v.seed;
+  return RunConfigJson(args.model, args.data, common) + "variant " + v.name() + "\n";
+}
+
+// The data set and the base architecture, loaded once for every run trained here.
+struct SweepInputs {
+  data::TrainingData data;
+  ir::Model base;
+};
+Expected<SweepInputs> LoadSweepInputs(const SweepRequest& args) {
+  auto data = data::LoadTrainingData(args.data);
+  if (!data.ok()) return data.status();
+  if (!args.common.validation.empty()) {
+    TAXEL_RETURN_IF_ERROR(data::HoldOutValidation(*data, args.common.validation, args.common.validation_seed));
+  }
+  TrainSettings fresh = args.common;
+  fresh.init_from_model = false;
+  auto base = LoadModelForTraining(args.model, fresh);
+  if (!base.ok()) return base.status();
+  return SweepInputs{std::move(data).value(), std::move(base).value()};
+}
+
+// Trains (or resumes, or finds finished) one run and writes its summary.json.
+Expected<RunSummary> TrainOne(const SweepRequest& args, const SweepInputs& inputs, const Variant& v,
+                              const ir::Model& model) {
+  TrainingRun run;
+  run.model = model;
+  run.options = TrainOptionsFrom(args.common);
+  run.options.seed = v.seed;
+  run.out_dir = RunDir(args, v);
+  run.config = RunConfig(args, v);
+  run.label = v.name();
+  auto summary = RunTraining(run, inputs.data);
+  if (!summary.ok()) return summary.status();
+  nlohmann::json json = RunSummaryJson(*summary);
+  json["variant"] = v.name();
+  json["validation_samples"] = inputs.data.validation.size();
+  TAXEL_RETURN_IF_ERROR(WriteSummary(run.out_dir, json));
+  return summary;
+}
+
+std::string ReportLine(size_t finished, size_t total, const std::string& name, const Expected<RunSummary>& summary) {
+  char line[512];
+  if (summary.ok()) {
+    char chosen[96] = "";
+    if (summary->has_validation()) {
+      std::snprintf(chosen, sizeof chosen, ", test %.2f%% at validation-chosen epoch %u",
+                    100 * summary->selected_test_accuracy, summary->selected_epoch);
+    }
+    std::snprintf(line, sizeof line, "[%zu/%zu] %s: best %.2f%% at epoch %u%s, final %.2f%%, %.2f s/epoch", finished,
+                  total, name.c_str(), 100 * summary->best_accuracy, summary->best_epoch, chosen,
+                  100 * summary->final_accuracy, summary->mean_train_seconds);
+  } else {
+    std::snprintf(line, sizeof line, "[%zu/%zu] %s: failed: %s", finished, total, name.c_str(),
+                  summary.status().message().c_str());
+  }
+  return line;
+}
+
+// A finished run's summary.json back as the outcome the tables are made of; none when absent.
+Expected<std::optional<Outcome>> ReadOutcome(const SweepRequest& args, const Variant& v) {
+  const std::string path = (std::filesystem::path(RunDir(args, v)) / "summary.json").string();
+  if (!std::filesystem::exists(path)) return std::optional<Outcome>();
+  auto text = ReadFileToString(path);
+  if (!text.ok()) return text.status();
+  const nlohmann::json json = nlohmann::json::parse(*text, nullptr, false);
+  const auto number = [&](const char* object, const char* field) -> double {
+    if (!json.is_object() || !json.contains(object) || !json[object].is_object()) return -1;
+    const nlohmann::json& value = json[object].value(field, nlohmann::json());
+    return value.is_number() ? value.get<double>() : -1;
+  };
+  if (!json.is_object() || json.value("variant", "") != v.name() || number("best_test_epoch", "epoch") < 0 ||
+      number("final_epoch", "test_accuracy") < 0 || !json.value("epochs", nlohmann::json()).is_number_unsigned()) {
+    return Status::Error(path + ": expected the summary of sweep run " + v.name() + ", found something else");
+  }
+  Outcome o;
+  o.variant = v;
+  o.summary.epochs = json["epochs"].get<uint32_t>();
+  o.summary.best_epoch = static_cast<uint32_t>(number("best_test_epoch", "epoch"));
+  o.summary.best_accuracy = number("best_test_epoch", "test_accuracy");
+  o.summary.final_accuracy = number("final_epoch", "test_accuracy");
+  o.summary.mean_train_seconds = json.value("mean_train_seconds_per_epoch", 0.0);
+  if (number("validation_chosen_epoch", "epoch") >= 0) {
+    o.summary.selected_epoch = static_cast<uint32_t>(number("validation_chosen_epoch", "epoch"));
+    o.summary.selected_validation_accuracy = number("validation_chosen_epoch", "validation_accuracy");
+    o.summary.selected_test_accuracy = number("validation_chosen_epoch", "test_accuracy");
+  }
+  o.validation_samples = json.value("validation_samples", size_t{0});
+  return std::optional<Outcome>(o);
+}
+
+}  // namespace
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TrainSettings, epochs, seed, batch_size, learning_rate, lr_step_epochs,
+                                                lr_step_factor, shuffle, init_from_model, threads, validation,
+                                                validation_seed, lr_schedule, weight_decay, surrogate_half_width,
+                                                augment_shift, augment_jitter, augment_taxel_dropout,
+                                                augment_polarity_flip, augment_mirror, learn_lif)
+
+nlohmann::json SweepJson(const SweepRequest& args) {
+  return {{"model", AbsolutePath(args.model)}, {"data", AbsolutePath(args.data)}, {"configs", args.configs},
+          {"tdbn", args.tdbn},  {"seeds", args.seeds},  {"common", args.common}};
+}
+
+Expected<SweepRequest> SweepFromJson(const nlohmann::json& json, const std::string& out, const std::string& where) {
+  SweepRequest args;
+  try {
+    args.model = json.at("model").get<std::string>();
+    args.data = json.at("data").get<std::string>();
+    args.configs = json.at("configs").get<std::vector<std::string>>();
+    args.tdbn = json.at("tdbn").get<std::vector<std::string>>();
+    args.seeds = json.at("seeds").get<uint32_t>();
+    args.common = json.at("common").get<TrainSettings>();
+  } catch (const nlohmann::json::exception& e) {
+    return Status::Error(where + ": expected a taxel sweep description, found: " + e.what());
+  }
+  args.out = out;
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status().WithContext(where);
+  if (variants->empty() || variants->size() > kMaxSweepRuns) {
+    return Status::Error(where + ": expected 1.." + std::to_string(kMaxSweepRuns) + " runs, found " +
+                         std::to_string(variants->size()));
+  }
+  return args;
+}
+
+Expected<SweepRequest> ReadSweepFile(const std::string& out) {
+  const std::string path = (std::filesystem::path(out) / "sweep.json").string();
+  if (!std::filesystem::exists(path)) {
+    return Status::Error(out + ": no sweep.json (expected the folder of a sweep submitted with taxel sweep)");
+  }
+  auto text = ReadFileToString(path);
+  if (!text.ok()) return text.status();
+  const nlohmann::json json = nlohmann::json::parse(*text, nullptr, false);
+  if (json.is_discarded()) return Status::Error(path + ": expected JSON, found text that does not parse");
+  return SweepFromJson(json, out, path);
+}
+
+Status CheckSweepFolder(const SweepRequest& args) {
+  const std::string path = (std::filesystem::path(args.out) / "sweep.json").string();
+  if (std::filesystem::exists(path)) {
+    auto text = ReadFileToString(path);
+    if (!text.ok()) return text.status();
+    if (nlohmann::json::parse(*text, nullptr, false) != SweepJson(args)) {
+      return Status::Error(path + ": describes a different sweep (model, data, configurations, seeds or training "
+                           "options differ from this command's); use another --out folder");
+    }
+  }
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  for (const Variant& v : *variants) {
+    const std::filesystem::path dir(RunDir(args, v));
+    if (!std::filesystem::exists(dir / "run.json")) continue;
+    auto saved = ReadFileToString((dir / "run.json").string());
+    if (!saved.ok()) return saved.status();
+    if (*saved != RunConfig(args, v)) {
+      return Status::Error((dir / "run.json").string() + ": a run of a different sweep (its settings differ from "
+                           "this command's); use another --out folder");
+    }
+  }
+  return Status::Ok();
+}
+
+Status CheckSweepInputs(const SweepRequest& args) {
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  auto inputs = LoadSweepInputs(args);
+  if (!inputs.ok()) return inputs.status();
+  for (const Variant& v : *variants) {
+    auto model = MakeVariant(inputs->base, v);
+    if (!model.ok()) return model.status();
+  }
+  return Status::Ok();
+}
+
+Status WriteSweepFile(const SweepRequest& args) {
+  TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));
+  std::error_code ec;
+  std::filesystem::create_directories(args.out, ec);
+  if (ec) return Status::Error(args.out + ": cannot create the sweep folder: " + ec.message());
+  return WriteFileAtomically((std::filesystem::path(args.out) / "sweep.json").string(), JsonText(SweepJson(args)) + "\n");
+}
+
+Expected<std::vector<SweepRunState>> SweepRunStates(const SweepRequest& args) {
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  std::vector<SweepRunState> states;
+  for (const Variant& v : *variants) {
+    SweepRunState state;
+    state.name = v.name();
+    state.epochs = args.common.epochs;
+    const std::filesystem::path dir(RunDir(args, v));
+    if (auto metrics = ReadFileToString((dir / "metrics.csv").string()); metrics.ok()) {
+      const size_t lines = static_cast<size_t>(std::count(metrics->begin(), metrics->end(), '\n'));
+      state.epochs_done = lines > 0 ? static_cast<uint32_t>(lines - 1) : 0;
+      state.kind = SweepRunState::kStarted;
+    }
+    if (auto failure = ReadFileToString((dir / "failed.txt").string()); failure.ok()) {
+      state.kind = SweepRunState::kFailed;
+      state.failure = *failure;
+    }
+    if (std::filesystem::exists(dir / "summary.json") && state.epochs_done >= state.epochs) {
+      state.kind = SweepRunState::kDone;
+    }
+    states.push_back(std::move(state));
+  }
+  return states;
+}
+
+Expected<RunSummary> TrainSweepRun(const SweepRequest& args, size_t index) {
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  if (index >= variants->size()) {
+    return Status::Error("sweep task index: expected 0.." + std::to_string(variants->size() - 1) + ", found " +
+                         std::to_string(index));
+  }
+  const Variant& v = (*variants)[index];
+  const std::filesystem::path failed = std::filesystem::path(RunDir(args, v)) / "failed.txt";
+  auto trained = [&]() -> Expected<RunSummary> {
+    auto inputs = LoadSweepInputs(args);
+    if (!inputs.ok()) return inputs.status();
+    auto model = MakeVariant(inputs->base, v);
+    if (!model.ok()) return model.status();
+    return TrainOne(args, *inputs, v, *model);
+  }();
+  std::error_code ec;
+  if (!trained.ok()) {
+    std::filesystem::create_directories(failed.parent_path(), ec);
+    (void)WriteFileAtomically(failed.string(), trained.status().message() + "\n");  // best effort: status shows it
+    return trained.status().WithContext(v.name());
+  }
+  std::filesystem::remove(failed, ec);
+  return trained;
+}
+
+Expected<std::string> CollectSweep(const SweepRequest& args) {
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  std::vector<Outcome> outcomes;
+  std::vector<std::string> missing;
+  for (const Variant& v : *variants) {
+    auto outcome = ReadOutcome(args, v);
+    if (!outcome.ok()) return outcome.status();
+    if (*outcome) {
+      outcomes.push_back(**outcome);
+    } else {
+      missing.push_back(v.name());
+    }
+  }
+  if (outcomes.empty()) return Status::Error(args.out + ": no run of the sweep has finished yet");
+  std::string tables = SummaryTables(outcomes, args);
+  if (!missing.empty()) {
+    tables += "\n" + std::to_string(outcomes.size()) + " of " + std::to_string(variants->size()) +
+              " runs finished; not yet: " + missing.front() + (missing.size() > 1 ? " and others" : "") + "\n";
+  }
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((std::filesystem::path(args.out) / "summary.md").string(), tables));
+  return tables;
+}
+
+Expected<std::string> RunSweep(const SweepRequest& args, const std::function<void(const std::string&)>& report) {
+  auto variants = VariantsOf(args);
+  if (!variants.ok()) return variants.status();
+  TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));
+  auto inputs = LoadSweepInputs(args);
+  if (!inputs.ok()) return inputs.status();
   std::vector<ir::Model> models;
-  for (const Variant& v : variants) {
-    auto model = MakeVariant(*base, v);
+  for (const Variant& v : *variants) {
+    auto model = MakeVariant(inputs->base, v);
     if (!model.ok()) return model.status();
     models.push_back(std::move(model).value());
   }
-  std::vector<Outcome> outcomes(variants.size());
+  TAXEL_RETURN_IF_ERROR(WriteSweepFile(args));
+  std::vector<Status> statuses(variants->size());
   std::atomic<size_t> next{0};
   std::mutex reporting;
   size_t finished = 0;
   auto worker = [&] {
-    for (size_t i = next++; i < variants.size(); i = next++) {
-      TrainingRun run;
-      run.model = models[i];
-      run.options = TrainOptionsFrom(args.common);
-      run.options.seed = variants[i].seed;
-      run.out_dir = (std::filesystem::path(args.out) / variants[i].name()).string();
-      TrainSettings common = args.common;
-      common.seed = variants[i].seed;
-      run.config = RunConfigJson(args.model, args.data, common) + "variant " + variants[i].name() + "\n";
-      run.label = variants[i].name();
-      auto summary = RunTraining(run, *data);
-      outcomes[i].variant = variants[i];
-      outcomes[i].validation_samples = data->validation.size();
-      if (summary.ok()) outcomes[i].summary = *summary;
-      outcomes[i].status = summary.status();
-      if (summary.ok()) {
-        nlohmann::json json = RunSummaryJson(*summary);
-        json["variant"] = variants[i].name();
-        json["validation_samples"] = data->validation.size();
-        outcomes[i].status = WriteSummary(run.out_dir, json);
-      }
+    for (size_t i = next++; i < variants->size(); i = next++) {
+      const Variant& v = (*variants)[i];
+      auto summary = TrainOne(args, *inputs, v, models[i]);
+      statuses[i] = summary.status();
       std::lock_guard<std::mutex> lock(reporting);
       ++finished;
-      char line[512];
-      if (summary.ok()) {
-        char chosen[96] = "";
-        if (summary->has_validation()) {
-          std::snprintf(chosen, sizeof chosen, ", test %.2f%% at validation-chosen epoch %u",
-                        100 * summary->selected_test_accuracy, summary->selected_epoch);
-        }
-        std::snprintf(line, sizeof line, "[%zu/%zu] %s: best %.2f%% at epoch %u%s, final %.2f%%, %.2f s/epoch",
-                      finished, variants.size(),
-                    run.label.c_str(), 100 * summary->best_accuracy, summary->best_epoch, chosen,
-                    100 * summary->final_accuracy, summary->mean_train_seconds);
-      } else {
-        std::snprintf(line, sizeof line, "[%zu/%zu] %s: failed: %s", finished, variants.size(), run.label.c_str(),
-                      summary.status().message().c_str());
-      }
-      if (report) report(line);
+      if (report) report(ReportLine(finished, variants->size(), v.name(), summary));
     }
   };
   std::vector<std::thread> threads;
   for (uint32_t j = 0; j < std::max(1u, args.jobs); ++j) threads.emplace_back(worker);
   for (std::thread& t : threads) t.join();
-  for (const Outcome& o : outcomes) {
-    if (!o.status.ok()) return o.status.WithContext(o.variant.name());
+  for (size_t i = 0; i < statuses.size(); ++i) {
+    if (!statuses[i].ok()) return statuses[i].WithContext((*variants)[i].name());
   }
-  const std::string tables = SummaryTables(outcomes, args);
-  const std::string path = (std::filesystem::path(args.out) / "summary.md").string();
-  TAXEL_RETURN_IF_ERROR(WriteFileAtomically(path, tables));
-  return tables;
+  return CollectSweep(args);
 }
 
 }  // namespace taxel::runs

@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "training_runs/spiking_run.h"
 #include "training_runs/train_request.h"
 #include "support/status.h"
 
@@ -26,8 +29,39 @@ struct SweepRequest {
   TrainSettings common;
 };
 
-// Trains every run not finished in args.out, writes <out>/summary.md and returns its text;
-// `report`, when given, receives one line per finished run (from one thread at a time).
+// Runs a sweep may have (a job array's size bounds it too).
+inline constexpr size_t kMaxSweepRuns = 10000;
+
+// Trains every run not finished in args.out (on args.jobs threads), writes <out>/summary.md and
+// returns its text; `report`, when given, receives one line per finished run (from one thread at
+// a time). The local backend.
 Expected<std::string> RunSweep(const SweepRequest& args, const std::function<void(const std::string& line)>& report);
+
+// <out>/sweep.json: what the sweep is (model and data as absolute paths, configurations, tdBN,
+// seeds, training options), so that a task on another node, `status` and `collect` rebuild it.
+// Writing checks first that the folder holds no other sweep (CheckSweepFolder).
+nlohmann::json SweepJson(const SweepRequest& args);
+Status WriteSweepFile(const SweepRequest& args);
+Expected<SweepRequest> ReadSweepFile(const std::string& out);
+// An error when out holds another sweep's sweep.json or a run folder whose run.json differs.
+Status CheckSweepFolder(const SweepRequest& args);
+// An error when the data set, the model or one of its variants would fail every task.
+Status CheckSweepInputs(const SweepRequest& args);
+
+// Each run as its folder shows it, in task order.
+struct SweepRunState {
+  std::string name;  // the run's folder under out
+  enum Kind { kNotStarted, kStarted, kFailed, kDone } kind = kNotStarted;
+  uint32_t epochs_done = 0, epochs = 0;
+  std::string failure;  // kFailed: failed.txt
+};
+Expected<std::vector<SweepRunState>> SweepRunStates(const SweepRequest& args);
+
+// Trains run `index` of the sweep (one task of a job array), resuming its folder; on failure it
+// leaves the message in the run's failed.txt.
+Expected<RunSummary> TrainSweepRun(const SweepRequest& args, size_t index);
+
+// The tables of the finished runs (and which are not), written to <out>/summary.md.
+Expected<std::string> CollectSweep(const SweepRequest& args);
 
 }  // namespace taxel::runs

@@ -204,6 +204,54 @@ TEST_F(TrainCliTest, SweepTrainsEveryConfigurationAndSummarizesOverSeeds) {
   EXPECT_NE(o.output.find("sweep configuration 20-2"), std::string::npos) << o.output;
 }
 
+// The Slurm backend's batch script, printed and not submitted (no sbatch needed); then status and
+// collect on a sweep trained locally. tests/slurm/ runs it through a real Slurm.
+TEST_F(TrainCliTest, SweepDryRunPrintsTheJobArrayAndStatusCollectReadTheFolder) {
+  const std::string sweep = "sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") +
+                            " --configs 2-2,3-1 --tdbn off --seeds 2 --epochs 2 --threads 2 -o " + P("sl");
+  Outcome o = Taxel(sweep + " --backend slurm --dry-run --partition short --time 1:00:00 --throttle 3 "
+                    "--sbatch-flag=--account=lab --sbatch-flag=--mem=2G");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  for (const std::string& line :
+       {std::string("#SBATCH --array=0-3%3\n"), std::string("#SBATCH --cpus-per-task=2\n"),
+        std::string("#SBATCH --partition=short\n"), std::string("#SBATCH --time=1:00:00\n"),
+        std::string("#SBATCH --account=lab\n"), std::string("#SBATCH --mem=2G\n"),
+        "#SBATCH --output=" + P("sl") + "/slurm/%A_%a.out\n", "sweep task '" + P("sl") + "' \"$SLURM_ARRAY_TASK_ID\" --token "}) {
+    EXPECT_NE(o.output.find(line), std::string::npos) << line << "\n" << o.output;
+  }
+  EXPECT_FALSE(fs::exists(P("sl"))) << "a dry run writes nothing";
+  o = Taxel(sweep + " --dry-run");
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("are for --backend slurm"), std::string::npos) << o.output;
+
+  // Trained here, two of four runs: status tells them apart; collect tables what is finished.
+  o = Taxel("sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") +
+            " --configs 2-2 --tdbn off --seeds 2 --epochs 2 --threads 2 -o " + P("sl"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  o = Taxel("sweep status " + P("sl"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("w2s2-nobn-seed1              done         2/2"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("2 done, 0 running, 0 failed, 0 interrupted, 0 pending"), std::string::npos) << o.output;
+  // The 4-run sweep in the same folder is another sweep: refused, nothing submitted.
+  o = Taxel(sweep + " --backend slurm --dry-run");
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("describes a different sweep"), std::string::npos) << o.output;
+  ASSERT_TRUE(fs::remove(P("sl/w2s2-nobn-seed1/summary.json")));
+  o = Taxel("sweep collect " + P("sl"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("| 2-2 | no |"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("1 of 2 runs finished; not yet: w2s2-nobn-seed1"), std::string::npos) << o.output;
+  o = Taxel("sweep status " + P("sl"));
+  EXPECT_NE(o.output.find("w2s2-nobn-seed1              interrupted  2/2"), std::string::npos) << o.output;
+  o = Taxel("sweep status " + P("nothing"));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("no sweep.json"), std::string::npos) << o.output;
+  // A task whose folder was never submitted to: no marker.
+  o = Taxel("sweep task " + P("sl") + " 0 --token abc");
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("must be on a filesystem every node mounts"), std::string::npos) << o.output;
+}
+
 TEST_F(TrainCliTest, ValidationPartChoosesTheEpochAndIsWrittenToBeReused) {
   const std::string common = P("tiny.pbtxt") + " --data " + P("data") + " --lr 0.01 --seed 3 --epochs 3";
   Outcome o = Taxel("train " + common + " --validation 0.25 -o " + P("held"));

@@ -1,0 +1,220 @@
+#include "training_runs/slurm_sweep.h"
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <sstream>
+
+#include "support/tensor_io.h"
+
+namespace taxel::runs {
+namespace {
+
+namespace fs = std::filesystem;
+
+// 'text' for the shell, quotes inside it escaped.
+std::string Quoted(const std::string& text) {
+  std::string out = "'";
+  for (char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+// The first `name` on PATH, or empty.
+std::string FindOnPath(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path ? path : "");
+  for (std::string dir; std::getline(dirs, dir, ':');) {
+    const fs::path candidate = fs::path(dir.empty() ? "." : dir) / name;
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate.string();
+  }
+  return "";
+}
+
+// Runs argv (no shell) and returns its standard output and exit status.
+struct Ran {
+  std::string out;
+  int status = -1;
+};
+Ran Run(const std::vector<std::string>& argv, bool quiet = false) {
+  Ran ran;
+  int pipe_fds[2];
+  if (::pipe(pipe_fds) != 0) return ran;
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(pipe_fds[0]), ::close(pipe_fds[1]);
+    return ran;
+  }
+  if (pid == 0) {
+    ::dup2(pipe_fds[1], STDOUT_FILENO);
+    ::close(pipe_fds[0]), ::close(pipe_fds[1]);
+    if (quiet) {  // a query whose failure only means "unknown"
+      const int null_fd = ::open("/dev/null", O_WRONLY);
+      if (null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
+    }
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    ::execv(args[0], args.data());
+    ::_exit(127);
+  }
+  ::close(pipe_fds[1]);
+  char buffer[4096];
+  for (ssize_t n; (n = ::read(pipe_fds[0], buffer, sizeof buffer)) > 0;) {
+    if (ran.out.size() < (size_t{1} << 24)) ran.out.append(buffer, static_cast<size_t>(n));
+  }
+  ::close(pipe_fds[0]);
+  int status = 0;
+  if (::waitpid(pid, &status, 0) == pid && WIFEXITED(status)) ran.status = WEXITSTATUS(status);
+  return ran;
+}
+
+std::string NewToken() {
+  std::random_device device;
+  char token[33];
+  std::snprintf(token, sizeof token, "%08x%08x%08x%08x", device(), device(), device(), device());
+  return token;
+}
+
+std::string BatchScript(const SweepRequest& args, const SlurmOptions& options, const std::vector<size_t>& tasks,
+                        const std::string& token) {
+  const fs::path slurm_dir = fs::path(args.out) / "slurm";
+  std::ostringstream s;
+  s << "#!/bin/bash\n"
+    << "#SBATCH --job-name=taxel-sweep\n"
+    << "#SBATCH --array=" << ArrayRanges(tasks) << (options.throttle > 0 ? "%" + std::to_string(options.throttle) : "")
+    << "\n"
+    << "#SBATCH --cpus-per-task=" << (options.cpus_per_task > 0 ? options.cpus_per_task : std::max(1u, args.common.threads))
+    << "\n"
+    << "#SBATCH --output=" << (slurm_dir / "%A_%a.out").string() << "\n"
+    << "#SBATCH --chdir=" << args.out << "\n";
+  if (!options.partition.empty()) s << "#SBATCH --partition=" << options.partition << "\n";
+  if (!options.time_limit.empty()) s << "#SBATCH --time=" << options.time_limit << "\n";
+  for (const std::string& flag : options.sbatch_flags) s << "#SBATCH " << flag << "\n";
+  s << "# One run of the sweep in " << args.out << " per task; see sweep.json there.\n"
+    << "exec " << Quoted(options.taxel) << " sweep task " << Quoted(args.out) << " \"$SLURM_ARRAY_TASK_ID\" --token "
+    << token << "\n";
+  return s.str();
+}
+
+}  // namespace
+
+std::string ArrayRanges(const std::vector<size_t>& indices) {
+  std::string out;
+  for (size_t i = 0; i < indices.size();) {
+    size_t j = i;
+    while (j + 1 < indices.size() && indices[j + 1] == indices[j] + 1) ++j;
+    if (!out.empty()) out += ",";
+    out += std::to_string(indices[i]);
+    if (j > i) out += "-" + std::to_string(indices[j]);
+    i = j + 1;
+  }
+  return out;
+}
+
+Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOptions& options) {
+  SweepRequest args = given;
+  args.out = AbsolutePath(given.out);
+  args.model = AbsolutePath(given.model);
+  args.data = AbsolutePath(given.data);
+  if (options.taxel.empty() || !fs::path(options.taxel).is_absolute()) {
+    return Status::Error("internal: the Slurm backend needs the taxel executable's absolute path");
+  }
+  for (const std::string& flag : options.sbatch_flags) {
+    if (flag.find('\n') != std::string::npos) {
+      return Status::Error("--sbatch-flag: expected one sbatch option per flag, found a line break in '" + flag + "'");
+    }
+  }
+  for (const std::string* field : {&options.partition, &options.time_limit}) {
+    if (field->find_first_of("\n ") != std::string::npos) {
+      return Status::Error("--partition/--time: expected one word, found '" + *field + "'");
+    }
+  }
+  const std::string sbatch = FindOnPath("sbatch");
+  if (sbatch.empty() && !options.dry_run) {
+    return Status::Error("sbatch: not found on PATH; run on a Slurm login node (slurm-client), or use --backend local");
+  }
+  TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));
+  TAXEL_RETURN_IF_ERROR(CheckSweepInputs(args));
+  auto states = SweepRunStates(args);
+  if (!states.ok()) return states.status();
+  if (states->size() > kMaxSweepRuns) {
+    return Status::Error("expected at most " + std::to_string(kMaxSweepRuns) + " runs, found " +
+                         std::to_string(states->size()));
+  }
+  SlurmSubmission submission;
+  for (size_t i = 0; i < states->size(); ++i) {
+    if ((*states)[i].kind != SweepRunState::kDone) submission.tasks.push_back(i);
+  }
+  if (submission.tasks.empty()) return submission;
+  const std::string token = NewToken();
+  submission.script = BatchScript(args, options, submission.tasks, token);
+  if (options.dry_run) return submission;
+
+  TAXEL_RETURN_IF_ERROR(WriteSweepFile(args));
+  const fs::path slurm_dir = fs::path(args.out) / "slurm";
+  std::error_code ec;
+  fs::create_directories(slurm_dir, ec);
+  if (ec) return Status::Error(slurm_dir.string() + ": cannot create: " + ec.message());
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / "marker").string(), token + "\n"));
+  submission.script_path = (slurm_dir / ("sweep-" + token.substr(0, 8) + ".sbatch")).string();
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically(submission.script_path, submission.script));
+  const Ran ran = Run({sbatch, "--parsable", submission.script_path});
+  std::string job = ran.out.substr(0, ran.out.find_first_of(";\n"));
+  if (ran.status != 0 || job.empty() || job.find_first_not_of("0123456789") != std::string::npos) {
+    return Status::Error("sbatch " + submission.script_path + ": failed (exit status " + std::to_string(ran.status) +
+                         "); its messages are on stderr above");
+  }
+  submission.job_id = job;
+  std::string jobs;
+  if (auto old = ReadFileToString((slurm_dir / "jobs.txt").string()); old.ok()) jobs = *old;
+  jobs += job + " " + ArrayRanges(submission.tasks) + "\n";
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / "jobs.txt").string(), jobs));
+  return submission;
+}
+
+Status CheckSubmissionMarker(const std::string& out, const std::string& token) {
+  const fs::path marker = fs::path(out) / "slurm" / "marker";
+  auto text = ReadFileToString(marker.string());
+  char host[256] = "";
+  ::gethostname(host, sizeof host - 1);
+  if (!text.ok() || *text != token + "\n") {
+    return Status::Error(marker.string() + ": expected the marker of submission " + token + ", found " +
+                         (text.ok() ? "another submission's" : "none") + " on host '" + host +
+                         "'; the sweep folder must be on a filesystem every node mounts at the same path (and a "
+                         "sweep submitted again cancels nothing: scancel the older job)");
+  }
+  return Status::Ok();
+}
+
+std::vector<std::string> QueuedTaskStates(const std::string& out, size_t tasks) {
+  std::vector<std::string> states;
+  const std::string squeue = FindOnPath("squeue");
+  auto jobs = ReadFileToString((fs::path(out) / "slurm" / "jobs.txt").string());
+  if (squeue.empty() || !jobs.ok()) return states;
+  std::string ids;
+  std::stringstream lines(*jobs);
+  for (std::string line; std::getline(lines, line);) {
+    const std::string id = line.substr(0, line.find(' '));
+    if (!id.empty()) ids += (ids.empty() ? "" : ",") + id;
+  }
+  if (ids.empty()) return states;
+  const Ran ran = Run({squeue, "-h", "-r", "-j", ids, "-o", "%i %T"}, true);
+  if (ran.status != 0) return states;
+  states.assign(tasks, "");
+  std::stringstream rows(ran.out);
+  for (std::string row; std::getline(rows, row);) {
+    const size_t underscore = row.find('_'), space = row.find(' ');
+    if (underscore == std::string::npos || space == std::string::npos || space < underscore) continue;
+    const std::string index = row.substr(underscore + 1, space - underscore - 1);
+    if (index.empty() || index.find_first_not_of("0123456789") != std::string::npos || index.size() > 9) continue;
+    const size_t i = std::stoul(index);
+    if (i < tasks) states[i] = row.substr(space + 1);
+  }
+  return states;
+}
+
+}  // namespace taxel::runs
