@@ -52,12 +52,13 @@ int ShowStatus(const std::string& out) {
   if (!request.ok()) return ReportError(request.status());
   auto states = runs::SweepRunStates(*request);
   if (!states.ok()) return ReportError(states.status());
-  const std::vector<std::string> queued = runs::QueuedTaskStates(out, states->size());
+  const std::map<std::string, std::string> queued = runs::QueuedRunStates(out);
   size_t done = 0, running = 0, failed = 0, pending = 0, interrupted = 0;
   std::printf("%-5s %-28s %-12s %-9s %s\n", "task", "run", "state", "epochs", "slurm");
   for (size_t i = 0; i < states->size(); ++i) {
     const runs::SweepRunState& s = (*states)[i];
-    const std::string slurm = i < queued.size() ? queued[i] : "";
+    const auto queued_state = queued.find(s.name);
+    const std::string slurm = queued_state == queued.end() ? "" : queued_state->second;
     std::string state;
     if (s.kind == runs::SweepRunState::kDone) {
       state = "done", ++done;
@@ -95,7 +96,7 @@ int Collect(const std::string& out) {
 int Task(const std::string& out, size_t index, const std::string& token) {
   const taxel::Status marker = runs::CheckSubmissionMarker(out, token);
   if (!marker.ok()) return ReportError(marker);
-  auto request = runs::ReadSweepFile(out);
+  auto request = runs::ReadSweepFile(out, "slurm/sweep-" + token + ".json");
   if (!request.ok()) return ReportError(request.status());
   auto summary = runs::TrainSweepRun(*request, index);
   if (!summary.ok()) return ReportError(summary.status());

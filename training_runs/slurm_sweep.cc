@@ -6,10 +6,12 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <random>
 #include <sstream>
 
 #include "support/tensor_io.h"
+#include "training_runs/run_folder.h"
 
 namespace taxel::runs {
 namespace {
@@ -145,9 +147,12 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
     return Status::Error("expected at most " + std::to_string(kMaxSweepRuns) + " runs, found " +
                          std::to_string(states->size()));
   }
+  // Runs another submission still has queued or running are not sent twice.
+  const std::map<std::string, std::string> queued = QueuedRunStates(args.out);
   SlurmSubmission submission;
   for (size_t i = 0; i < states->size(); ++i) {
-    if ((*states)[i].kind != SweepRunState::kDone) submission.tasks.push_back(i);
+    if ((*states)[i].kind == SweepRunState::kDone || queued.count((*states)[i].name)) continue;
+    submission.tasks.push_back(i);
   }
   if (submission.tasks.empty()) return submission;
   const std::string token = NewToken();
@@ -159,8 +164,11 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
   std::error_code ec;
   fs::create_directories(slurm_dir, ec);
   if (ec) return Status::Error(slurm_dir.string() + ": cannot create: " + ec.message());
-  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / "marker").string(), token + "\n"));
-  submission.script_path = (slurm_dir / ("sweep-" + token.substr(0, 8) + ".sbatch")).string();
+  // The submission's own description (its task indices refer to it) and the marker its tasks check.
+  TAXEL_RETURN_IF_ERROR(
+      WriteFileAtomically((slurm_dir / ("sweep-" + token + ".json")).string(), JsonText(SweepJson(args)) + "\n"));
+  TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / ("marker-" + token)).string(), token + "\n"));
+  submission.script_path = (slurm_dir / ("sweep-" + token + ".sbatch")).string();
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically(submission.script_path, submission.script));
   const Ran ran = Run({sbatch, "--parsable", submission.script_path});
   std::string job = ran.out.substr(0, ran.out.find_first_of(";\n"));
@@ -171,48 +179,55 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
   submission.job_id = job;
   std::string jobs;
   if (auto old = ReadFileToString((slurm_dir / "jobs.txt").string()); old.ok()) jobs = *old;
-  jobs += job + " " + ArrayRanges(submission.tasks) + "\n";
+  jobs += job + " " + token + " " + ArrayRanges(submission.tasks) + "\n";
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / "jobs.txt").string(), jobs));
   return submission;
 }
 
 Status CheckSubmissionMarker(const std::string& out, const std::string& token) {
-  const fs::path marker = fs::path(out) / "slurm" / "marker";
-  auto text = ReadFileToString(marker.string());
+  const fs::path marker = fs::path(out) / "slurm" / ("marker-" + token);
   char host[256] = "";
   ::gethostname(host, sizeof host - 1);
-  if (!text.ok() || *text != token + "\n") {
-    return Status::Error(marker.string() + ": expected the marker of submission " + token + ", found " +
-                         (text.ok() ? "another submission's" : "none") + " on host '" + host +
-                         "'; the sweep folder must be on a filesystem every node mounts at the same path (and a "
-                         "sweep submitted again cancels nothing: scancel the older job)");
+  if (token.empty() || token.find_first_not_of("0123456789abcdef") != std::string::npos || !fs::exists(marker)) {
+    return Status::Error(marker.string() + ": expected the marker of submission " + token + ", found none on host '" +
+                         host + "'; the sweep folder must be on a filesystem every node mounts at the same path");
   }
   return Status::Ok();
 }
 
-std::vector<std::string> QueuedTaskStates(const std::string& out, size_t tasks) {
-  std::vector<std::string> states;
+std::map<std::string, std::string> QueuedRunStates(const std::string& out) {
+  std::map<std::string, std::string> states;
   const std::string squeue = FindOnPath("squeue");
   auto jobs = ReadFileToString((fs::path(out) / "slurm" / "jobs.txt").string());
   if (squeue.empty() || !jobs.ok()) return states;
+  // Each job's task indices name the runs of its own submission's sweep file.
+  std::map<std::string, std::vector<std::string>> runs_of_job;
   std::string ids;
   std::stringstream lines(*jobs);
   for (std::string line; std::getline(lines, line);) {
-    const std::string id = line.substr(0, line.find(' '));
-    if (!id.empty()) ids += (ids.empty() ? "" : ",") + id;
+    std::stringstream fields(line);
+    std::string id, token;
+    fields >> id >> token;
+    if (id.empty() || token.empty() || runs_of_job.count(id)) continue;
+    auto submitted = ReadSweepFile(out, "slurm/sweep-" + token + ".json");
+    if (!submitted.ok()) continue;
+    auto runs = SweepRunStates(*submitted);
+    if (!runs.ok()) continue;
+    for (const SweepRunState& run : *runs) runs_of_job[id].push_back(run.name);
+    ids += (ids.empty() ? "" : ",") + id;
   }
   if (ids.empty()) return states;
   const Ran ran = Run({squeue, "-h", "-r", "-j", ids, "-o", "%i %T"}, true);
   if (ran.status != 0) return states;
-  states.assign(tasks, "");
   std::stringstream rows(ran.out);
   for (std::string row; std::getline(rows, row);) {
     const size_t underscore = row.find('_'), space = row.find(' ');
     if (underscore == std::string::npos || space == std::string::npos || space < underscore) continue;
-    const std::string index = row.substr(underscore + 1, space - underscore - 1);
+    const std::string job = row.substr(0, underscore), index = row.substr(underscore + 1, space - underscore - 1);
     if (index.empty() || index.find_first_not_of("0123456789") != std::string::npos || index.size() > 9) continue;
     const size_t i = std::stoul(index);
-    if (i < tasks) states[i] = row.substr(space + 1);
+    const auto names = runs_of_job.find(job);
+    if (names != runs_of_job.end() && i < names->second.size()) states[names->second[i]] = row.substr(space + 1);
   }
   return states;
 }

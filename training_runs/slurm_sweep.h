@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -33,13 +34,14 @@ struct SlurmSubmission {
 
 Expected<SlurmSubmission> SubmitSweep(const SweepRequest& args, const SlurmOptions& options);
 
-// What a task checks before training: the marker the submission wrote into the sweep folder,
-// holding its token. A missing one means this node does not see the folder the submitter did.
+// What a task checks before training: the marker its submission wrote into the sweep folder
+// (slurm/marker-TOKEN). A missing one means this node does not see the folder the submitter did.
+// The task then reads its submission's sweep description, slurm/sweep-TOKEN.json.
 Status CheckSubmissionMarker(const std::string& out, const std::string& token);
 
-// Slurm's view of the sweep's jobs (squeue), by task index: "RUNNING", "PENDING", ...; empty
-// when squeue is absent or knows none of them.
-std::vector<std::string> QueuedTaskStates(const std::string& out, size_t tasks);
+// Slurm's view of the sweep's jobs (squeue), by run name: "RUNNING", "PENDING", ...; empty when
+// squeue is absent or knows none of them.
+std::map<std::string, std::string> QueuedRunStates(const std::string& out);
 
 // "0-3,5,7-9": indices as a job array's ranges.
 std::string ArrayRanges(const std::vector<size_t>& indices);

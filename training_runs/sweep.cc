@@ -356,10 +356,10 @@ Expected<SweepRequest> SweepFromJson(const nlohmann::json& json, const std::stri
   return args;
 }
 
-Expected<SweepRequest> ReadSweepFile(const std::string& out) {
-  const std::string path = (std::filesystem::path(out) / "sweep.json").string();
+Expected<SweepRequest> ReadSweepFile(const std::string& out, const std::string& name) {
+  const std::string path = (std::filesystem::path(out) / name).string();
   if (!std::filesystem::exists(path)) {
-    return Status::Error(out + ": no sweep.json (expected the folder of a sweep submitted with taxel sweep)");
+    return Status::Error(out + ": no " + name + " (expected the folder of a sweep run or submitted with taxel sweep)");
   }
   auto text = ReadFileToString(path);
   if (!text.ok()) return text.status();
@@ -373,9 +373,16 @@ Status CheckSweepFolder(const SweepRequest& args) {
   if (std::filesystem::exists(path)) {
     auto text = ReadFileToString(path);
     if (!text.ok()) return text.status();
-    if (nlohmann::json::parse(*text, nullptr, false) != SweepJson(args)) {
-      return Status::Error(path + ": describes a different sweep (model, data, configurations, seeds or training "
-                           "options differ from this command's); use another --out folder");
+    // Configurations and seeds may be added to a sweep's folder; what its tables mean may not change.
+    nlohmann::json saved = nlohmann::json::parse(*text, nullptr, false), wanted = SweepJson(args);
+    for (nlohmann::json* json : {&saved, &wanted}) {
+      if (!json->is_object()) continue;
+      json->erase("configs"), json->erase("tdbn"), json->erase("seeds");
+      if (json->contains("common") && (*json)["common"].is_object()) (*json)["common"].erase("epochs");
+    }
+    if (saved != wanted) {
+      return Status::Error(path + ": describes a sweep of another model, data set or training options than this "
+                           "command's; use another --out folder");
     }
   }
   auto variants = VariantsOf(args);

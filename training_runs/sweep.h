@@ -42,8 +42,10 @@ Expected<std::string> RunSweep(const SweepRequest& args, const std::function<voi
 // Writing checks first that the folder holds no other sweep (CheckSweepFolder).
 nlohmann::json SweepJson(const SweepRequest& args);
 Status WriteSweepFile(const SweepRequest& args);
-Expected<SweepRequest> ReadSweepFile(const std::string& out);
-// An error when out holds another sweep's sweep.json or a run folder whose run.json differs.
+// `name`: sweep.json (the latest run or submission) or a submission's own copy.
+Expected<SweepRequest> ReadSweepFile(const std::string& out, const std::string& name = "sweep.json");
+// An error when out holds a sweep of another model, data set or training options (configurations
+// and seeds may be added), or a run folder whose run.json differs.
 Status CheckSweepFolder(const SweepRequest& args);
 // An error when the data set, the model or one of its variants would fail every task.
 Status CheckSweepInputs(const SweepRequest& args);

@@ -232,10 +232,15 @@ TEST_F(TrainCliTest, SweepDryRunPrintsTheJobArrayAndStatusCollectReadTheFolder) 
   ASSERT_EQ(o.exit_code, 0) << o.output;
   EXPECT_NE(o.output.find("w2s2-nobn-seed1              done         2/2"), std::string::npos) << o.output;
   EXPECT_NE(o.output.find("2 done, 0 running, 0 failed, 0 interrupted, 0 pending"), std::string::npos) << o.output;
-  // The 4-run sweep in the same folder is another sweep: refused, nothing submitted.
+  // More configurations in the same folder: only the runs not finished go into the array.
   o = Taxel(sweep + " --backend slurm --dry-run");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("#SBATCH --array=2-3\n"), std::string::npos) << o.output;
+  // Other training options are another sweep: refused, nothing submitted.
+  o = Taxel(sweep + " --lr 0.5 --backend slurm --dry-run");
   EXPECT_EQ(o.exit_code, 1);
-  EXPECT_NE(o.output.find("describes a different sweep"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("describes a sweep of another model, data set or training options"), std::string::npos)
+      << o.output;
   ASSERT_TRUE(fs::remove(P("sl/w2s2-nobn-seed1/summary.json")));
   o = Taxel("sweep collect " + P("sl"));
   ASSERT_EQ(o.exit_code, 0) << o.output;
