@@ -23,6 +23,9 @@ from taxel._taxel import (  # noqa: F401
     compile,
     inspect,
     load,
+    sweep,
+    sweep_collect,
+    sweep_status,
     train,
 )
 from taxel._safetensors import export_state_dict  # noqa: F401
@@ -37,5 +40,8 @@ __all__ = [
     "export_state_dict",
     "inspect",
     "load",
+    "sweep",
+    "sweep_collect",
+    "sweep_status",
     "train",
 ]

@@ -89,3 +89,30 @@ def train(
     on_epoch: Optional[Callable[[Dict[str, Any]], None]] = None,
 ) -> Dict[str, Any]:
     """Trains a model file's architecture as `taxel train` does; returns the run's summary."""
+
+def sweep(
+    model: str,
+    *,
+    data: str,
+    out: str = "runs/sweep",
+    configs: List[str] = ...,
+    tdbn: List[str] = ...,
+    seeds: int = 5,
+    jobs: int = 2,
+    train_options: Dict[str, Any] = ...,
+    backend: str = "local",
+    executable: Optional[str] = None,
+    partition: str = "",
+    time: str = "",
+    cpus_per_task: int = 0,
+    throttle: int = 0,
+    sbatch_flags: List[str] = ...,
+    dry_run: bool = False,
+) -> Dict[str, Any]:
+    """`taxel sweep`, here (backend='local') or as a Slurm job array (backend='slurm')."""
+
+def sweep_status(out: str) -> List[Dict[str, Any]]:
+    """`taxel sweep status`: each run's state, epochs done and Slurm's state."""
+
+def sweep_collect(out: str) -> str:
+    """`taxel sweep collect`: the tables of the finished runs (also written to out/summary.md)."""

@@ -93,3 +93,34 @@ def test_a_validation_part_chooses_the_epoch_and_bad_options_raise(tiny_evtouch,
     with pytest.raises(taxel.Error, match="expected a fraction in \\(0, 1\\) or a file of sample names, found 2"):
         taxel.train(model, data=tiny_evtouch, out=str(tmp_path / "bad"), validation="2", **train_args())
     assert not os.path.exists(tmp_path / "bad" / "final.safetensors")
+
+
+def test_sweep_equals_the_cli_and_reads_back(tiny_evtouch, source_dir, cli, tmp_path):
+    model = os.path.join(source_dir, "models", "sgcn_objects.pbtxt")
+    options = dict(epochs=1, lr=1e-3)
+    result = taxel.sweep(model, data=tiny_evtouch, out=str(tmp_path / "py"), configs=["2-2"], tdbn=["off"],
+                         seeds=2, jobs=1, train_options=options)
+    assert result["backend"] == "local"
+    assert "| 2-2 | no |" in result["summary"]
+    code, _, err = run_cli(cli, "sweep", model, "--data", tiny_evtouch, "-o", str(tmp_path / "cli"),
+                           "--configs", "2-2", "--tdbn", "off", "--seeds", "2", "-j", "1", "--epochs", "1",
+                           "--lr", "1e-3")
+    assert code == 0, err
+    for run in ["w2s2-nobn-seed0", "w2s2-nobn-seed1"]:
+        py_weights = (tmp_path / "py" / run / "final.safetensors").read_bytes()
+        assert py_weights == (tmp_path / "cli" / run / "final.safetensors").read_bytes()
+    rows = taxel.sweep_status(str(tmp_path / "py"))
+    assert [(r["run"], r["state"], r["epochs_done"]) for r in rows] == [
+        ("w2s2-nobn-seed0", "done", 1), ("w2s2-nobn-seed1", "done", 1)]
+    assert "| 2-2 | no |" in taxel.sweep_collect(str(tmp_path / "py"))
+
+    # The Slurm backend's script, without submitting (no sbatch needed for a dry run).
+    script = taxel.sweep(model, data=tiny_evtouch, out=str(tmp_path / "slurm"), configs=["2-2", "3-3"],
+                         tdbn=["off"], seeds=1, train_options=options, backend="slurm", executable=cli,
+                         throttle=1, dry_run=True)
+    assert "#SBATCH --array=0-1%1\n" in script["script"]
+    assert not (tmp_path / "slurm").exists()
+    with pytest.raises(ValueError, match="train_options: expected taxel.train's option names, found 'epoch'"):
+        taxel.sweep(model, data=tiny_evtouch, out=str(tmp_path / "x"), train_options=dict(epoch=1))
+    with pytest.raises(taxel.Error, match="no sweep.json"):
+        taxel.sweep_status(str(tmp_path / "nothing"))
