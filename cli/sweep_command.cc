@@ -115,7 +115,7 @@ void AddSweepCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("model", request.model, "Model file with a temporal_max_pool layer (e.g. models/sgcn_objects.pbtxt)");
   cmd->add_option("--data", request.data, "Folder with train/ and test/ sample folders");
   cmd->add_option("-o,--out", request.out, "Output folder: one subfolder per run, sweep.json and summary.md");
-  cmd->add_option("--configs", request.configs, "Window-stride pairs (default: the paper's Table 1)")->delimiter(',');
+  cmd->add_option("--configs", request.configs, "Window-stride pairs (default: the paper's Table 1), or model: the model as it is, over seeds")->delimiter(',');
   cmd->add_option("--tdbn", request.tdbn, "With tdBN (on), without (off), or both")
       ->delimiter(',')
       ->check(CLI::IsMember({"on", "off"}));

@@ -2,7 +2,8 @@
 # The SGCN paper's Tables 5 and 4 as Slurm job arrays, both EvTouch sets, with the held-out
 # protocol (--validation 0.125: 2 training samples per class choose the epoch):
 #   Table 5: 8 window-stride configurations without tdBN, batch 1, 5 seeds, 100 epochs;
-#   Table 4: window 5 stride 3 (the paper's repeats) and 5-2, with tdBN, batch 16, 5 seeds.
+#   Table 4: window 5 stride 3 (the paper's repeats) and 5-2, with tdBN, batch 16, 5 seeds;
+#   TactileSGNet, the baseline, as its model file is, 5 seeds.
 # Submitting again sends only the runs not finished (a cancelled or timed-out task resumes from
 # its last epoch). `collect` writes each sweep's summary.md and prints them.
 #   scripts/paper_sweeps_slurm.sh submit [OUT] [sbatch options for taxel sweep...]
@@ -22,6 +23,7 @@ sweeps() {  # name model-set tdbn batch configs
   for set in objects containers; do
     echo "table5_$set sgcn_$set off 1 2-2,3-3,4-2,4-3,4-4,5-2,5-3,5-5"
     echo "table4_$set sgcn_$set on 16 5-3,5-2"
+    echo "sgnet_$set tactile_sgnet_$set off 1 model"
   done
 }
 

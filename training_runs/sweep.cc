@@ -21,25 +21,31 @@
 namespace taxel::runs {
 namespace {
 
+// window 0: the model as it is (configuration "model"), over seeds only.
 struct Variant {
   uint32_t window = 0, stride = 0;
   bool tdbn = false;
   uint64_t seed = 0;
+  bool as_is() const { return window == 0; }
   std::string name() const {
+    if (as_is()) return "model-seed" + std::to_string(seed);
     return "w" + std::to_string(window) + "s" + std::to_string(stride) + (tdbn ? "-tdbn" : "-nobn") + "-seed" +
            std::to_string(seed);
   }
   std::string config() const {
+    if (as_is()) return "as in the model";
     return std::to_string(window) + "-" + std::to_string(stride) + (tdbn ? " tdBN" : " no BN");
   }
 };
 
+// "model" is (0, 0): the model's own compression and normalization.
 Expected<std::pair<uint32_t, uint32_t>> ParseConfig(const std::string& text) {
+  if (text == "model") return std::make_pair(0u, 0u);
   unsigned window = 0, stride = 0;
   char dash = 0, extra = 0;
   if (std::sscanf(text.c_str(), "%u%c%u%c", &window, &dash, &stride, &extra) != 3 || dash != '-' || window == 0 ||
       stride == 0 || window > 1000 || stride > 1000) {
-    return Status::Error("--configs: expected window-stride pairs such as 5-2, found '" + text + "'");
+    return Status::Error("--configs: expected window-stride pairs such as 5-2, found '" + text + "' (or: model, the model as it is)");
   }
   return std::make_pair(uint32_t{window}, uint32_t{stride});
 }
@@ -48,6 +54,10 @@ Expected<std::pair<uint32_t, uint32_t>> ParseConfig(const std::string& text) {
 // (after the first TAGConv, with fresh statistics).
 Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
   ir::Model model = base;
+  if (v.as_is()) {
+    train::InitializeParameters(model, v.seed);
+    return model;
+  }
   ir::TemporalMaxPool* pool = nullptr;
   for (ir::Layer& layer : model.layers) {
     if (auto* p = std::get_if<ir::TemporalMaxPool>(&layer.kind)) pool = p;
@@ -95,6 +105,7 @@ struct Outcome {
 // The SGCN paper's figure for a configuration on the data set the sweep trains on (its Table 5
 // without tdBN; its Table 4's mean of five repeats with tdBN, window 5 and stride 3), or none. The set is told by the data folder's name.
 std::optional<double> PaperFigure(const std::string& data, const Variant& v) {
+  if (v.as_is()) return std::nullopt;
   std::string name = data;
   std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
   const bool containers = name.find("containers") != std::string::npos;
@@ -174,8 +185,12 @@ std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepReque
     }
     const double n = static_cast<double>(last - first);
     char head[64], tail[64];
-    std::snprintf(head, sizeof head, "| %u-%u | %s | ", outcomes[first].variant.window, outcomes[first].variant.stride,
-                  outcomes[first].variant.tdbn ? "yes" : "no");
+    if (outcomes[first].variant.as_is()) {
+      std::snprintf(head, sizeof head, "| as in the model | - | ");
+    } else {
+      std::snprintf(head, sizeof head, "| %u-%u | %s | ", outcomes[first].variant.window,
+                    outcomes[first].variant.stride, outcomes[first].variant.tdbn ? "yes" : "no");
+    }
     std::snprintf(tail, sizeof tail, " %.1f |", epochs / n);
     md << head << mean_std(best) << " | " << listed(best) << " |" << tail;
     if (validation) {
@@ -215,6 +230,10 @@ Expected<std::vector<Variant>> VariantsOf(const SweepRequest& args) {
   for (const std::string& text : args.configs) {
     auto config = ParseConfig(text);
     if (!config.ok()) return config.status();
+    if (config->first == 0) {  // the model as it is: its own normalization, whatever --tdbn says
+      for (uint32_t seed = 0; seed < args.seeds; ++seed) variants.push_back(Variant{0, 0, false, args.common.seed + seed});
+      continue;
+    }
     for (const std::string& bn : args.tdbn) {
       for (uint32_t seed = 0; seed < args.seeds; ++seed) {
         variants.push_back(Variant{config->first, config->second, bn == "on", args.common.seed + seed});

@@ -198,6 +198,14 @@ TEST_F(TrainCliTest, SweepTrainsEveryConfigurationAndSummarizesOverSeeds) {
   o = Taxel("sweep " + P("tiny.pbtxt") + " --data " + P("data") + " -o " + P("bad"));
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.output.find("this model has none"), std::string::npos) << o.output;
+  // A model without a temporal pool sweeps over seeds as it is, like taxel train with each seed.
+  o = Taxel("sweep " + P("tiny.pbtxt") + " --data " + P("data") + " --configs model --seeds 2 --epochs 1 --seed 3 -o " +
+            P("as_is"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(Read(P("as_is/summary.md")).find("| as in the model | - |"), std::string::npos) << Read(P("as_is/summary.md"));
+  o = Taxel("train " + P("tiny.pbtxt") + " --data " + P("data") + " --epochs 1 --seed 4 -o " + P("as_is_train"));
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_EQ(Read(P("as_is/model-seed4/final.safetensors")), Read(P("as_is_train/final.safetensors")));
   // A window longer than the input leaves no time steps: refused before any training.
   o = Taxel("sweep " + P("tiny_pooled.pbtxt") + " --data " + P("data") + " --configs 20-2 -o " + P("bad"));
   EXPECT_EQ(o.exit_code, 1) << o.output;
