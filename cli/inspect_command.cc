@@ -43,6 +43,9 @@ int InspectModel(const std::string& path) {
   }
   std::printf("parameters: %llu (%.1f KiB float32)\ndense operations per sample: %.3g\n",
               static_cast<unsigned long long>(parameters), parameters * 4 / 1024.0, ops);
+  if (!report->weights_not_read.empty()) {
+    std::printf("weights: not read (%s); the counts above are the architecture's\n", report->weights_not_read.c_str());
+  }
   if (model->is_static()) {
     // What the compiler would choose for each graph conv, with the costs it weighed.
     auto compiled = compiler::CompileModel(*model, compiler::CompileOptions{});

@@ -8,6 +8,7 @@
 #include "plan/plan.h"
 #include "support/overloaded.h"
 #include "tools/load_executor.h"
+#include "train/init.h"
 
 namespace taxel::tools {
 namespace {
@@ -158,10 +159,19 @@ std::string OpDetail(const plan::Op& op) {
 
 Expected<ModelReport> AnalyzeModelFile(const std::string& path) {
   auto model = ir::ImportModelFile(path);
-  if (!model.ok()) return model.status();
+  std::string weights_not_read;
+  if (!model.ok()) {
+    // A model's layers, shapes and costs do not need its weights: when they cannot be read (not
+    // made yet, or elsewhere), describe the architecture, with tensors of the declared shapes.
+    auto architecture = ir::ImportModelFile(path, ir::ImportOptions{"", true});
+    if (!architecture.ok()) return model.status();
+    weights_not_read = model.status().message();
+    train::InitializeParameters(*architecture, 0);
+    model = std::move(architecture);
+  }
   auto analysis = ir::ValidateModel(*model);
   if (!analysis.ok()) return analysis.status();
-  ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0};
+  ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0, weights_not_read};
   std::map<std::string, ir::ValueShape> shape_of;
   for (size_t i = 0; i < report.model.inputs.size(); ++i) {
     shape_of[report.model.inputs[i].name] = report.analysis.input_shapes[i];
@@ -183,7 +193,8 @@ nlohmann::json ModelReportJson(const std::string& path, const ModelReport& r) {
                       {"directed_edges", r.edges}, {"input", r.analysis.input_shape.ToString()},
                       {"execution", r.model.is_static() ? "static" : "spiking"},
                       {"parameters", r.parameters}, {"parameter_bytes", r.parameters * 4},
-                      {"dense_ops_per_sample", r.ops}};
+                      {"dense_ops_per_sample", r.ops}, {"weights_read", r.weights_not_read.empty()}};
+  if (!r.weights_not_read.empty()) j["weights_not_read"] = r.weights_not_read;
   for (size_t i = 0; i < r.model.inputs.size(); ++i) {
     j["inputs"].push_back({{"name", r.model.inputs[i].name}, {"shape", r.analysis.input_shapes[i].ToString()}});
   }

@@ -28,6 +28,8 @@ struct ModelReport {
   uint64_t parameters = 0;
   double ops = 0;
   size_t edges = 0;
+  // Why the weights were not read (the report then describes the architecture); empty if read.
+  std::string weights_not_read;
 };
 
 Expected<ModelReport> AnalyzeModelFile(const std::string& path);

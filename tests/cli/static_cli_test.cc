@@ -175,10 +175,17 @@ TEST_F(StaticCliTest, InitCompileRunEndToEnd) {
   fs::copy_file(testing::ModelPath("allegro_hand_uskin.sensor.pbtxt"), Path("allegro_hand_uskin.sensor.pbtxt"));
   const std::string model = Path("hgcn_A_tacpos.pbtxt");
 
-  // Before init the model's weights are missing: inspect says which file.
-  const Outcome missing = Taxel("inspect " + Q(model));
-  EXPECT_EQ(missing.exit_code, 1) << missing.output;
-  EXPECT_NE(missing.output.find(Path("hgcn_A_tacpos.safetensors")), std::string::npos) << missing.output;
+  // Before init the model's weights are missing: inspect describes the architecture and says
+  // which file it did not read (its counts are checked against init's below).
+  const Outcome missing = Taxel("inspect " + Q(model) + " --json");
+  ASSERT_EQ(missing.exit_code, 0) << missing.output;
+  const nlohmann::json architecture = nlohmann::json::parse(missing.output);
+  EXPECT_FALSE(architecture["weights_read"].get<bool>());
+  EXPECT_NE(architecture["weights_not_read"].get<std::string>().find(Path("hgcn_A_tacpos.safetensors")),
+            std::string::npos)
+      << missing.output;
+  const Outcome missing_text = Taxel("inspect " + Q(model));
+  EXPECT_NE(missing_text.output.find("weights: not read ("), std::string::npos) << missing_text.output;
 
   const Outcome init = Taxel("init " + Q(model) + " --seed 3");
   ASSERT_EQ(init.exit_code, 0) << init.output;
@@ -195,6 +202,9 @@ TEST_F(StaticCliTest, InitCompileRunEndToEnd) {
   ASSERT_EQ(inspect.exit_code, 0) << inspect.output;
   const nlohmann::json facts = nlohmann::json::parse(inspect.output);
   EXPECT_EQ(facts["parameters"].get<uint64_t>(), parameters);
+  EXPECT_TRUE(facts["weights_read"].get<bool>());
+  EXPECT_EQ(architecture["parameters"].get<uint64_t>(), parameters);
+  EXPECT_EQ(architecture["layers"], facts["layers"]);
   EXPECT_EQ(facts["taxels"], 384);
   EXPECT_EQ(facts["layers"].back()["output"], "[5]");
   // The text form also shows the compiler's operator choices with their costs.
