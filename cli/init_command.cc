@@ -6,6 +6,7 @@
 #include <map>
 
 #include "cli/commands.h"
+#include "ir/defined_op.h"
 #include "ir/model_import.h"
 #include "ir/validate.h"
 #include "train/init.h"
@@ -38,26 +39,13 @@ std::vector<ir::Tensor*> ExternalTensors(ir::Model& model) {
       Collect(g->weight, out), Collect(g->bias, out);
     } else if (auto* b = std::get_if<ir::BatchNorm>(&layer.kind)) {
       Collect(b->gamma, out), Collect(b->beta, out), Collect(b->running_mean, out), Collect(b->running_var, out);
+    } else if (auto* d = std::get_if<ir::DefinedLayer>(&layer.kind)) {
+      for (std::vector<ir::Tensor>& field : d->op().tensors()) {
+        for (ir::Tensor& t : field) Collect(t, out);
+      }
     }
   }
   return out;
-}
-
-// The values initialization would draw, from the declared sizes (before anything is drawn: a
-// model file's sizes are not validated yet and may be absurd).
-uint64_t ValuesToDraw(const ir::Model& model) {
-  uint64_t total = 0;
-  auto add = [&](uint64_t a, uint64_t b) {
-    const uint64_t product = a * b;  // each factor < 2^32: no overflow in 64 bits
-    total = total + product < total ? UINT64_MAX : total + product;
-  };
-  for (const ir::Layer& layer : model.layers) {
-    if (const auto* c = std::get_if<ir::TagConv>(&layer.kind)) add(uint64_t{c->k} + 1, uint64_t{c->in_channels} * c->out_channels);
-    if (const auto* l = std::get_if<ir::Linear>(&layer.kind)) add(l->in_features + 1ull, l->out_features);
-    if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) add(h->in_channels + 1ull, h->out_channels);
-    if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) add(g->in_channels + 1ull, g->out_channels);
-  }
-  return total;
 }
 
 int RunInit(const InitArgs& args) {
@@ -65,11 +53,7 @@ int RunInit(const InitArgs& args) {
   options.architecture_only = true;
   auto model = ir::ImportModelFile(args.model, options);
   if (!model.ok()) return ReportError(model.status());
-  constexpr uint64_t kMaxValues = uint64_t{1} << 31;  // 8 GiB of float32
-  if (const uint64_t values = ValuesToDraw(*model); values > kMaxValues) {
-    return ReportError(Status::Error(args.model + ": expected at most " + std::to_string(kMaxValues) +
-                                     " weights to draw, found layers declaring " + std::to_string(values)));
-  }
+  if (Status bounded = train::CheckInitializable(*model, args.model); !bounded.ok()) return ReportError(bounded);
   // Initialization fills values and keeps each tensor's origin "file:key".
   train::InitializeParameters(*model, args.seed);
   auto analysis = ir::ValidateModel(*model);

@@ -52,7 +52,10 @@ int ShowStatus(const std::string& out) {
   if (!request.ok()) return ReportError(request.status());
   auto states = runs::SweepRunStates(*request);
   if (!states.ok()) return ReportError(states.status());
-  const std::map<std::string, std::string> queued = runs::QueuedRunStates(out);
+  auto queued_or_error = runs::QueuedRunStates(out);
+  if (!queued_or_error.ok()) std::printf("(Slurm's view missing: %s)\n", queued_or_error.status().message().c_str());
+  const std::map<std::string, std::string> queued =
+      queued_or_error.ok() ? *queued_or_error : std::map<std::string, std::string>();
   size_t done = 0, running = 0, failed = 0, pending = 0, interrupted = 0;
   std::printf("%-5s %-28s %-12s %-9s %s\n", "task", "run", "state", "epochs", "slurm");
   for (size_t i = 0; i < states->size(); ++i) {

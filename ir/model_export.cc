@@ -15,19 +15,19 @@ namespace pb = ::taxel::schema;
 
 class TensorSink {
  public:
-  explicit TensorSink(std::map<std::string, FloatTensor>* out) : out_(out) {}
+  explicit TensorSink(std::map<std::string, FloatTensorView>* out) : out_(out) {}
 
   void Put(const Tensor& tensor, const std::string& key, pb::Tensor* proto) {
     for (int64_t d : tensor.shape) proto->add_shape(static_cast<uint32_t>(d));
     proto->mutable_external()->set_key(key);
-    if (out_ != nullptr) (*out_)[key] = FloatTensor{tensor.shape, tensor.values};
+    if (out_ != nullptr) (*out_)[key] = FloatTensorView{tensor.shape, tensor.values.data(), tensor.values.size()};
   }
   void PutIfPresent(const Tensor& tensor, const std::string& key, pb::Tensor* proto) {
     if (tensor.present) Put(tensor, key, proto);
   }
 
  private:
-  std::map<std::string, FloatTensor>* out_;
+  std::map<std::string, FloatTensorView>* out_;
 };
 
 // A defined op's scalar fields, written by name through protobuf reflection.
@@ -71,7 +71,8 @@ class ReflectedFieldWriter final : public FieldWriter {
 // under "<layer>.<key>".
 Status ExportDefinedLayer(const Layer& layer, const DefinedOp& op, TensorSink& sink, pb::Layer* p) {
   const google::protobuf::FieldDescriptor* kind = pb::Layer::descriptor()->FindFieldByName(op.kind());
-  if (kind == nullptr || kind->containing_oneof() == nullptr) {
+  if (kind == nullptr || kind->containing_oneof() == nullptr ||
+      kind->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
     return Status::Error(std::string("internal: the schema has no layer kind '") + op.kind() + "'");
   }
   google::protobuf::Message* message = p->GetReflection()->MutableMessage(p, kind);
@@ -277,8 +278,11 @@ void ExportInput(const Input& input, pb::Input* in) {
 
 }  // namespace
 
-Expected<std::string> ModelToText(const Model& model, const std::string& weights_name,
-                                  std::map<std::string, FloatTensor>* tensors_out) {
+namespace {
+
+// The text, and views of every tensor (into `model`) under its weights-file key.
+Expected<std::string> ModelToTextWithViews(const Model& model, const std::string& weights_name,
+                                           std::map<std::string, FloatTensorView>* tensors_out) {
   pb::Model proto;
   proto.set_ir_version(OldestVersionFor(model));
   proto.set_producer(model.producer.empty() ? "taxel" : model.producer);
@@ -305,15 +309,29 @@ Expected<std::string> ModelToText(const Model& model, const std::string& weights
   return text;
 }
 
+}  // namespace
+
+Expected<std::string> ModelToText(const Model& model, const std::string& weights_name,
+                                  std::map<std::string, FloatTensor>* tensors_out) {
+  std::map<std::string, FloatTensorView> views;
+  auto text = ModelToTextWithViews(model, weights_name, tensors_out ? &views : nullptr);
+  if (!text.ok() || tensors_out == nullptr) return text;
+  for (const auto& [key, view] : views) (*tensors_out)[key] = FloatTensor{view.shape, {view.data, view.data + view.size}};
+  return text;
+}
+
 Status ExportModel(const Model& model, const std::string& model_path, const std::string& weights_name) {
-  std::map<std::string, FloatTensor> tensors;
-  auto text = ModelToText(model, weights_name, &tensors);
+  std::map<std::string, FloatTensorView> tensors;
+  auto text = ModelToTextWithViews(model, weights_name, &tensors);
   if (!text.ok()) return text.status().WithContext(model_path);
   const auto weights_path = std::filesystem::path(model_path).parent_path() / weights_name;
-  auto weights = SerializeSafetensors(tensors);
+  // The weights go to the file from where they are, without a serialized copy.
+  std::vector<std::string> storage;
+  auto weights = SafetensorsPieces(tensors, {}, storage);
   if (!weights.ok()) return weights.status().WithContext(weights_path.string());
   // Both files are written before either replaces an older one: a failure leaves the old pair.
-  return WriteFilesAtomically({{weights_path.string(), *weights}, {model_path, *text}});
+  return WriteFilesAtomically(std::vector<std::pair<std::string, std::vector<std::string_view>>>{
+      {weights_path.string(), *weights}, {model_path, {*text}}});
 }
 
 }  // namespace taxel::ir

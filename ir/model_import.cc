@@ -302,7 +302,9 @@ Expected<LayerKind> ImportLayerKind(const pb::Layer& layer, const std::string& f
       return LayerKind(std::monostate{});  // rejected by validation as "no layer kind"
     default: {  // every other kind is a defined op, read by its field name
       const google::protobuf::FieldDescriptor* f = pb::Layer::descriptor()->FindFieldByNumber(layer.kind_case());
-      if (f == nullptr) return LayerKind(std::monostate{});
+      if (f == nullptr || f->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
+        return LayerKind(std::monostate{});
+      }
       return ImportDefinedLayer(layer.GetReflection()->GetMessage(layer, f), f->name(), file, files);
     }
   }

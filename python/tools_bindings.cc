@@ -155,7 +155,9 @@ py::object SweepStatus(const std::string& out) {
   ThrowIfError(request.status());
   auto states = runs::SweepRunStates(*request);
   ThrowIfError(states.status());
-  const std::map<std::string, std::string> queued = runs::QueuedRunStates(out);
+  auto queued_or_error = runs::QueuedRunStates(out);
+  const std::map<std::string, std::string> queued =
+      queued_or_error.ok() ? *queued_or_error : std::map<std::string, std::string>();
   static const char* kKinds[] = {"not started", "started", "failed", "done"};
   py::list rows;
   for (const runs::SweepRunState& s : *states) {

@@ -88,22 +88,26 @@ std::string TemporaryPathFor(const std::string& path) {
 }
 
 // Writes `bytes` to the new file `temp_path` (beside `path`) and syncs it; on error nothing is left.
-Status WriteTemporary(const std::string& path, const std::string& temp_path, std::string_view bytes) {
+Status WriteTemporary(const std::string& path, const std::string& temp_path, const std::vector<std::string_view>& pieces) {
   const int fd = ::open(temp_path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
   if (fd < 0) {
     return FileError(path, "cannot create temporary file " + temp_path + ": " + ErrnoText(errno));
   }
+  uint64_t total = 0, written = 0;
+  for (std::string_view piece : pieces) total += piece.size();
   Status status;
-  size_t written = 0;
-  while (status.ok() && written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      status = FileError(path, "writing " + temp_path + " failed after " + std::to_string(written) +
-                                   " of " + std::to_string(bytes.size()) +
-                                   " bytes: " + ErrnoText(errno));
-    } else {
-      written += static_cast<size_t>(n);
+  for (std::string_view bytes : pieces) {
+    size_t done = 0;
+    while (status.ok() && done < bytes.size()) {
+      const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) {
+        status = FileError(path, "writing " + temp_path + " failed after " + std::to_string(written) + " of " +
+                                     std::to_string(total) + " bytes: " + ErrnoText(errno));
+      } else {
+        done += static_cast<size_t>(n);
+        written += static_cast<uint64_t>(n);
+      }
     }
   }
   // Without the fsync a crash soon after the rename could leave an empty file under `path`.
@@ -130,12 +134,18 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
 }
 
 Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::string_view>>& files) {
+  std::vector<std::pair<std::string, std::vector<std::string_view>>> pieces;
+  for (const auto& [path, bytes] : files) pieces.push_back({path, {bytes}});
+  return WriteFilesAtomically(pieces);
+}
+
+Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::vector<std::string_view>>>& files) {
   // Every file is written and synced before any is renamed: a failure (or an interruption)
   // while writing leaves each destination as it was.
   std::vector<std::unique_ptr<PendingTemporary>> temporaries;
-  for (const auto& [path, bytes] : files) {
+  for (const auto& [path, pieces] : files) {
     temporaries.push_back(std::make_unique<PendingTemporary>(TemporaryPathFor(path)));
-    TAXEL_RETURN_IF_ERROR(WriteTemporary(path, temporaries.back()->path, bytes));
+    TAXEL_RETURN_IF_ERROR(WriteTemporary(path, temporaries.back()->path, pieces));
   }
   // A destination that cannot be replaced (a directory, say) fails every rename before the first.
   for (const auto& file : files) {

@@ -28,7 +28,6 @@ using internal::ElementDecoder;
 using internal::FileError;
 using internal::LoadLittleEndian;
 using internal::ShapeAsProduct;
-using internal::ValidateTensorForWriting;
 
 namespace {
 
@@ -211,8 +210,9 @@ bool IsValidUtf8(const std::string& text) {
   return true;
 }
 
-Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>& tensors,
-                                        const std::map<std::string, std::string>& metadata) {
+// The header (its length, then the JSON padded to 8 bytes) of tensors laid out in name order.
+Expected<std::string> EncodeHeader(const std::map<std::string, FloatTensorView>& tensors,
+                                   const std::map<std::string, std::string>& metadata) {
   nlohmann::json header = nlohmann::json::object();
   if (!metadata.empty()) {
     nlohmann::json strings = nlohmann::json::object();
@@ -230,9 +230,13 @@ Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>
   for (const auto& [name, tensor] : tensors) {
     if (name == kMetadataKey) return Status::Error("'__metadata__' is reserved, not a tensor name");
     if (!IsValidUtf8(name)) return Status::Error("tensor name '" + name + "' is not valid UTF-8");
-    Status valid = ValidateTensorForWriting(tensor);
-    if (!valid.ok()) return valid.WithContext("tensor '" + name + "'");
-    const uint64_t size = tensor.data.size() * uint64_t{4};
+    auto count = CheckedElementCount(tensor.shape);
+    if (!count.ok()) return count.status().WithContext("tensor '" + name + "'");
+    if (static_cast<uint64_t>(*count) != tensor.size) {
+      return Status::Error("tensor '" + name + "': shape " + ShapeToString(tensor.shape) + " has " +
+                           std::to_string(*count) + " elements but data has " + std::to_string(tensor.size));
+    }
+    const uint64_t size = tensor.size * uint64_t{4};
     nlohmann::json entry = nlohmann::json::object();
     entry["dtype"] = "F32";
     entry["shape"] = tensor.shape;
@@ -244,12 +248,27 @@ Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>
   // cannot throw.
   std::string header_text = header.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   header_text.append((8 - header_text.size() % 8) % 8, ' ');  // 8-byte aligned data section
-
   std::string bytes;
-  bytes.reserve(8 + header_text.size() + offset);
   AppendLittleEndian(&bytes, header_text.size(), 8);
-  bytes += header_text;
-  for (const auto& entry : tensors) AppendFloats(&bytes, entry.second.data);
+  return bytes + header_text;
+}
+
+std::map<std::string, FloatTensorView> ViewsOf(const std::map<std::string, FloatTensor>& tensors) {
+  std::map<std::string, FloatTensorView> views;
+  for (const auto& [name, tensor] : tensors) views[name] = ViewOf(tensor);
+  return views;
+}
+
+Expected<std::string> EncodeSafetensors(const std::map<std::string, FloatTensor>& tensors,
+                                        const std::map<std::string, std::string>& metadata) {
+  std::vector<std::string> storage;
+  auto pieces = SafetensorsPieces(ViewsOf(tensors), metadata, storage);
+  if (!pieces.ok()) return pieces.status();
+  std::string bytes;
+  size_t total = 0;
+  for (std::string_view piece : *pieces) total += piece.size();
+  bytes.reserve(total);
+  for (std::string_view piece : *pieces) bytes += piece;
   return bytes;
 }
 
@@ -419,9 +438,39 @@ Status WriteSafetensors(const std::string& path,
 
 Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors,
                         const std::map<std::string, std::string>& metadata) {
-  Expected<std::string> bytes = EncodeSafetensors(tensors, metadata);
-  if (!bytes.ok()) return bytes.status().WithContext(path);
-  return WriteFileAtomically(path, *bytes);
+  return WriteSafetensors(path, ViewsOf(tensors), metadata);
+}
+
+Expected<std::vector<std::string_view>> SafetensorsPieces(const std::map<std::string, FloatTensorView>& tensors,
+                                                          const std::map<std::string, std::string>& metadata,
+                                                          std::vector<std::string>& storage) {
+  auto header = EncodeHeader(tensors, metadata);
+  if (!header.ok()) return header.status();
+  storage.clear();
+  storage.reserve(tensors.size() + 1);  // the views below point into it: no reallocation
+  storage.push_back(std::move(header).value());
+  std::vector<std::string_view> pieces{storage.front()};
+  for (const auto& entry : tensors) {
+    const FloatTensorView& t = entry.second;
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    // The file's layout is the memory's: the floats are written where they are.
+    pieces.emplace_back(reinterpret_cast<const char*>(t.data), t.size * sizeof(float));
+#else
+    std::string bytes;
+    AppendFloats(&bytes, std::vector<float>(t.data, t.data + t.size));
+    storage.push_back(std::move(bytes));
+    pieces.emplace_back(storage.back());
+#endif
+  }
+  return pieces;
+}
+
+Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensorView>& tensors,
+                        const std::map<std::string, std::string>& metadata) {
+  std::vector<std::string> storage;
+  auto pieces = SafetensorsPieces(tensors, metadata, storage);
+  if (!pieces.ok()) return pieces.status().WithContext(path);
+  return WriteFilesAtomically({{path, *pieces}});
 }
 
 }  // namespace taxel

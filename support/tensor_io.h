@@ -22,6 +22,14 @@ struct FloatTensor {
   int64_t num_elements() const;
 };
 
+// A float32 tensor someone else owns, for writing without a copy: `size` floats at `data`.
+struct FloatTensorView {
+  std::vector<int64_t> shape;
+  const float* data = nullptr;
+  size_t size = 0;
+};
+inline FloatTensorView ViewOf(const FloatTensor& tensor) { return {tensor.shape, tensor.data.data(), tensor.data.size()}; }
+
 // "[39, 2, 250]", for messages.
 std::string ShapeToString(const std::vector<int64_t>& shape);
 
@@ -37,6 +45,8 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes);
 // Several files that belong together (a model file and its weights): all are written to
 // temporary files first, then renamed in order, so a failure while writing changes none.
 Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::string_view>>& files);
+// The same, each file given as pieces written one after the other (no joined copy).
+Status WriteFilesAtomically(const std::vector<std::pair<std::string, std::vector<std::string_view>>>& files);
 // Removes the temporary files of writes in progress; async-signal-safe, for a handler of
 // SIGINT or SIGTERM, so that an interrupted command leaves no <file>.tmp.<pid>.<n> behind.
 void RemoveTemporaryFiles();
@@ -94,5 +104,14 @@ Expected<std::string> SerializeSafetensors(const std::map<std::string, FloatTens
 // Same, with a "__metadata__" object of strings in the header (keys and values must be UTF-8).
 Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensor>& tensors,
                         const std::map<std::string, std::string>& metadata);
+// The same bytes from tensors that stay where they are: the header, then each tensor's floats
+// streamed to the file (no copy of the weights in memory).
+Status WriteSafetensors(const std::string& path, const std::map<std::string, FloatTensorView>& tensors,
+                        const std::map<std::string, std::string>& metadata);
+// A safetensors file as pieces to write: its header, then views of each tensor's bytes (or,
+// on a big-endian host, little-endian copies kept in `storage`).
+Expected<std::vector<std::string_view>> SafetensorsPieces(const std::map<std::string, FloatTensorView>& tensors,
+                                                          const std::map<std::string, std::string>& metadata,
+                                                          std::vector<std::string>& storage);
 
 }  // namespace taxel

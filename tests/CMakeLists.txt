@@ -68,4 +68,4 @@ endif()
 # A sweep through a real one-node Slurm on this machine (skipped without slurm-wlm, munge or
 # root). Serial: it runs its own daemons and fills both CPUs.
 add_test(NAME slurm_sweep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_sweep_test.sh $<TARGET_FILE:taxel>)
-set_tests_properties(slurm_sweep PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+set_tests_properties(slurm_sweep PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)

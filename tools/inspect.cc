@@ -160,15 +160,18 @@ std::string OpDetail(const plan::Op& op) {
 Expected<ModelReport> AnalyzeModelFile(const std::string& path) {
   auto model = ir::ImportModelFile(path);
   std::string weights_not_read;
-  if (!model.ok()) {
-    // A model's layers, shapes and costs do not need its weights: when they cannot be read (not
-    // made yet, or elsewhere), describe the architecture, with tensors of the declared shapes.
+  // A model's layers, shapes and costs do not need its weights: when its weights file is not there
+  // (not made yet, or elsewhere), describe the architecture, with tensors of the declared shapes.
+  // A weights file that is there but wrong stays an error.
+  if (!model.ok() && model.status().message().find("cannot open for reading: No such file") != std::string::npos) {
     auto architecture = ir::ImportModelFile(path, ir::ImportOptions{"", true});
     if (!architecture.ok()) return model.status();
+    TAXEL_RETURN_IF_ERROR(train::CheckInitializable(*architecture, path));
     weights_not_read = model.status().message();
     train::InitializeParameters(*architecture, 0);
     model = std::move(architecture);
   }
+  if (!model.ok()) return model.status();
   auto analysis = ir::ValidateModel(*model);
   if (!analysis.ok()) return analysis.status();
   ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0, weights_not_read};

@@ -27,7 +27,8 @@ class DefinedOpLayer final : public TrainLayer {
       m.own.value = m.defined->value;
       m.own.grad.assign(m.own.value.size(), 0.f);
       m.own.decays = m.defined->decays;
-      m.block = m.own.value.size() / m.coefficients.size();
+      assert(!m.coefficients.empty() && m.own.value.size() % m.coefficients.size() == 0);
+      m.block = m.coefficients.empty() ? 0 : m.own.value.size() / m.coefficients.size();
       mixed_.push_back(std::move(m));
     }
   }

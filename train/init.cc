@@ -43,6 +43,41 @@ void Constant(ir::Tensor& tensor, uint32_t size, float value) {
 
 }  // namespace
 
+Status CheckInitializable(const ir::Model& model, const std::string& where) {
+  uint64_t total = 0;
+  auto add = [&](uint64_t a, uint64_t b) {
+    const uint64_t product = (a > UINT32_MAX || b > UINT32_MAX) ? UINT64_MAX : a * b;
+    total = total + product < total ? UINT64_MAX : total + product;
+  };
+  for (const ir::Layer& layer : model.layers) {
+    if (const auto* c = std::get_if<ir::TagConv>(&layer.kind)) add(uint64_t{c->k} + 1, uint64_t{c->in_channels} * c->out_channels);
+    if (const auto* l = std::get_if<ir::Linear>(&layer.kind)) add(l->in_features + 1ull, l->out_features);
+    if (const auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) add(h->in_channels + 1ull, h->out_channels);
+    if (const auto* g = std::get_if<ir::GcnConv>(&layer.kind)) add(g->in_channels + 1ull, g->out_channels);
+    if (const auto* b = std::get_if<ir::BatchNorm>(&layer.kind)) add(4, b->channels);
+    if (const auto* d = std::get_if<ir::DefinedLayer>(&layer.kind)) {
+      if (const std::optional<ir::FieldProblem> problem = d->op().CheckFields()) {
+        return Status::Error(where + ": layer '" + layer.name + "' (" + d->op().kind() + "), field '" + problem->field +
+                             "': expected " + problem->expected + ", found " + problem->found);
+      }
+      for (const ir::TensorSpec& spec : d->op().tensor_specs()) {
+        uint64_t elements = 1;
+        for (int64_t dim : spec.shape) {
+          const uint64_t d64 = dim < 0 ? UINT64_MAX : static_cast<uint64_t>(dim);
+          elements = (d64 != 0 && elements > UINT64_MAX / d64) ? UINT64_MAX : elements * d64;
+        }
+        add(spec.count, std::min<uint64_t>(elements, UINT32_MAX + 1ull));
+      }
+    }
+  }
+  if (total > kMaxValuesToDraw) {
+    return Status::Error(where + ": expected at most " + std::to_string(kMaxValuesToDraw) +
+                         " weights to draw, found layers declaring " +
+                         (total == UINT64_MAX ? std::string("more than 2^64") : std::to_string(total)));
+  }
+  return Status::Ok();
+}
+
 void InitializeParameters(ir::Model& model, uint64_t seed) {
   Uniform draw(seed);
   for (ir::Layer& layer : model.layers) {
@@ -88,6 +123,7 @@ void InitializeParameters(ir::Model& model, uint64_t seed) {
                 // As for the built-in layers: an optional tensor the author left out stays out.
                 const bool authored = !tensors.empty() && (tensors[0].present || !tensors[0].origin.empty());
                 if (!spec.required && !authored) continue;
+                if (op.CheckFields()) continue;  // validation refuses it; CheckInitializable says why
                 tensors.resize(spec.count);
                 double fan = 0.0;
                 for (int64_t d : spec.shape) fan += static_cast<double>(d);

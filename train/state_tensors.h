@@ -1,6 +1,7 @@
 // Helpers for the resumable training states (safetensors of named float vectors).
 #pragma once
 
+#include <list>
 #include <map>
 #include <string>
 #include <vector>
@@ -11,9 +12,23 @@
 
 namespace taxel::train {
 
-inline FloatTensor VectorTensor(const std::vector<float>& values) {
-  return FloatTensor{{static_cast<int64_t>(values.size())}, values};
-}
+// The tensors of a state file: views of the trainer's own vectors (written without a copy, so
+// saving a large model's state costs no second copy of it), and the small tensors made for it.
+class StateTensors {
+ public:
+  void View(const std::string& name, const std::vector<float>& values) {
+    views_[name] = FloatTensorView{{static_cast<int64_t>(values.size())}, values.data(), values.size()};
+  }
+  void Own(const std::string& name, FloatTensor tensor) {
+    owned_.push_back(std::move(tensor));
+    views_[name] = ViewOf(owned_.back());
+  }
+  Status Write(const std::string& path) const { return WriteSafetensors(path, views_, {}); }
+
+ private:
+  std::map<std::string, FloatTensorView> views_;
+  std::list<FloatTensor> owned_;  // a list: the views keep pointing at them
+};
 
 // Reads `key` into `into`, which must already have the size the model needs.
 inline Status RestoreVector(const SafetensorsFile& file, const std::string& key, std::vector<float>& into) {
@@ -42,16 +57,16 @@ inline Expected<uint32_t> CountFromFloat(const SafetensorsFile& file, const std:
 // "adam.v/...", and "adam.v_max/..." when the optimizer keeps it) and the epoch and step counts
 // ("progress"; counts stay below 2^24, so float holds them exactly).
 inline void AddOptimizerState(const std::vector<Parameter*>& parameters, const Adam& optimizer, uint32_t epochs,
-                              std::map<std::string, FloatTensor>& tensors) {
+                              StateTensors& tensors) {
   for (size_t k = 0; k < parameters.size(); ++k) {
     const std::string& name = parameters[k]->name;
     const Adam::Moments& moments = optimizer.moments()[k];
-    tensors["param/" + name] = VectorTensor(parameters[k]->value);
-    tensors["adam.m/" + name] = VectorTensor(moments.m);
-    tensors["adam.v/" + name] = VectorTensor(moments.v);
-    if (!moments.v_max.empty()) tensors["adam.v_max/" + name] = VectorTensor(moments.v_max);
+    tensors.View("param/" + name, parameters[k]->value);
+    tensors.View("adam.m/" + name, moments.m);
+    tensors.View("adam.v/" + name, moments.v);
+    if (!moments.v_max.empty()) tensors.View("adam.v_max/" + name, moments.v_max);
   }
-  tensors["progress"] = FloatTensor{{2}, {static_cast<float>(epochs), static_cast<float>(optimizer.steps())}};
+  tensors.Own("progress", FloatTensor{{2}, {static_cast<float>(epochs), static_cast<float>(optimizer.steps())}});
 }
 
 // Restores what AddOptimizerState saved, into the parameters and the optimizer; returns the epoch

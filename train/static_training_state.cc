@@ -29,7 +29,7 @@ MultiLabelMetrics MetricsFrom(const float* r, uint32_t properties) {
 }  // namespace
 
 Status StaticTrainer::SaveState(const std::string& path) const {
-  std::map<std::string, FloatTensor> tensors;
+  StateTensors tensors;
   AddOptimizerState(network_->parameters(), *optimizer_, epochs_done_, tensors);
   const uint32_t properties = network_->outputs();
   FloatTensor history{{static_cast<int64_t>(history_.size()), static_cast<int64_t>(HistoryColumns(properties))}, {}};
@@ -40,8 +40,8 @@ Status StaticTrainer::SaveState(const std::string& path) const {
     AppendMetrics(m.train, history.data);
     AppendMetrics(m.test, history.data);
   }
-  if (!history_.empty()) tensors["history"] = std::move(history);
-  return WriteSafetensors(path, tensors);
+  if (!history_.empty()) tensors.Own("history", std::move(history));
+  return tensors.Write(path);
 }
 
 Status StaticTrainer::LoadState(const std::string& path) {

@@ -15,9 +15,9 @@ constexpr int kHistoryColumns = 7;
 }  // namespace
 
 Status Trainer::SaveState(const std::string& path) const {
-  std::map<std::string, FloatTensor> tensors;
+  StateTensors tensors;
   AddOptimizerState(network_->parameters(), *optimizer_, epochs_done_, tensors);
-  for (Parameter* buffer : network_->buffers()) tensors["buffer/" + buffer->name] = VectorTensor(buffer->value);
+  for (Parameter* buffer : network_->buffers()) tensors.View("buffer/" + buffer->name, buffer->value);
   FloatTensor history{{static_cast<int64_t>(history_.size()), kHistoryColumns}, {}};
   for (const EpochMetrics& m : history_) {
     for (double v : {static_cast<double>(m.epoch), m.learning_rate, m.train_loss, m.train_accuracy, m.test_loss,
@@ -25,7 +25,7 @@ Status Trainer::SaveState(const std::string& path) const {
       history.data.push_back(static_cast<float>(v));
     }
   }
-  if (!history_.empty()) tensors["history"] = std::move(history);
+  if (!history_.empty()) tensors.Own("history", std::move(history));
   // Runs with a held-out validation part keep its two columns apart, so that states of runs
   // without one stay as they were.
   if (!history_.empty() && history_.front().has_validation) {
@@ -34,9 +34,9 @@ Status Trainer::SaveState(const std::string& path) const {
       validation.data.push_back(static_cast<float>(m.validation_loss));
       validation.data.push_back(static_cast<float>(m.validation_accuracy));
     }
-    tensors["validation_history"] = std::move(validation);
+    tensors.Own("validation_history", std::move(validation));
   }
-  return WriteSafetensors(path, tensors);
+  return tensors.Write(path);
 }
 
 Status Trainer::LoadState(const std::string& path) {

@@ -2,6 +2,8 @@
 
 #include <fcntl.h>
 #include <sys/wait.h>
+
+#include <cerrno>
 #include <unistd.h>
 
 #include <cstdio>
@@ -41,36 +43,44 @@ struct Ran {
   std::string out;
   int status = -1;
 };
-Ran Run(const std::vector<std::string>& argv, bool quiet = false) {
+// quiet: stderr to /dev/null (a query whose failure only means "unknown"); otherwise stderr is
+// captured with stdout, so that sbatch's complaint reaches the caller's message.
+Ran Run(const std::vector<std::string>& argv, bool quiet) {
   Ran ran;
+  std::vector<char*> args;  // built before the fork: the child only calls async-signal-safe functions
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
   int pipe_fds[2];
-  if (::pipe(pipe_fds) != 0) return ran;
+  if (::pipe2(pipe_fds, O_CLOEXEC) != 0) return ran;
+  const int null_fd = quiet ? ::open("/dev/null", O_WRONLY | O_CLOEXEC) : -1;
   const pid_t pid = ::fork();
   if (pid < 0) {
     ::close(pipe_fds[0]), ::close(pipe_fds[1]);
+    if (null_fd >= 0) ::close(null_fd);
     return ran;
   }
   if (pid == 0) {
     ::dup2(pipe_fds[1], STDOUT_FILENO);
-    ::close(pipe_fds[0]), ::close(pipe_fds[1]);
-    if (quiet) {  // a query whose failure only means "unknown"
-      const int null_fd = ::open("/dev/null", O_WRONLY);
-      if (null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
-    }
-    std::vector<char*> args;
-    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
+    ::dup2(quiet ? null_fd : pipe_fds[1], STDERR_FILENO);
     ::execv(args[0], args.data());
     ::_exit(127);
   }
   ::close(pipe_fds[1]);
+  if (null_fd >= 0) ::close(null_fd);
   char buffer[4096];
-  for (ssize_t n; (n = ::read(pipe_fds[0], buffer, sizeof buffer)) > 0;) {
+  for (;;) {
+    const ssize_t n = ::read(pipe_fds[0], buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
     if (ran.out.size() < (size_t{1} << 24)) ran.out.append(buffer, static_cast<size_t>(n));
   }
   ::close(pipe_fds[0]);
   int status = 0;
-  if (::waitpid(pid, &status, 0) == pid && WIFEXITED(status)) ran.status = WEXITSTATUS(status);
+  pid_t waited;
+  do {
+    waited = ::waitpid(pid, &status, 0);
+  } while (waited < 0 && errno == EINTR);
+  if (waited == pid && WIFEXITED(status)) ran.status = WEXITSTATUS(status);
   return ran;
 }
 
@@ -131,14 +141,21 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
     }
   }
   for (const std::string* field : {&options.partition, &options.time_limit}) {
-    if (field->find_first_of("\n ") != std::string::npos) {
+    if (field->find_first_of(" \t\r\n'\"\\") != std::string::npos) {
       return Status::Error("--partition/--time: expected one word, found '" + *field + "'");
+    }
+  }
+  // The folder goes into #SBATCH lines, which sbatch splits on blanks and expands % in.
+  for (const std::string* path : {&args.out}) {
+    if (path->find_first_of(" \t\r\n%'\"\\") != std::string::npos) {
+      return Status::Error(*path + ": expected a sweep folder path without blanks, quotes, backslashes or %");
     }
   }
   const std::string sbatch = FindOnPath("sbatch");
   if (sbatch.empty() && !options.dry_run) {
     return Status::Error("sbatch: not found on PATH; run on a Slurm login node (slurm-client), or use --backend local");
   }
+  TAXEL_RETURN_IF_ERROR(CheckTrainSettings(args.common));
   TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));
   TAXEL_RETURN_IF_ERROR(CheckSweepInputs(args));
   auto states = SweepRunStates(args);
@@ -148,7 +165,10 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
                          std::to_string(states->size()));
   }
   // Runs another submission still has queued or running are not sent twice.
-  const std::map<std::string, std::string> queued = QueuedRunStates(args.out);
+  auto queued_or_error = QueuedRunStates(args.out);
+  if (!queued_or_error.ok() && !options.dry_run) return queued_or_error.status();
+  const std::map<std::string, std::string> queued =
+      queued_or_error.ok() ? *queued_or_error : std::map<std::string, std::string>();
   SlurmSubmission submission;
   for (size_t i = 0; i < states->size(); ++i) {
     if ((*states)[i].kind == SweepRunState::kDone || queued.count((*states)[i].name)) continue;
@@ -170,11 +190,15 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / ("marker-" + token)).string(), token + "\n"));
   submission.script_path = (slurm_dir / ("sweep-" + token + ".sbatch")).string();
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically(submission.script_path, submission.script));
-  const Ran ran = Run({sbatch, "--parsable", submission.script_path});
-  std::string job = ran.out.substr(0, ran.out.find_first_of(";\n"));
-  if (ran.status != 0 || job.empty() || job.find_first_not_of("0123456789") != std::string::npos) {
+  const Ran ran = Run({sbatch, "--parsable", submission.script_path}, false);
+  // --parsable prints "JOBID" or "JOBID;CLUSTER" as its last line; warnings may come before it.
+  std::string last = ran.out;
+  while (!last.empty() && last.back() == '\n') last.pop_back();
+  last = last.substr(last.find_last_of('\n') == std::string::npos ? 0 : last.find_last_of('\n') + 1);
+  std::string job = last.substr(0, last.find(';'));
+  if (ran.status != 0 || job.empty() || job.size() > 18 || job.find_first_not_of("0123456789") != std::string::npos) {
     return Status::Error("sbatch " + submission.script_path + ": failed (exit status " + std::to_string(ran.status) +
-                         "); its messages are on stderr above");
+                         "): " + ran.out.substr(0, 2000));
   }
   submission.job_id = job;
   std::string jobs;
@@ -195,11 +219,14 @@ Status CheckSubmissionMarker(const std::string& out, const std::string& token) {
   return Status::Ok();
 }
 
-std::map<std::string, std::string> QueuedRunStates(const std::string& out) {
+Expected<std::map<std::string, std::string>> QueuedRunStates(const std::string& out) {
   std::map<std::string, std::string> states;
-  const std::string squeue = FindOnPath("squeue");
   auto jobs = ReadFileToString((fs::path(out) / "slurm" / "jobs.txt").string());
-  if (squeue.empty() || !jobs.ok()) return states;
+  if (!jobs.ok()) return states;  // never submitted: nothing queued
+  const std::string squeue = FindOnPath("squeue");
+  if (squeue.empty()) {
+    return Status::Error(out + ": its jobs (slurm/jobs.txt) may still be queued, and squeue is not on PATH to tell");
+  }
   // Each job's task indices name the runs of its own submission's sweep file.
   std::map<std::string, std::vector<std::string>> runs_of_job;
   std::string ids;
@@ -208,7 +235,10 @@ std::map<std::string, std::string> QueuedRunStates(const std::string& out) {
     std::stringstream fields(line);
     std::string id, token;
     fields >> id >> token;
-    if (id.empty() || token.empty() || runs_of_job.count(id)) continue;
+    if (id.empty() || id.size() > 18 || id.find_first_not_of("0123456789") != std::string::npos || token.empty() ||
+        token.find_first_not_of("0123456789abcdef") != std::string::npos || runs_of_job.count(id)) {
+      continue;
+    }
     auto submitted = ReadSweepFile(out, "slurm/sweep-" + token + ".json");
     if (!submitted.ok()) continue;
     auto runs = SweepRunStates(*submitted);
@@ -218,7 +248,12 @@ std::map<std::string, std::string> QueuedRunStates(const std::string& out) {
   }
   if (ids.empty()) return states;
   const Ran ran = Run({squeue, "-h", "-r", "-j", ids, "-o", "%i %T"}, true);
-  if (ran.status != 0) return states;
+  // squeue refuses ids it no longer knows only when none of them is known: then none is queued.
+  if (ran.status != 0) {
+    const Ran check = Run({squeue, "-h", "-o", "%i"}, true);
+    if (check.status != 0) return Status::Error(out + ": squeue cannot say which of its jobs are still queued");
+    return states;
+  }
   std::stringstream rows(ran.out);
   for (std::string row; std::getline(rows, row);) {
     const size_t underscore = row.find('_'), space = row.find(' ');

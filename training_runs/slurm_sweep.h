@@ -40,8 +40,8 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& args, const SlurmOptio
 Status CheckSubmissionMarker(const std::string& out, const std::string& token);
 
 // Slurm's view of the sweep's jobs (squeue), by run name: "RUNNING", "PENDING", ...; empty when
-// squeue is absent or knows none of them.
-std::map<std::string, std::string> QueuedRunStates(const std::string& out);
+// none was submitted or none is queued; an error when jobs were submitted and squeue cannot tell.
+Expected<std::map<std::string, std::string>> QueuedRunStates(const std::string& out);
 
 // "0-3,5,7-9": indices as a job array's ranges.
 std::string ArrayRanges(const std::vector<size_t>& indices);

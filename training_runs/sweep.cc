@@ -1,6 +1,14 @@
 #include "training_runs/sweep.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <memory>
+#include <set>
 #include <cctype>
 #include <optional>
 #include <atomic>
@@ -226,17 +234,30 @@ std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepReque
 
 // Every run of the sweep, in task order: configurations, then tdBN on/off, then seeds.
 Expected<std::vector<Variant>> VariantsOf(const SweepRequest& args) {
+  const uint64_t most = uint64_t{args.configs.size()} * std::max<size_t>(1, args.tdbn.size()) * args.seeds;
+  if (args.seeds == 0 || args.configs.empty() || most > kMaxSweepRuns) {
+    return Status::Error("sweep: expected 1.." + std::to_string(kMaxSweepRuns) + " runs (configurations x tdBN x seeds), found " +
+                         std::to_string(args.configs.size()) + " x " + std::to_string(args.tdbn.size()) + " x " +
+                         std::to_string(args.seeds));
+  }
+  for (const std::string& bn : args.tdbn) {
+    if (bn != "on" && bn != "off") return Status::Error("tdbn: expected on or off, found '" + bn + "'");
+  }
   std::vector<Variant> variants;
+  std::set<std::string> names;  // "5-2,05-2" or "on,on" name one run once
+  const auto add = [&](const Variant& v) {
+    if (names.insert(v.name()).second) variants.push_back(v);
+  };
   for (const std::string& text : args.configs) {
     auto config = ParseConfig(text);
     if (!config.ok()) return config.status();
     if (config->first == 0) {  // the model as it is: its own normalization, whatever --tdbn says
-      for (uint32_t seed = 0; seed < args.seeds; ++seed) variants.push_back(Variant{0, 0, false, args.common.seed + seed});
+      for (uint32_t seed = 0; seed < args.seeds; ++seed) add(Variant{0, 0, false, args.common.seed + seed});
       continue;
     }
     for (const std::string& bn : args.tdbn) {
       for (uint32_t seed = 0; seed < args.seeds; ++seed) {
-        variants.push_back(Variant{config->first, config->second, bn == "on", args.common.seed + seed});
+        add(Variant{config->first, config->second, bn == "on", args.common.seed + seed});
       }
     }
   }
@@ -272,8 +293,34 @@ Expected<SweepInputs> LoadSweepInputs(const SweepRequest& args) {
 }
 
 // Trains (or resumes, or finds finished) one run and writes its summary.json.
+// An exclusive lock on <run>/lock while it trains: two tasks (two submissions, or a local sweep
+// beside a queued one) never write one run folder at once. The kernel drops it with the process.
+class RunLock {
+ public:
+  static Expected<std::unique_ptr<RunLock>> Take(const std::string& dir) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return Status::Error(dir + ": cannot create the run folder: " + ec.message());
+    const std::string path = (std::filesystem::path(dir) / "lock").string();
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) return Status::Error(path + ": cannot open: " + std::strerror(errno));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      ::close(fd);
+      return Status::Error(dir + ": another process is training this run (" + path + " is locked)");
+    }
+    return std::unique_ptr<RunLock>(new RunLock(fd));
+  }
+  ~RunLock() { ::close(fd_); }
+
+ private:
+  explicit RunLock(int fd) : fd_(fd) {}
+  int fd_;
+};
+
 Expected<RunSummary> TrainOne(const SweepRequest& args, const SweepInputs& inputs, const Variant& v,
                               const ir::Model& model) {
+  auto lock = RunLock::Take(RunDir(args, v));
+  if (!lock.ok()) return lock.status();
   TrainingRun run;
   run.model = model;
   run.options = TrainOptionsFrom(args.common);
@@ -320,23 +367,29 @@ Expected<std::optional<Outcome>> ReadOutcome(const SweepRequest& args, const Var
     const nlohmann::json& value = json[object].value(field, nlohmann::json());
     return value.is_number() ? value.get<double>() : -1;
   };
-  if (!json.is_object() || json.value("variant", "") != v.name() || number("best_test_epoch", "epoch") < 0 ||
-      number("final_epoch", "test_accuracy") < 0 || !json.value("epochs", nlohmann::json()).is_number_unsigned()) {
+  const auto field = [&](const char* name) { return json.is_object() && json.contains(name) ? json[name] : nlohmann::json(); };
+  if (!field("variant").is_string() || field("variant").get<std::string>() != v.name() ||
+      number("best_test_epoch", "epoch") < 0 || number("final_epoch", "test_accuracy") < 0 ||
+      !field("epochs").is_number_unsigned()) {
     return Status::Error(path + ": expected the summary of sweep run " + v.name() + ", found something else");
   }
+  // A run trained for fewer epochs than this sweep asks is not finished for it.
+  if (field("epochs").get<uint64_t>() != args.common.epochs) return std::optional<Outcome>();
   Outcome o;
   o.variant = v;
   o.summary.epochs = json["epochs"].get<uint32_t>();
   o.summary.best_epoch = static_cast<uint32_t>(number("best_test_epoch", "epoch"));
   o.summary.best_accuracy = number("best_test_epoch", "test_accuracy");
   o.summary.final_accuracy = number("final_epoch", "test_accuracy");
-  o.summary.mean_train_seconds = json.value("mean_train_seconds_per_epoch", 0.0);
+  o.summary.mean_train_seconds =
+      field("mean_train_seconds_per_epoch").is_number() ? field("mean_train_seconds_per_epoch").get<double>() : 0.0;
   if (number("validation_chosen_epoch", "epoch") >= 0) {
     o.summary.selected_epoch = static_cast<uint32_t>(number("validation_chosen_epoch", "epoch"));
     o.summary.selected_validation_accuracy = number("validation_chosen_epoch", "validation_accuracy");
     o.summary.selected_test_accuracy = number("validation_chosen_epoch", "test_accuracy");
   }
-  o.validation_samples = json.value("validation_samples", size_t{0});
+  o.validation_samples =
+      field("validation_samples").is_number_unsigned() ? field("validation_samples").get<size_t>() : size_t{0};
   return std::optional<Outcome>(o);
 }
 
@@ -366,12 +419,9 @@ Expected<SweepRequest> SweepFromJson(const nlohmann::json& json, const std::stri
     return Status::Error(where + ": expected a taxel sweep description, found: " + e.what());
   }
   args.out = out;
+  TAXEL_RETURN_IF_ERROR(CheckTrainSettings(args.common).WithContext(where));
   auto variants = VariantsOf(args);
   if (!variants.ok()) return variants.status().WithContext(where);
-  if (variants->empty() || variants->size() > kMaxSweepRuns) {
-    return Status::Error(where + ": expected 1.." + std::to_string(kMaxSweepRuns) + " runs, found " +
-                         std::to_string(variants->size()));
-  }
   return args;
 }
 
@@ -392,12 +442,15 @@ Status CheckSweepFolder(const SweepRequest& args) {
   if (std::filesystem::exists(path)) {
     auto text = ReadFileToString(path);
     if (!text.ok()) return text.status();
-    // Configurations and seeds may be added to a sweep's folder; what its tables mean may not change.
-    nlohmann::json saved = nlohmann::json::parse(*text, nullptr, false), wanted = SweepJson(args);
+    // Configurations and seeds may be added to a sweep's folder, and epochs and threads change
+    // nothing a run's folder records; what its tables mean may not change.
+    const nlohmann::json parsed = nlohmann::json::parse(*text, nullptr, false);
+    auto previous = SweepFromJson(parsed, args.out, path);
+    if (!previous.ok()) return previous.status();
+    nlohmann::json saved = SweepJson(*previous), wanted = SweepJson(args);
     for (nlohmann::json* json : {&saved, &wanted}) {
-      if (!json->is_object()) continue;
       json->erase("configs"), json->erase("tdbn"), json->erase("seeds");
-      if (json->contains("common") && (*json)["common"].is_object()) (*json)["common"].erase("epochs");
+      (*json)["common"].erase("epochs"), (*json)["common"].erase("threads");
     }
     if (saved != wanted) {
       return Status::Error(path + ": describes a sweep of another model, data set or training options than this "
@@ -436,7 +489,23 @@ Status WriteSweepFile(const SweepRequest& args) {
   std::error_code ec;
   std::filesystem::create_directories(args.out, ec);
   if (ec) return Status::Error(args.out + ": cannot create the sweep folder: " + ec.message());
-  return WriteFileAtomically((std::filesystem::path(args.out) / "sweep.json").string(), JsonText(SweepJson(args)) + "\n");
+  // The folder's sweep is every configuration and seed any command gave it, so that status and
+  // collect see all of its runs; the latest command's epochs and threads.
+  SweepRequest merged = args;
+  if (auto previous = ReadSweepFile(args.out); previous.ok()) {
+    merged.configs = previous->configs;
+    for (const std::string& c : args.configs) {
+      if (std::find(merged.configs.begin(), merged.configs.end(), c) == merged.configs.end()) merged.configs.push_back(c);
+    }
+    merged.tdbn = previous->tdbn;
+    for (const std::string& t : args.tdbn) {
+      if (std::find(merged.tdbn.begin(), merged.tdbn.end(), t) == merged.tdbn.end()) merged.tdbn.push_back(t);
+    }
+    merged.seeds = std::max(previous->seeds, args.seeds);
+    auto runs = VariantsOf(merged);
+    if (!runs.ok()) return runs.status().WithContext(args.out);
+  }
+  return WriteFileAtomically((std::filesystem::path(args.out) / "sweep.json").string(), JsonText(SweepJson(merged)) + "\n");
 }
 
 Expected<std::vector<SweepRunState>> SweepRunStates(const SweepRequest& args) {
@@ -516,6 +585,10 @@ Expected<std::string> CollectSweep(const SweepRequest& args) {
 }
 
 Expected<std::string> RunSweep(const SweepRequest& args, const std::function<void(const std::string&)>& report) {
+  TAXEL_RETURN_IF_ERROR(CheckTrainSettings(args.common));
+  if (args.jobs < 1 || args.jobs > 256) {
+    return Status::Error("jobs: expected 1..256, found " + std::to_string(args.jobs));
+  }
   auto variants = VariantsOf(args);
   if (!variants.ok()) return variants.status();
   TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));

@@ -143,9 +143,7 @@ Expected<nlohmann::json> TrainSpiking(const TrainRequest& args, ir::Model model)
 
 }  // namespace
 
-Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
-  // The checks the CLI's options make, for callers that do not come through it.
-  const TrainSettings& c = request.common;
+Status CheckTrainSettings(const TrainSettings& c) {
   auto out_of_range = [](const std::string& what, const std::string& expected, const std::string& found) {
     return Status::Error(what + ": expected " + expected + ", found " + found);
   };
@@ -163,7 +161,15 @@ Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
   }
   // The learning rate, its factor, the weight decay and the augmentation's probabilities and
   // reach are the trainers' own checks (Trainer::Create).
-  if (request.loss != "bce" && request.loss != "mse") return out_of_range("loss", "bce or mse", "'" + request.loss + "'");
+  return Status::Ok();
+}
+
+Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
+  // The checks the CLI's options make, for callers that do not come through it.
+  TAXEL_RETURN_IF_ERROR(CheckTrainSettings(request.common));
+  if (request.loss != "bce" && request.loss != "mse") {
+    return Status::Error("loss: expected bce or mse, found '" + request.loss + "'");
+  }
   auto model = LoadModelForTraining(request.model, request.common);
   if (!model.ok()) return model.status();
   if (model->is_static()) return TrainStatic(request, std::move(model).value());
@@ -175,7 +181,10 @@ Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainSet
   options.architecture_only = !args.init_from_model;
   auto model = ir::ImportModelFile(path, options);
   if (!model.ok()) return model.status();
-  if (!args.init_from_model) train::InitializeParameters(*model, args.seed);
+  if (!args.init_from_model) {
+    TAXEL_RETURN_IF_ERROR(train::CheckInitializable(*model, path));
+    train::InitializeParameters(*model, args.seed);
+  }
   return model;
 }
 

@@ -39,6 +39,9 @@ struct TrainSettings {
   bool UsesSpikingOnlyOptions() const;
 };
 train::TrainOptions TrainOptionsFrom(const TrainSettings& settings);
+// The checks the CLI's options make (epochs, batch size, threads, schedule, mirror, surrogate
+// width), for callers that do not come through it (Python, a sweep's description file).
+Status CheckTrainSettings(const TrainSettings& settings);
 // The model's architecture with fresh weights from settings.seed (or its own, init_from_model).
 Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainSettings& settings);
 

@@ -301,5 +301,41 @@ TEST_F(CliTest, OneSampleConfusionMatrixHasTheModelsClasses) {
   }
 }
 
+// taxel init fills a defined op's tensors under their PyG keys; the model then compiles and
+// inspects with them.
+TEST_F(CliTest, InitWritesAChebConvsTensors) {
+  const std::string model = Path("cheb.pbtxt");
+  ASSERT_TRUE(WriteFileAtomically(model, R"(ir_version: 3
+name: "cheb"
+num_classes: 6
+weights_file: "cheb.safetensors"
+sensor { num_taxels: 3 edges { source: [0, 1, 1, 2] target: [1, 0, 2, 1] } }
+input { name: "events" taxels: 3 channels: 2 time_bins: 4 kind: BINARY_SPIKES }
+layers { name: "cheb" input: "events" cheb_conv { k: 3 in_channels: 2 out_channels: 2
+  lins { external { key: "cheb.lins.0.weight" } } lins { external { key: "cheb.lins.1.weight" } }
+  lins { external { key: "cheb.lins.2.weight" } } bias { external { key: "cheb.bias" } } } }
+layers { name: "spike" input: "cheb" lif { decay: 0.5 threshold: 0.5 reset: TO_ZERO } }
+layers { name: "flat" input: "spike" flatten {} }
+layers { name: "rate" input: "flat" spike_rate {} }
+output: "rate"
+)").ok());
+  Outcome o = Taxel("init " + model + " --seed 2");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("4 tensors, 14 parameters"), std::string::npos) << o.output;
+  auto weights = SafetensorsFile::Open(Path("cheb.safetensors"));
+  ASSERT_TRUE(weights.ok()) << weights.status().message();
+  for (const char* key : {"cheb.lins.0.weight", "cheb.lins.1.weight", "cheb.lins.2.weight", "cheb.bias"}) {
+    EXPECT_TRUE(weights->contains(key)) << key;
+  }
+  o = Taxel("compile " + model + " -o " + Path("cheb.plan"));
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+  o = Taxel("inspect " + model + " --json");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  const nlohmann::json facts = nlohmann::json::parse(o.output);
+  EXPECT_TRUE(facts["weights_read"].get<bool>());
+  EXPECT_EQ(facts["layers"][0]["kind"], "cheb_conv");
+  EXPECT_EQ(facts["layers"][0]["parameters"], 14);
+}
+
 }  // namespace
 }  // namespace taxel

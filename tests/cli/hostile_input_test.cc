@@ -161,6 +161,32 @@ TEST_F(HostileInput, GraphRulesThatWouldTakeMinutesOrGigabytes) {
                 "field 'knn.k': expected at most 8191 on 65536 taxels");
 }
 
+// A defined op's sizes come from its own fields: init, inspect (without weights) and train refuse
+// absurd ones before drawing anything, within 1 GiB.
+TEST_F(HostileInput, DefinedOpsWithAbsurdSizes) {
+  const std::string head = R"(ir_version: 3
+name: "cheb"
+num_classes: 2
+weights_file: "cheb.safetensors"
+sensor { num_taxels: 3 edges { source: [0, 1] target: [1, 0] } }
+input { name: "events" taxels: 3 channels: 2 time_bins: 4 kind: BINARY_SPIKES }
+layers { name: "cheb" input: "events" cheb_conv { )";
+  const std::string tail = R"( lins { external { key: "cheb.lins.0.weight" } } } }
+layers { name: "spike" input: "cheb" lif { decay: 0.5 threshold: 0.5 reset: TO_ZERO } }
+layers { name: "flat" input: "spike" flatten {} }
+layers { name: "rate" input: "flat" spike_rate {} }
+output: "rate"
+)";
+  Write("terms.pbtxt", head + "k: 4000000000 in_channels: 2 out_channels: 2" + tail);
+  for (const char* verb : {"init ", "inspect ", "train "}) {
+    ExpectRefused(verb + Path("terms.pbtxt") + (std::string(verb) == "train " ? " --data " + Path("none") : ""),
+                  "layer 'cheb' (cheb_conv), field 'k': expected 1..6 Chebyshev terms, found 4000000000");
+  }
+  Write("wide.pbtxt", head + "k: 6 in_channels: 2 out_channels: 4000000000" + tail);
+  ExpectRefused("init " + Path("wide.pbtxt"), "weights to draw, found layers declaring");
+  ExpectRefused("inspect " + Path("wide.pbtxt"), "weights to draw, found layers declaring");
+}
+
 TEST_F(HostileInput, ModelFilesWithUnknownEnumNumbers) {
   std::ifstream in(Model());
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -17,11 +17,16 @@ for tool in sbatch squeue scancel slurmctld slurmd munged; do
 done
 [ "$(id -u)" = 0 ] || skip "the one-node Slurm cluster needs root (slurmd runs as root)"
 
+# A run killed before its trap (a ctest timeout) leaves its daemons: stop them first, by PID.
+for stale in /tmp/taxel-slurm-test.*/cluster; do
+  [ -d "$stale" ] && "$root/scripts/slurm_test_cluster.sh" stop "$stale" >/dev/null 2>&1 && rm -rf "$(dirname "$stale")"
+done
 work="$(mktemp -d /tmp/taxel-slurm-test.XXXXXX)"
 chmod 755 "$work"  # munged, as the munge user, reaches its socket through it
 cluster="$work/cluster"
 cleanup() { "$root/scripts/slurm_test_cluster.sh" stop "$cluster" >/dev/null 2>&1; rm -rf "$work"; }
 trap cleanup EXIT
+trap 'exit 1' TERM INT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 # Ports of their own, so that a Slurm already on this machine is left alone.
