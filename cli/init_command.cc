@@ -6,7 +6,6 @@
 #include <map>
 
 #include "cli/commands.h"
-#include "ir/defined_op.h"
 #include "ir/model_import.h"
 #include "ir/validate.h"
 #include "train/init.h"
@@ -27,24 +26,7 @@ void Collect(ir::Tensor& t, std::vector<ir::Tensor*>& out) {
 }
 std::vector<ir::Tensor*> ExternalTensors(ir::Model& model) {
   std::vector<ir::Tensor*> out;
-  for (ir::Layer& layer : model.layers) {
-    if (auto* c = std::get_if<ir::TagConv>(&layer.kind)) {
-      for (ir::Tensor& w : c->hop_weights) Collect(w, out);
-      Collect(c->bias, out);
-    } else if (auto* l = std::get_if<ir::Linear>(&layer.kind)) {
-      Collect(l->weight, out), Collect(l->bias, out);
-    } else if (auto* h = std::get_if<ir::HypergraphConv>(&layer.kind)) {
-      Collect(h->weight, out), Collect(h->bias, out);
-    } else if (auto* g = std::get_if<ir::GcnConv>(&layer.kind)) {
-      Collect(g->weight, out), Collect(g->bias, out);
-    } else if (auto* b = std::get_if<ir::BatchNorm>(&layer.kind)) {
-      Collect(b->gamma, out), Collect(b->beta, out), Collect(b->running_mean, out), Collect(b->running_var, out);
-    } else if (auto* d = std::get_if<ir::DefinedLayer>(&layer.kind)) {
-      for (std::vector<ir::Tensor>& field : d->op().tensors()) {
-        for (ir::Tensor& t : field) Collect(t, out);
-      }
-    }
-  }
+  for (ir::Layer& layer : model.layers) ir::ForEachTensor(layer.kind, [&](ir::Tensor& t) { Collect(t, out); });
   return out;
 }
 

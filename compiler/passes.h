@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "ir/defined_op.h"
 #include "ir/model.h"
 #include "ir/validate.h"
 #include "support/status.h"
@@ -16,10 +17,9 @@ namespace taxel::compiler {
 using PassLog = std::vector<std::string>;
 
 // expand_defined_ops.cc: replaces each defined op (ir/defined_op.h) by its definition, first
-// of all passes. kMixed: the tensors inference uses; kUnmixed: the op's own tensors, for the
-// trainers, which mix them themselves.
-enum class DefinedTensors { kMixed, kUnmixed };
-Status ExpandDefinedOps(ir::Model& model, DefinedTensors tensors, PassLog& log);
+// of all passes, carrying `tensors` (kMixed for inference; kOwn for the trainers, which mix them
+// themselves).
+Status ExpandDefinedOps(ir::Model& model, ir::DefinitionTensors tensors, PassLog& log);
 
 // materialize_graph.cc: replaces a knn or mst rule by the explicit edge list it builds.
 Status MaterializeGraph(ir::Model& model, PassLog& log);

@@ -7,7 +7,7 @@
 
 namespace taxel::compiler {
 
-Status BuildLayerOperators(ir::Model& model, PassLog& log, DefinedTensors defined_tensors) {
+Status BuildLayerOperators(ir::Model& model, PassLog& log, ir::DefinitionTensors defined_tensors) {
   TAXEL_RETURN_IF_ERROR(ExpandDefinedOps(model, defined_tensors, log));
   TAXEL_RETURN_IF_ERROR(MaterializeGraph(model, log));
   TAXEL_RETURN_IF_ERROR(MaterializeHypergraphs(model, log));

@@ -38,7 +38,7 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
 // Defined ops are replaced by their definitions first, with `defined_tensors` (the trainers
 // take them unmixed).
 Status BuildLayerOperators(ir::Model& model, PassLog& log,
-                           DefinedTensors defined_tensors = DefinedTensors::kMixed);
+                           ir::DefinitionTensors defined_tensors = ir::DefinitionTensors::kMixed);
 Expected<CompileResult> CompileModelFile(const std::string& path, const CompileOptions& options,
                                          const std::string& weights_file_override = "");
 

@@ -76,6 +76,11 @@ struct TensorMix {
 void MixTensorBlocks(const std::vector<std::vector<double>>& coefficients, const float* own, size_t block,
                      float* out);
 
+// Which tensors a definition carries: the mixed ones inference runs (the compiler), the op's own
+// unmixed (the trainers and validation), or none (questions about the layer kind alone: its
+// family, the graph it reads), which copies no weights.
+enum class DefinitionTensors { kMixed, kOwn, kNone };
+
 class DefinedOp {
  public:
   virtual ~DefinedOp() = default;
@@ -91,9 +96,9 @@ class DefinedOp {
   // its tensors are (against tensor_specs) and before Define is called.
   virtual std::optional<FieldProblem> CheckFields() const = 0;
 
-  // The layer kind it is. With mixed tensors for inference; unmixed (`mix` false) the
-  // definition's tensors are this op's own, which the trainer trains and mixes itself.
-  virtual LayerKind Define(bool mix) const = 0;
+  // The layer kind it is, carrying `tensors`: kOwn puts this op's own tensors where the
+  // definition's go, which the trainer trains and mixes itself.
+  virtual LayerKind Define(DefinitionTensors tensors) const = 0;
   virtual std::vector<TensorMix> mixes() const = 0;
   // Takes its tensors back from an unmixed definition (trained values).
   virtual void Undefine(const LayerKind& unmixed) = 0;

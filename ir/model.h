@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -286,6 +287,9 @@ bool IsSpikingOnly(const LayerKind& kind);
 // The epilogue of a layer that has one (hypergraph conv, GCN conv, linear), else null.
 Epilogue* EpilogueOf(LayerKind& kind);
 const Epilogue* EpilogueOf(const LayerKind& kind);
+// Calls fn on every tensor a layer holds: weights, biases, statistics, a defined op's own.
+void ForEachTensor(LayerKind& kind, const std::function<void(Tensor&)>& fn);
+void ForEachTensor(const LayerKind& kind, const std::function<void(const Tensor&)>& fn);
 // What the compiler put into a layer, as a phrase ("a temporal pool is fused into it"), or null
 // for an authored layer: the fields the passes fill that an authored model never has.
 const char* CompilerResultIn(const LayerKind& kind);

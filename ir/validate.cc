@@ -290,7 +290,7 @@ struct ShapeInference {
         TAXEL_RETURN_IF_ERROR(CheckTensor(where, spec.field + "[" + Str(t) + "]", tensors[t], spec.shape, true));
       }
     }
-    return std::visit(*this, op.Define(false));
+    return std::visit(*this, op.Define(DefinitionTensors::kOwn));
   }
   Expected<ValueShape> operator()(const TemporalMaxPool& pool) const {
     if (!in.has_time()) return where.Field("input", "values over time", in.ToString());
@@ -546,7 +546,7 @@ Expected<uint32_t> SpikingClock(const Layer& layer, const std::vector<ValueShape
 }
 
 bool ReadsSensorGraph(const LayerKind& kind) {
-  if (const auto* defined = std::get_if<DefinedLayer>(&kind)) return ReadsSensorGraph(defined->op().Define(false));
+  if (const auto* defined = std::get_if<DefinedLayer>(&kind)) return ReadsSensorGraph(defined->op().Define(DefinitionTensors::kNone));
   const auto* conv = std::get_if<TagConv>(&kind);
   return (conv && conv->graph.empty()) || std::holds_alternative<GcnConv>(kind);
 }

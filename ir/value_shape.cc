@@ -76,7 +76,7 @@ Family FamilyOf(const LayerKind& kind) {
                         [](const Sigmoid&) { return Family::kStatic; },
                         [](const FeatureMaxPool&) { return Family::kStatic; },
                         [](const Concat&) { return Family::kBoth; },
-                        [](const DefinedLayer& defined) { return FamilyOf(defined.op().Define(false)); },
+                        [](const DefinedLayer& defined) { return FamilyOf(defined.op().Define(DefinitionTensors::kNone)); },
                     },
                     kind);
 }
@@ -113,6 +113,33 @@ const char* CompilerResultIn(const LayerKind& kind) {
   const Epilogue* epilogue = EpilogueOf(kind);
   if (epilogue != nullptr && !epilogue->fused_layers.empty()) return "an epilogue is fused into it";
   return nullptr;
+}
+
+void ForEachTensor(LayerKind& kind, const std::function<void(Tensor&)>& fn) {
+  std::visit(Overloaded{
+                 [&](TagConv& c) {
+                   for (Tensor& w : c.hop_weights) fn(w);
+                   fn(c.bias);
+                 },
+                 [&](BatchNorm& b) { fn(b.gamma), fn(b.beta), fn(b.running_mean), fn(b.running_var); },
+                 [&](Linear& l) { fn(l.weight), fn(l.bias); },
+                 [&](HypergraphConv& h) { fn(h.weight), fn(h.bias); },
+                 [&](GcnConv& g) { fn(g.weight), fn(g.bias); },
+                 [&](DefinedLayer& d) {
+                   for (std::vector<Tensor>& field : d.op().tensors()) {
+                     for (Tensor& t : field) fn(t);
+                   }
+                 },
+                 // No tensors.
+                 [](std::monostate&) {}, [](TemporalMaxPool&) {}, [](Lif&) {}, [](Flatten&) {},
+                 [](SpikeRate&) {}, [](Voting&) {}, [](Relu&) {}, [](Sigmoid&) {}, [](FeatureMaxPool&) {},
+                 [](Concat&) {},
+             },
+             kind);
+}
+
+void ForEachTensor(const LayerKind& kind, const std::function<void(const Tensor&)>& fn) {
+  ForEachTensor(const_cast<LayerKind&>(kind), [&](Tensor& t) { fn(t); });
 }
 
 Epilogue* EpilogueOf(LayerKind& kind) {

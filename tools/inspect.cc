@@ -1,6 +1,7 @@
 #include "tools/inspect.h"
 
 #include <cstdio>
+#include <filesystem>
 #include <map>
 
 #include "ir/defined_op.h"
@@ -73,7 +74,7 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
           },
           // A defined op costs what its definition does.
           [&](const ir::DefinedLayer& defined) {
-            const ir::Layer definition{layer.name, layer.inputs, defined.op().Define(false)};
+            const ir::Layer definition{layer.name, layer.inputs, defined.op().Define(ir::DefinitionTensors::kOwn)};
             const auto kind = f.kind;
             f = DescribeLayer(model, definition, in, out);
             f.kind = kind;
@@ -155,23 +156,40 @@ std::string OpDetail(const plan::Op& op) {
       op);
 }
 
+// The first weights file an architecture-only import named that does not exist, or empty. A
+// tensor's origin is "file:key", the file relative to the model's folder.
+std::string MissingWeightsFile(const ir::Model& model, const std::string& model_path) {
+  std::string missing;
+  const auto check = [&](const ir::Tensor& t) {
+    const size_t colon = t.origin.rfind(':');
+    if (!missing.empty() || colon == std::string::npos) return;
+    std::filesystem::path file = t.origin.substr(0, colon);
+    if (file.is_relative()) file = std::filesystem::path(model_path).parent_path() / file;
+    std::error_code ec;
+    if (!std::filesystem::exists(file, ec)) missing = file.string();
+  };
+  for (const ir::Layer& layer : model.layers) ir::ForEachTensor(layer.kind, check);
+  return missing;
+}
+
 }  // namespace
 
 Expected<ModelReport> AnalyzeModelFile(const std::string& path) {
   auto model = ir::ImportModelFile(path);
   std::string weights_not_read;
-  // A model's layers, shapes and costs do not need its weights: when its weights file is not there
-  // (not made yet, or elsewhere), describe the architecture, with tensors of the declared shapes.
-  // A weights file that is there but wrong stays an error.
-  if (!model.ok() && model.status().message().find("cannot open for reading: No such file") != std::string::npos) {
+  // A model's layers, shapes and costs do not need its weights: when a weights file it names is not
+  // there (not made yet, or elsewhere), describe the architecture, with tensors of the declared
+  // shapes. A weights file that is there but wrong stays an error.
+  if (!model.ok()) {
     auto architecture = ir::ImportModelFile(path, ir::ImportOptions{"", true});
     if (!architecture.ok()) return model.status();
+    const std::string missing = MissingWeightsFile(*architecture, path);
+    if (missing.empty()) return model.status();
     TAXEL_RETURN_IF_ERROR(train::CheckInitializable(*architecture, path));
-    weights_not_read = model.status().message();
+    weights_not_read = missing + " does not exist";
     train::InitializeParameters(*architecture, 0);
     model = std::move(architecture);
   }
-  if (!model.ok()) return model.status();
   auto analysis = ir::ValidateModel(*model);
   if (!analysis.ok()) return analysis.status();
   ModelReport report{std::move(model).value(), std::move(analysis).value(), {}, 0, 0, 0, weights_not_read};

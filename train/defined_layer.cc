@@ -29,6 +29,13 @@ class DefinedOpLayer final : public TrainLayer {
       m.own.decays = m.defined->decays;
       assert(!m.coefficients.empty() && m.own.value.size() % m.coefficients.size() == 0);
       m.block = m.coefficients.empty() ? 0 : m.own.value.size() / m.coefficients.size();
+      // The transposed mix takes the definition's gradients back to the op's tensors.
+      const size_t own_count = m.coefficients.empty() ? 0 : m.coefficients[0].size();
+      m.transposed.assign(own_count, std::vector<double>(m.coefficients.size()));
+      for (size_t j = 0; j < m.coefficients.size(); ++j) {
+        for (size_t k = 0; k < own_count; ++k) m.transposed[k][j] = m.coefficients[j][k];
+      }
+      m.own_grad.resize(m.own.value.size());
       mixed_.push_back(std::move(m));
     }
   }
@@ -45,15 +52,8 @@ class DefinedOpLayer final : public TrainLayer {
     for (Mixed& m : mixed_) std::fill(m.defined->grad.begin(), m.defined->grad.end(), 0.f);
     definition_->Backward(in, out, grad_out, grad_in, grad_in_needed);
     for (Mixed& m : mixed_) {
-      // own k += sum_j c[j][k] * defined j
-      const size_t own_count = m.coefficients.empty() ? 0 : m.coefficients[0].size();
-      for (size_t k = 0; k < own_count; ++k) {
-        for (size_t e = 0; e < m.block; ++e) {
-          double sum = 0.0;
-          for (size_t j = 0; j < m.coefficients.size(); ++j) sum += m.coefficients[j][k] * m.defined->grad[j * m.block + e];
-          m.own.grad[k * m.block + e] += static_cast<float>(sum);
-        }
-      }
+      ir::MixTensorBlocks(m.transposed, m.defined->grad.data(), m.block, m.own_grad.data());
+      for (size_t i = 0; i < m.own_grad.size(); ++i) m.own.grad[i] += m.own_grad[i];
     }
   }
 
@@ -75,7 +75,7 @@ class DefinedOpLayer final : public TrainLayer {
   void WriteBack(ir::LayerKind& kind) const override {
     auto* defined = std::get_if<ir::DefinedLayer>(&kind);
     assert(defined != nullptr);
-    ir::LayerKind unmixed = defined->op().Define(false);
+    ir::LayerKind unmixed = defined->op().Define(ir::DefinitionTensors::kOwn);
     std::vector<std::vector<float>> mixed_values;
     for (const Mixed& m : mixed_) {
       mixed_values.push_back(m.defined->value);
@@ -88,7 +88,8 @@ class DefinedOpLayer final : public TrainLayer {
 
  private:
   struct Mixed {
-    std::vector<std::vector<double>> coefficients;
+    std::vector<std::vector<double>> coefficients, transposed;  // [definition][own], [own][definition]
+    std::vector<float> own_grad;                                // this backward's share of own.grad
     Parameter* defined = nullptr;  // the definition's parameter: the mixed tensors
     Parameter own;                 // the op's tensors, trained
     size_t block = 0;

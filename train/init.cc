@@ -34,6 +34,15 @@ void Fill(ir::Tensor& tensor, std::vector<int64_t> shape, Uniform& draw, double 
   if (tensor.origin.empty()) tensor.origin = "initialized";
 }
 
+void Zeros(ir::Tensor& tensor, std::vector<int64_t> shape) {
+  size_t count = 1;
+  for (int64_t d : shape) count *= static_cast<size_t>(d);
+  tensor.shape = std::move(shape);
+  tensor.values.assign(count, 0.f);
+  tensor.present = true;
+  if (tensor.origin.empty()) tensor.origin = "initialized";
+}
+
 void Constant(ir::Tensor& tensor, uint32_t size, float value) {
   tensor.shape = {size};
   tensor.values.assign(size, value);
@@ -131,8 +140,7 @@ void InitializeParameters(ir::Model& model, uint64_t seed) {
                   if (spec.init == ir::TensorInit::kGlorotUniform && spec.shape.size() == 2) {
                     Fill(t, spec.shape, draw, std::sqrt(6.0 / fan));
                   } else {
-                    Fill(t, spec.shape, draw, 0.0);
-                    std::fill(t.values.begin(), t.values.end(), 0.f);  // kZeros
+                    Zeros(t, spec.shape);  // draws nothing, as GCN's zero bias
                   }
                 }
               }

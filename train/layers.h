@@ -140,7 +140,7 @@ std::unique_ptr<TrainLayer> MakeSpikeRate(const std::string& name);
 // (c+1)*group_size - 1), summed in double as the executor's vote is.
 std::unique_ptr<TrainLayer> MakeVoting(const std::string& name, const ir::Voting& voting);
 // A defined op (ir/defined_op.h) trained through `definition`, its definition's layer built
-// from the unmixed definition (compiler::DefinedTensors::kUnmixed).
+// from the unmixed definition (ir::DefinitionTensors::kOwn).
 std::unique_ptr<TrainLayer> MakeDefinedLayer(const std::string& name, const ir::DefinedOp& op,
                                              std::unique_ptr<TrainLayer> definition);
 

@@ -21,7 +21,7 @@ Expected<std::unique_ptr<Network>> Network::Build(const ir::Model& model, const 
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, compiler::DefinedTensors::kUnmixed));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, ir::DefinitionTensors::kOwn));
 
   std::unique_ptr<Network> net(new Network());
   net->options_ = options;

@@ -20,7 +20,7 @@ Expected<std::unique_ptr<StaticNetwork>> StaticNetwork::Build(const ir::Model& m
   // The propagation operators, from the same passes the compiler runs.
   ir::Model graph = model;
   compiler::PassLog log;
-  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, compiler::DefinedTensors::kUnmixed));
+  TAXEL_RETURN_IF_ERROR(compiler::BuildLayerOperators(graph, log, ir::DefinitionTensors::kOwn));
 
   std::unique_ptr<StaticNetwork> net(new StaticNetwork());
   net->options_ = options;

@@ -485,7 +485,6 @@ Status CheckSweepInputs(const SweepRequest& args) {
 }
 
 Status WriteSweepFile(const SweepRequest& args) {
-  TAXEL_RETURN_IF_ERROR(CheckSweepFolder(args));
   std::error_code ec;
   std::filesystem::create_directories(args.out, ec);
   if (ec) return Status::Error(args.out + ": cannot create the sweep folder: " + ec.message());

@@ -39,7 +39,7 @@ Expected<std::string> RunSweep(const SweepRequest& args, const std::function<voi
 
 // <out>/sweep.json: what the sweep is (model and data as absolute paths, configurations, tdBN,
 // seeds, training options), so that a task on another node, `status` and `collect` rebuild it.
-// Writing checks first that the folder holds no other sweep (CheckSweepFolder).
+// Callers check first that the folder holds no other sweep (CheckSweepFolder).
 nlohmann::json SweepJson(const SweepRequest& args);
 Status WriteSweepFile(const SweepRequest& args);
 // `name`: sweep.json (the latest run or submission) or a submission's own copy.

@@ -48,7 +48,7 @@ class ChebConv final : public DefinedOp {
     return std::nullopt;  // channels and the graph: as its TAGConv checks them
   }
 
-  LayerKind Define(bool mix) const override {
+  LayerKind Define(DefinitionTensors tensors) const override {
     TagConv conv;
     conv.k = k_ == 0 ? 0 : k_ - 1;
     conv.in_channels = in_channels_;
@@ -58,10 +58,11 @@ class ChebConv final : public DefinedOp {
     conv.add_self_loops = false;
     conv.drop_self_loops = true;  // PyG's ChebConv: remove_self_loops before the Laplacian
     conv.graph = graph_;
+    if (tensors == DefinitionTensors::kNone) return conv;
     conv.hop_weights = tensors_of("lins");
     const std::vector<Tensor>& bias = tensors_of("bias");
     if (!bias.empty()) conv.bias = bias[0];
-    if (mix && MixableTensors(conv.hop_weights)) {
+    if (tensors == DefinitionTensors::kMixed && MixableTensors(conv.hop_weights)) {
       const std::vector<std::vector<double>> c = HopCoefficients();
       const size_t block = conv.hop_weights[0].values.size();
       std::vector<float> own(block * k_), mixed(block * k_);
