@@ -38,9 +38,15 @@ inline std::optional<executor::Executor> MakeExecutor(const testing::GoldenCase&
   return std::move(exec).value();
 }
 
-// A shipped trained model of models/ (with its own weights), compiled with default options.
-inline std::optional<executor::Executor> MakeTrainedExecutor(const std::string& model_file) {
-  auto compiled = compiler::CompileModelFile(testing::ModelPath(model_file), {});
+// A shipped trained model of models/ (with its own weights), compiled with default options and
+// `precision` (as `taxel compile --precision` takes it).
+inline std::optional<executor::Executor> MakeTrainedExecutor(const std::string& model_file,
+                                                             const std::string& precision = "f32") {
+  compiler::CompileOptions options;
+  auto choice = compiler::ParsePrecisionChoice(precision);
+  if (!choice.ok()) return std::nullopt;
+  options.precision = *choice;
+  auto compiled = compiler::CompileModelFile(testing::ModelPath(model_file), options);
   if (!compiled.ok()) return std::nullopt;
   auto exec = executor::Executor::Create(std::move(compiled->plan), model_file);
   if (!exec.ok()) return std::nullopt;

@@ -49,6 +49,17 @@ BENCHMARK_CAPTURE(BM_TrainedSample, sgcn, "sgcn_objects.pbtxt")->Unit(benchmark:
 // Two branches (a pool both convs read, a join): the stream's DAG path.
 BENCHMARK_CAPTURE(BM_TrainedSample, two_branch, "two_branch_objects.pbtxt")->Unit(benchmark::kMicrosecond);
 
+// The same trained models with their large weight matrices in bf16 or int8 (fc1: 2496 x 128).
+void BM_TrainedSamplePrecision(benchmark::State& state, const char* model_file, const char* precision) {
+  RunSamples(state, MakeTrainedExecutor(model_file, precision));
+}
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, tactile_sgnet_f32, "tactile_sgnet_objects.pbtxt", "f32")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, tactile_sgnet_bf16, "tactile_sgnet_objects.pbtxt", "bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, tactile_sgnet_int8, "tactile_sgnet_objects.pbtxt", "int8")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, sgcn_f32, "sgcn_objects.pbtxt", "f32")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, sgcn_bf16, "sgcn_objects.pbtxt", "bf16")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_TrainedSamplePrecision, sgcn_int8, "sgcn_objects.pbtxt", "int8")->Unit(benchmark::kMicrosecond);
+
 void BM_StreamStep(benchmark::State& state, const GoldenCase& c) {
   const auto exec = MakeExecutor(c);
   const testing::EvTouchSplit& split = ObjectsTestSplit();

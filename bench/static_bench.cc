@@ -22,9 +22,11 @@ namespace taxel::bench {
 namespace {
 
 // Compiled once per (model file, form) and kept for the whole run.
-const executor::Executor* StaticModel(const std::string& file, std::optional<ir::PropagationForm> form = std::nullopt) {
+const executor::Executor* StaticModel(const std::string& file, std::optional<ir::PropagationForm> form = std::nullopt,
+                                      plan::WeightPrecision precision = plan::WeightPrecision::kF32) {
   static std::map<std::string, std::unique_ptr<executor::Executor>> cache;
-  const std::string key = file + "/" + (form ? ir::PropagationFormName(*form) : "auto");
+  const std::string key = file + "/" + (form ? ir::PropagationFormName(*form) : "auto") + "/" +
+                          plan::WeightPrecisionName(precision);
   auto it = cache.find(key);
   if (it != cache.end()) return it->second.get();
   ir::ImportOptions import;
@@ -34,6 +36,7 @@ const executor::Executor* StaticModel(const std::string& file, std::optional<ir:
   train::InitializeParameters(*model, 0);
   compiler::CompileOptions options;
   options.force_propagation = form;
+  options.precision.all = precision;
   auto compiled = compiler::CompileModel(std::move(model).value(), options);
   if (!compiled.ok()) return nullptr;
   auto exec = executor::Executor::Create(std::move(compiled->plan));
@@ -63,8 +66,9 @@ double PlanFlops(const plan::Plan& plan) {
   return flops;
 }
 
-void BM_StaticModel(benchmark::State& state, const std::string& file) {
-  const executor::Executor* exec = StaticModel(file);
+void BM_StaticModel(benchmark::State& state, const std::string& file,
+                    plan::WeightPrecision precision = plan::WeightPrecision::kF32) {
+  const executor::Executor* exec = StaticModel(file, std::nullopt, precision);
   if (!exec) return state.SkipWithError(("cannot compile " + file).c_str());
   const uint32_t batch = static_cast<uint32_t>(state.range(0));
   const plan::Plan& plan = exec->plan();
@@ -90,6 +94,10 @@ BENCHMARK_CAPTURE(BM_StaticModel, hgcn_A, std::string("hgcn_A_tacpos.pbtxt"))->A
 BENCHMARK_CAPTURE(BM_StaticModel, hgcn_D, std::string("hgcn_D_tacpos.pbtxt"))->Arg(1)->Arg(16)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_StaticModel, gcn, std::string("gcn_tacpos.pbtxt"))->Arg(1)->Arg(16)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_StaticModel, fnn, std::string("fnn_tacpos.pbtxt"))->Arg(1)->Arg(16)->Unit(benchmark::kMillisecond);
+// HGCN A with its fully connected weights (fc1: 16.6 MB in f32) in bf16 and int8.
+BENCHMARK_CAPTURE(BM_StaticModel, hgcn_A_f32_again, std::string("hgcn_A_tacpos.pbtxt"), plan::WeightPrecision::kF32)->Arg(1)->Arg(16)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_StaticModel, hgcn_A_bf16, std::string("hgcn_A_tacpos.pbtxt"), plan::WeightPrecision::kBf16)->Arg(1)->Arg(16)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_StaticModel, hgcn_A_int8, std::string("hgcn_A_tacpos.pbtxt"), plan::WeightPrecision::kInt8)->Arg(1)->Arg(16)->Unit(benchmark::kMicrosecond);
 
 // One graph conv like HGCN's fourth (28 -> 112, pool 4) at batch 16, per form and hypergraph.
 void BM_GraphConvForm(benchmark::State& state, const std::string& config, std::optional<ir::PropagationForm> form,

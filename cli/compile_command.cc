@@ -2,7 +2,11 @@
 #include <filesystem>
 
 #include "cli/commands.h"
+#include <optional>
+
 #include "compiler/pipeline.h"
+#include "executor/executor.h"
+#include "tools/calibration.h"
 #include "plan/plan_io.h"
 
 namespace taxel::cli {
@@ -20,7 +24,18 @@ struct CompileArgs {
   std::string propagation = "auto";
   std::string theta = "auto";
   bool no_fuse_epilogue = false;
+  std::string precision = "f32";
+  std::string calibrate;
+  int threads = 1;
 };
+
+void PrintCalibration(const tools::CalibrationReport& r, const std::string& precision) {
+  const char* measure = r.is_static ? "exact-match accuracy" : "accuracy";
+  std::printf("calibration on %s (%zu samples): %s f32 %.2f%%, %s %.2f%%; predictions agree on %.2f%%; "
+              "largest score difference %.3g\n",
+              r.data.c_str(), r.samples, measure, 100.0 * r.reference_accuracy, precision.c_str(),
+              100.0 * r.candidate_accuracy, 100.0 * r.agreement, r.max_score_difference);
+}
 
 int RunCompile(const CompileArgs& args) {
   // CLI11's range check lets NaN through (every comparison with it is false).
@@ -40,10 +55,28 @@ int RunCompile(const CompileArgs& args) {
   if (args.propagation == "dense") options.force_propagation = ir::PropagationForm::kDense;
   if (args.theta != "auto") options.force_theta_first = args.theta == "first";
   options.fuse_epilogue = !args.no_fuse_epilogue;
+  auto precision = compiler::ParsePrecisionChoice(args.precision);
+  if (!precision.ok()) return ReportError(precision.status());
   const std::string weights = args.weights.empty() ? "" : AbsolutePath(args.weights);
+  // The f32 plan first: calibration compares the requested precision against it.
   auto compiled = compiler::CompileModelFile(args.model, options, weights);
   if (!compiled.ok()) return ReportError(compiled.status());
   for (const std::string& w : compiled->warnings) std::fprintf(stderr, "taxel: warning: %s\n", w.c_str());
+  std::optional<plan::Plan> f32_plan;
+  if (!args.calibrate.empty()) f32_plan = compiled->plan;
+  if (Status s = compiler::QuantizeWeights(compiled->plan, *precision, compiled->log); !s.ok()) {
+    return ReportError(s.WithContext(args.model));
+  }
+  if (Status s = plan::CheckPlan(compiled->plan, args.model); !s.ok()) return ReportError(s);
+  if (f32_plan) {
+    auto reference = executor::Executor::Create(std::move(*f32_plan), args.model);
+    if (!reference.ok()) return ReportError(reference.status());
+    auto candidate = executor::Executor::Create(compiled->plan, args.model);
+    if (!candidate.ok()) return ReportError(candidate.status());
+    auto report = tools::Calibrate(*reference, *candidate, args.calibrate, args.threads);
+    if (!report.ok()) return ReportError(report.status());
+    PrintCalibration(*report, args.precision);
+  }
   const std::string output = args.output.empty()
                                  ? std::filesystem::path(args.model).replace_extension(".plan").string()
                                  : args.output;
@@ -77,6 +110,13 @@ void AddCompileCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"auto", "first", "after"}));
   cmd->add_flag("--no-fuse-epilogue", args->no_fuse_epilogue,
                 "Keep ReLU, sigmoid and feature max-pool as their own steps");
+  cmd->add_option("--precision", args->precision,
+                  "Weights of linear and fully connected layers: f32, bf16 or int8 (per-output scales), "
+                  "then LAYER=PRECISION overrides, e.g. int8,fc3=f32");
+  cmd->add_option("--calibrate", args->calibrate,
+                  "Labelled data (EvTouch samples or a frames split; a folder with test/ reads test/): print "
+                  "each plan's accuracy and how often it agrees with the f32 plan, before writing");
+  cmd->add_option("--threads", args->threads, "Threads for --calibrate")->check(CLI::Range(1, 256));
   cmd->add_flag("-v,--verbose", args->verbose, "Print what every pass did, with the conv and propagation costs");
   cmd->callback([args, &exit_code] { exit_code = RunCompile(*args); });
 }

@@ -65,7 +65,7 @@ int InspectPlan(const std::string& path) {
   if (!report.ok()) return ReportError(report.status());
   const plan::Plan* plan = &report->exec.plan();
   const nlohmann::json& steps = report->steps;
-  const uint64_t floats = report->floats;
+  const uint64_t parameter_bytes = report->parameter_bytes;
   const size_t state_bytes = report->state_bytes;
   std::printf("plan %s (version %u, model %s, %s)\n", path.c_str(), plan->version, plan->model_name.c_str(),
               plan->is_static ? "static" : "spiking");
@@ -78,7 +78,7 @@ int InspectPlan(const std::string& path) {
       std::printf("input '%s': %u features\n", in.name.c_str(), in.features);
     }
   }
-  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s  %s\n", "step", "op", "detail", "in", "out", "steps", "floats",
+  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s  %s\n", "step", "op", "detail", "in", "out", "steps", "bytes",
               "reads");
   for (const auto& s : steps) {
     std::string reads;
@@ -86,18 +86,18 @@ int InspectPlan(const std::string& path) {
     std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu  %s\n", s["name"].get<std::string>().c_str(),
                 s["op"].get<std::string>().c_str(), s["detail"].get<std::string>().c_str(),
                 s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
-                static_cast<unsigned long long>(s["parameter_floats"].get<uint64_t>()), reads.c_str());
+                static_cast<unsigned long long>(s["parameter_bytes"].get<uint64_t>()), reads.c_str());
   }
   if (plan->is_static) {
     uint64_t buffers = 0;
     for (uint32_t f : plan->buffer_floats) buffers += f;
     std::printf("parameters: %.1f KiB; %zu planned buffers of %llu floats per sample in all; one-frame session: "
                 "%.1f KiB (allocated once, none per frame)\n",
-                floats * 4 / 1024.0, plan->buffer_floats.size(), static_cast<unsigned long long>(buffers),
+                parameter_bytes / 1024.0, plan->buffer_floats.size(), static_cast<unsigned long long>(buffers),
                 state_bytes / 1024.0);
   } else {
     std::printf("parameters: %.1f KiB; state per stream: %.1f KiB (allocated once, none per step)\n",
-                floats * 4 / 1024.0, state_bytes / 1024.0);
+                parameter_bytes / 1024.0, state_bytes / 1024.0);
   }
   return 0;
 }

@@ -259,7 +259,8 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
             [&](const ir::Linear& linear) -> Lowered {
               if (!model.is_static()) return emit(LowerLinear(linear));
               return emit(plan::FullyConnectedOp{linear.in_features, linear.out_features, linear.weight.values,
-                                            BiasOrZeros(linear.bias, linear.out_features), LowerEpilogue(linear.epilogue)});
+                                            BiasOrZeros(linear.bias, linear.out_features), LowerEpilogue(linear.epilogue),
+                                            plan::WeightPrecision::kF32, {}});
             },
             [&](const ir::SpikeRate&) -> Lowered { return emit(plan::SpikeRateOp{}); },
             [&](const ir::Voting& voting) -> Lowered { return emit(plan::VotingOp{voting.num_classes, voting.group_size}); },

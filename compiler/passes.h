@@ -4,11 +4,13 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ir/defined_op.h"
 #include "ir/model.h"
 #include "ir/validate.h"
+#include "plan/plan.h"
 #include "support/status.h"
 
 namespace taxel::compiler {
@@ -93,5 +95,20 @@ Status FuseEpilogue(ir::Model& model, PassLog& log);
 // without edges under a graph conv, a pool stride longer than its input), on the validated model
 // with `graph_edges` directed edges once its graph is materialized.
 std::vector<std::string> LintModel(const ir::Model& model, const ir::ModelAnalysis& analysis, size_t graph_edges);
+
+// quantize_weights.cc, on the lowered plan: linear and fully connected weights in bf16 or int8
+// (plan/plan.h, LowPrecisionWeights). `all` applies to every such layer whose f32 weights exceed
+// `min_bytes`: a smaller matrix stays in cache, so narrowing it saves little time and costs
+// agreement (a spiking net's narrow late layers decide which neurons fire). `layers` name
+// layers outright, whatever their size.
+struct PrecisionChoice {
+  plan::WeightPrecision all = plan::WeightPrecision::kF32;
+  uint64_t min_bytes = uint64_t{256} << 10;
+  std::vector<std::pair<std::string, plan::WeightPrecision>> layers;
+};
+// "int8", "bf16,fc3=f32": a precision for every layer, then LAYER=PRECISION overrides.
+Expected<PrecisionChoice> ParsePrecisionChoice(const std::string& text);
+// Names a layer that is not in the plan, or holds no weight matrix: an error, the plan unchanged.
+Status QuantizeWeights(plan::Plan& plan, const PrecisionChoice& choice, PassLog& log);
 
 }  // namespace taxel::compiler

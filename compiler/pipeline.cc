@@ -44,6 +44,9 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
   }
   auto plan = LowerToPlan(model);
   if (!plan.ok()) return plan.status().WithContext(where);
+  if (options.precision.all != plan::WeightPrecision::kF32 || !options.precision.layers.empty()) {
+    TAXEL_RETURN_IF_ERROR(QuantizeWeights(*plan, options.precision, log));
+  }
   // A plan the compiler writes must pass the executor's own checks.
   TAXEL_RETURN_IF_ERROR(plan::CheckPlan(*plan, where));
   result.plan = std::move(plan).value();

@@ -1,5 +1,6 @@
 // The one place that builds the compiler pipeline: validate, materialize the graph, normalize
-// it, fold batch norm, fuse pooling into the conv, choose evaluation orders, lower to a plan.
+// it, fold batch norm, fuse pooling into the conv, choose evaluation orders, lower to a plan,
+// store weights in the chosen precision.
 #pragma once
 
 #include <optional>
@@ -22,6 +23,8 @@ struct CompileOptions {
   std::optional<ir::PropagationForm> force_propagation;  // every static graph conv uses this form
   std::optional<bool> force_theta_first;
   PropagationCostModel propagation_cost_model;
+  // How linear and fully connected weights are stored (f32 unless asked).
+  PrecisionChoice precision;
 };
 
 struct CompileResult {

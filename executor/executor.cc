@@ -74,7 +74,8 @@ Expected<Executor> Executor::Create(plan::Plan plan, const std::string& name) {
   if (!plan.is_static) return Executor(std::make_shared<const plan::Plan>(std::move(plan)));
   auto packed = std::make_shared<PackedSteps>(plan.steps.size());
   for (size_t i = 0; i < plan.steps.size(); ++i) {
-    if (auto* fc = std::get_if<plan::FullyConnectedOp>(&plan.steps[i].op)) {
+    auto* fc = std::get_if<plan::FullyConnectedOp>(&plan.steps[i].op);
+    if (fc && fc->precision == plan::WeightPrecision::kF32) {  // bf16 and int8 weights are read as stored
       (*packed)[i] = kernels::PackWeights(fc->weight.data(), fc->out_features, fc->in_features, kStaticBlock,
                                           /*release_source=*/true);
       std::vector<float>().swap(fc->weight);  // held once: packed

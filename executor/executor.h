@@ -59,6 +59,7 @@ class Stream {
     std::vector<float> pooled;    // fused pooling's current pooled input
     std::vector<uint32_t> pooled_active;
     std::vector<float> scratch;   // graph-conv workspace
+    std::vector<int32_t> int_sums;  // int8 linear: exact sums before scaling
     std::vector<double> rate_sums;  // spike rate: exact sums of 0/1 and real values
     uint64_t rate_steps = 0;
     std::vector<uint32_t> operand_widths;  // concat: each operand's width

@@ -4,6 +4,7 @@
 
 #include "executor/executor.h"
 #include "executor/kernels.h"
+#include "executor/low_precision_kernels.h"
 #include "executor/static_kernels.h"
 #include "support/overloaded.h"
 #include "support/tensor_io.h"
@@ -15,8 +16,9 @@ size_t ScratchFloats(const plan::Step& step, const kernels::PackedWeights& packe
   if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
     return kernels::StaticGraphConvScratchSize(*conv);
   }
-  if (std::holds_alternative<plan::FullyConnectedOp>(step.op)) {
-    return kernels::PackedFullyConnectedScratchSize(packed, capacity);
+  if (const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op)) {
+    return fc->precision == plan::WeightPrecision::kF32 ? kernels::PackedFullyConnectedScratchSize(packed, capacity)
+                                                        : kernels::LowPrecisionFullyConnectedScratchSize(*fc, capacity);
   }
   if (const auto* conv = std::get_if<plan::GraphConvOp>(&step.op)) return kernels::GraphConvScratchSize(*conv);
   return 0;
@@ -111,7 +113,11 @@ void StaticSession::RunUnchecked(const float* const* inputs, uint32_t batch, flo
     std::visit(Overloaded{
                    [&](const plan::StaticGraphConvOp& conv) { kernels::StaticGraphConv(conv, x, batch, out, scratch_); },
                    [&](const plan::FullyConnectedOp& fc) {
-                     kernels::PackedFullyConnected(fc, (*packed_)[i], x, batch, out, scratch_);
+                     if (fc.precision == plan::WeightPrecision::kF32) {
+                       kernels::PackedFullyConnected(fc, (*packed_)[i], x, batch, out, scratch_);
+                     } else {
+                       kernels::LowPrecisionFullyConnected(fc, x, batch, out, scratch_);
+                     }
                    },
                    [&](const plan::ActivationOp& act) {
                      std::copy(x, x + size_t{batch} * step.in_width, out);

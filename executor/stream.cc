@@ -3,6 +3,7 @@
 
 #include "executor/executor.h"
 #include "executor/kernels.h"
+#include "executor/low_precision_kernels.h"
 #include "executor/static_kernels.h"
 #include "support/overloaded.h"
 
@@ -51,6 +52,9 @@ Stream::Stream(std::shared_ptr<const plan::Plan> plan) : plan_(std::move(plan)) 
     }
     if (const auto* conv = std::get_if<plan::StaticGraphConvOp>(&step.op)) {
       s.scratch.assign(kernels::StaticGraphConvScratchSize(*conv), 0.f);
+    }
+    if (const auto* linear = std::get_if<plan::LinearOp>(&step.op)) {
+      if (linear->precision == plan::WeightPrecision::kInt8) s.int_sums.assign(linear->out_features, 0);
     }
     if (std::holds_alternative<plan::SpikeRateOp>(step.op)) {
       s.rate_sums.assign(step.out_width, 0.0);
@@ -229,11 +233,16 @@ bool Stream::RunStep(size_t index, const float* x, const uint32_t* active, uint3
             return true;
           },
           [&](const plan::LinearOp& linear) {
-            if (step.binary_input) {
+            const bool f32 = linear.precision == plan::WeightPrecision::kF32;
+            if (step.binary_input && f32) {
               std::copy(linear.bias.begin(), linear.bias.end(), s.out.begin());
               kernels::AddRows(linear.weight_by_input.data(), linear.out_features, active, active_count, s.out.data());
-            } else {
+            } else if (step.binary_input) {
+              kernels::LinearEventsLowPrecision(linear, active, active_count, s.out.data(), s.int_sums.data());
+            } else if (f32) {
               kernels::LinearDense(linear, x, s.out.data());
+            } else {
+              kernels::LinearDenseLowPrecision(linear, x, s.out.data());
             }
             return true;
           },

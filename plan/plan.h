@@ -13,8 +13,9 @@ namespace taxel::plan {
 
 // Version 1: first plan format (a chain). Version 2: several inputs, steps with operands,
 // static models with planned buffers. Version 3: one sparse operator record. Version 4: spiking
-// plans are DAGs too (fan-out, concat). The executor refuses other versions, naming both.
-inline constexpr uint32_t kPlanVersion = 4;
+// plans are DAGs too (fan-out, concat). Version 5: linear and fully connected weights in bf16 or
+// int8. The executor refuses other versions, naming both.
+inline constexpr uint32_t kPlanVersion = 5;
 
 // A per-taxel input [taxels, channels] per time bin (spiking) or per frame (static, time_bins
 // 0), or a feature vector [features] (taxels 0).
@@ -83,11 +84,29 @@ struct LifOp {
   LifReset reset = LifReset::kToZero;
 };
 
+// How a linear or fully connected step stores its weight matrix. Below f32 the matrix is held in
+// `LowPrecisionWeights` (same layout, narrower entries) and the float matrix is empty.
+enum class WeightPrecision : uint32_t { kF32 = 0, kBf16 = 1, kInt8 = 2 };
+const char* WeightPrecisionName(WeightPrecision precision);
+inline constexpr uint32_t WeightBytes(WeightPrecision precision) {
+  return precision == WeightPrecision::kF32 ? 4 : precision == WeightPrecision::kBf16 ? 2 : 1;
+}
+// bf16: each weight's upper 16 bits, rounded to nearest even. int8: symmetric per output
+// (TFLite's per-channel scheme, zero point 0): w ~= int8 * scale[output], int8 in [-127, 127],
+// scale[o] = max |w[.][o]| / 127, so sums over binary inputs are exact integer sums.
+struct LowPrecisionWeights {
+  std::vector<uint16_t> bf16;
+  std::vector<int8_t> int8;
+  std::vector<float> scale;  // int8: one per output
+};
+
 struct LinearOp {
   uint32_t in_features = 0;
   uint32_t out_features = 0;
   std::vector<float> weight_by_input;  // [in][out]: row j is what input j adds to every output
   std::vector<float> bias;             // [out] (zeros when the model has none)
+  WeightPrecision precision = WeightPrecision::kF32;
+  LowPrecisionWeights low;             // [in][out] when precision is not f32
 };
 
 struct SpikeRateOp {};
@@ -143,6 +162,8 @@ struct FullyConnectedOp {
   std::vector<float> weight;  // [out][in] (nn.Linear layout)
   std::vector<float> bias;    // [out]
   Epilogue epilogue;
+  WeightPrecision precision = WeightPrecision::kF32;
+  LowPrecisionWeights low;    // [out][in] when precision is not f32
 };
 
 struct ActivationOp {

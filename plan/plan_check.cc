@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -44,7 +45,9 @@ uint64_t StreamFloats(const Step& step) {
                                  },
                                  [&](const SpikeRateOp&) { return 2 * uint64_t{step.out_width}; },  // double sums
                                  [](const ChannelAffineOp&) { return uint64_t{0}; },
-                                 [](const LinearOp&) { return uint64_t{0}; },
+                                 [&](const LinearOp& linear) {  // int8: an int32 accumulator per output
+                                   return linear.precision == WeightPrecision::kInt8 ? uint64_t{linear.out_features} : 0;
+                                 },
                                  [](const VotingOp&) { return uint64_t{0}; },
                                  [](const ConcatOp&) { return uint64_t{0}; },
                                  // Its per-step scratch (executor::kernels::StaticGraphConvScratchSize):
@@ -75,7 +78,7 @@ struct OpChecker {
   std::string where;
   uint64_t time_steps_in;  // of the step's input
 
-  Status Size(const char* field, uint64_t expected, uint64_t found) const {
+  Status Size(const std::string& field, uint64_t expected, uint64_t found) const {
     if (expected == found) return Status::Ok();
     return Status::Error(where + ", " + field + ": expected " + std::to_string(expected) +
                          " values, found " + std::to_string(found));
@@ -179,12 +182,57 @@ struct OpChecker {
     }
     return Width(step.in_width, step.in_width);
   }
+  // The weight matrix in the step's precision: the float matrix, or the narrower one and (int8)
+  // its scales, the other forms empty.
+  Status CheckWeights(WeightPrecision precision, const std::vector<float>& weight, const LowPrecisionWeights& low,
+                      uint32_t in, uint32_t out) const {
+    const uint64_t entries = uint64_t{in} * out;
+    const bool f32 = precision == WeightPrecision::kF32, bf16 = precision == WeightPrecision::kBf16,
+               int8 = precision == WeightPrecision::kInt8;
+    if (!f32 && !bf16 && !int8) {
+      return Status::Error(where + ": expected a weight precision 0..2 (f32, bf16, int8), found " +
+                           std::to_string(static_cast<uint32_t>(precision)));
+    }
+    // A form the step does not use is named with the precision it was stored in.
+    auto label = [&](const char* field, bool used) {
+      return used ? std::string(field) : std::string(field) + " of a step stored as " + WeightPrecisionName(precision);
+    };
+    TAXEL_RETURN_IF_ERROR(Size(label("weight", f32), f32 ? entries : 0, weight.size()));
+    TAXEL_RETURN_IF_ERROR(Size(label("bf16 weight", bf16), bf16 ? entries : 0, low.bf16.size()));
+    TAXEL_RETURN_IF_ERROR(Size(label("int8 weight", int8), int8 ? entries : 0, low.int8.size()));
+    TAXEL_RETURN_IF_ERROR(Size(label("int8 scale", int8), int8 ? out : 0, low.scale.size()));
+    if (f32) return CheckFinite(where, "weight", weight);
+    if (bf16) {
+      for (size_t i = 0; i < low.bf16.size(); ++i) {
+        if ((low.bf16[i] & 0x7f80u) == 0x7f80u) {  // exponent all ones: inf or NaN
+          return Status::Error(where + ": expected finite bf16 weights, found a non-finite one at " + std::to_string(i));
+        }
+      }
+      return Status::Ok();
+    }
+    // Sums of up to `in` entries must fit the kernels' int32 accumulators.
+    if (uint64_t{in} * 127 > uint64_t{INT32_MAX}) {
+      return Status::Error(where + ": expected at most " + std::to_string(INT32_MAX / 127) +
+                           " inputs to an int8 layer, found " + std::to_string(in));
+    }
+    for (size_t i = 0; i < low.int8.size(); ++i) {
+      if (low.int8[i] == -128) {
+        return Status::Error(where + ": expected int8 weights in [-127, 127] (symmetric), found -128 at " +
+                             std::to_string(i));
+      }
+    }
+    for (size_t o = 0; o < low.scale.size(); ++o) {
+      if (!(low.scale[o] >= 0.f) || !std::isfinite(low.scale[o])) {
+        return Status::Error(where + ": expected finite int8 scales >= 0, found " + std::to_string(low.scale[o]) +
+                             " for output " + std::to_string(o));
+      }
+    }
+    return Status::Ok();
+  }
   Status operator()(const LinearOp& op) const {
     TAXEL_RETURN_IF_ERROR(Width(op.in_features, op.out_features));
-    TAXEL_RETURN_IF_ERROR(Size("weight", uint64_t{op.in_features} * op.out_features,
-                               op.weight_by_input.size()));
+    TAXEL_RETURN_IF_ERROR(CheckWeights(op.precision, op.weight_by_input, op.low, op.in_features, op.out_features));
     TAXEL_RETURN_IF_ERROR(Size("bias", op.out_features, op.bias.size()));
-    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "weight", op.weight_by_input));
     return CheckFinite(where, "bias", op.bias);
   }
   Status operator()(const SpikeRateOp&) const { return Width(step.in_width, step.in_width); }
@@ -268,9 +316,8 @@ struct OpChecker {
     }
     TAXEL_RETURN_IF_ERROR(CheckEpilogue(op.epilogue, op.out_features));
     TAXEL_RETURN_IF_ERROR(Width(op.in_features, op.out_features / op.epilogue.pool_ratio));
-    TAXEL_RETURN_IF_ERROR(Size("weight", uint64_t{op.in_features} * op.out_features, op.weight.size()));
+    TAXEL_RETURN_IF_ERROR(CheckWeights(op.precision, op.weight, op.low, op.in_features, op.out_features));
     TAXEL_RETURN_IF_ERROR(Size("bias", op.out_features, op.bias.size()));
-    TAXEL_RETURN_IF_ERROR(CheckFinite(where, "weight", op.weight));
     return CheckFinite(where, "bias", op.bias);
   }
   Status operator()(const ActivationOp& op) const {

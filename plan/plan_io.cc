@@ -32,7 +32,7 @@ class Writer {
   }
   template <class T>
   void Vec(const std::vector<T>& v) {
-    static_assert(sizeof(T) == 4);
+    static_assert(sizeof(T) == 4 || sizeof(T) == 2 || sizeof(T) == 1);
     U32(static_cast<uint32_t>(v.size()));
     Raw(v.data(), v.size() * sizeof(T));
   }
@@ -155,6 +155,19 @@ bool ReadActivation(Reader& r, Activation& a) {
 bool ReadEpilogue(Reader& r, Epilogue& e) {
   return ReadActivation(r, e.activation) && r.U32(e.pool_ratio, "pool ratio");
 }
+void WriteLowPrecision(Writer& w, WeightPrecision precision, const LowPrecisionWeights& low) {
+  w.U32(static_cast<uint32_t>(precision));
+  w.Vec(low.bf16);
+  w.Vec(low.int8);
+  w.Vec(low.scale);
+}
+bool ReadLowPrecision(Reader& r, WeightPrecision& precision, LowPrecisionWeights& low) {
+  uint32_t v = 0;
+  if (!r.U32(v, "weight precision")) return false;
+  if (v > 2) return r.Fail("expected a weight precision 0..2 (f32, bf16, int8), found " + std::to_string(v));
+  precision = static_cast<WeightPrecision>(v);
+  return r.Vec(low.bf16, "bf16 weights") && r.Vec(low.int8, "int8 weights") && r.Vec(low.scale, "int8 scales");
+}
 bool ReadCsr(Reader& r, CsrMatrix& m) {
   return r.U32(m.rows, "rows") && r.U32(m.cols, "cols") && r.Vec(m.row_begin, "row_begin") &&
          r.Vec(m.column, "column") && r.Vec(m.value, "value");
@@ -183,6 +196,7 @@ struct OpWriter {
     w.Vec(op.weight);
     w.Vec(op.bias);
     WriteEpilogue(w, op.epilogue);
+    WriteLowPrecision(w, op.precision, op.low);
   }
   void operator()(const ActivationOp& op) {
     w.U32(static_cast<uint32_t>(Tag::kActivation));
@@ -234,6 +248,7 @@ struct OpWriter {
     w.U32(op.out_features);
     w.Vec(op.weight_by_input);
     w.Vec(op.bias);
+    WriteLowPrecision(w, op.precision, op.low);
   }
   void operator()(const SpikeRateOp&) { w.U32(static_cast<uint32_t>(Tag::kSpikeRate)); }
   void operator()(const VotingOp& op) {
@@ -297,7 +312,8 @@ bool ReadOp(Reader& r, Op& op) {
     case Tag::kLinear: {
       LinearOp l;
       if (!r.U32(l.in_features, "in_features") || !r.U32(l.out_features, "out_features") ||
-          !r.Vec(l.weight_by_input, "weight") || !r.Vec(l.bias, "bias")) {
+          !r.Vec(l.weight_by_input, "weight") || !r.Vec(l.bias, "bias") ||
+          !ReadLowPrecision(r, l.precision, l.low)) {
         return false;
       }
       op = std::move(l);
@@ -331,7 +347,8 @@ bool ReadOp(Reader& r, Op& op) {
     case Tag::kFullyConnected: {
       FullyConnectedOp f;
       if (!r.U32(f.in_features, "in_features") || !r.U32(f.out_features, "out_features") ||
-          !r.Vec(f.weight, "weight") || !r.Vec(f.bias, "bias") || !ReadEpilogue(r, f.epilogue)) {
+          !r.Vec(f.weight, "weight") || !r.Vec(f.bias, "bias") || !ReadEpilogue(r, f.epilogue) ||
+          !ReadLowPrecision(r, f.precision, f.low)) {
         return false;
       }
       op = std::move(f);
@@ -408,6 +425,15 @@ OpFamily FamilyOf(const Op& op) {
                         [](const ConcatOp&) { return OpFamily::kBoth; },
                     },
                     op);
+}
+
+const char* WeightPrecisionName(WeightPrecision precision) {
+  switch (precision) {
+    case WeightPrecision::kF32: return "f32";
+    case WeightPrecision::kBf16: return "bf16";
+    case WeightPrecision::kInt8: return "int8";
+  }
+  return "?";
 }
 
 const char* PropagationFormName(PropagationForm form) {

@@ -147,8 +147,11 @@ PyPlan MakePlan(Expected<executor::Executor> exec) {
 PyPlan Compile(const std::string& model_path, const std::optional<std::string>& weights,
                const std::optional<std::string>& output, bool fold_batch_norm, bool fuse_pool,
                const std::string& conv_order, const std::string& propagation, const std::string& theta,
-               bool fuse_epilogue) {
+               bool fuse_epilogue, const std::string& precision) {
   compiler::CompileOptions options;
+  auto choice = compiler::ParsePrecisionChoice(precision);
+  ThrowIfError(choice.status());
+  options.precision = *choice;
   options.fold_batch_norm = fold_batch_norm;
   options.fuse_pool_into_conv = fuse_pool;
   options.fuse_epilogue = fuse_epilogue;
@@ -279,13 +282,14 @@ void BindPlan(py::module_& m) {
   m.def("compile", &Compile, py::arg("model_path"), py::kw_only(), py::arg("weights") = py::none(),
         py::arg("output") = py::none(), py::arg("fold_batch_norm") = true, py::arg("fuse_pool_into_conv") = true,
         py::arg("conv_order") = "auto", py::arg("propagation") = "auto", py::arg("theta") = "auto",
-        py::arg("fuse_epilogue") = true,
+        py::arg("fuse_epilogue") = true, py::arg("precision") = "f32",
         "compile(model_path, *, weights=None, output=None, fold_batch_norm=True, fuse_pool_into_conv=True, "
-        "conv_order='auto', propagation='auto', theta='auto', fuse_epilogue=True) -> Plan\n\n"
+        "conv_order='auto', propagation='auto', theta='auto', fuse_epilogue=True, precision='f32') -> Plan\n\n"
         "Validates a model file (.pbtxt) and compiles it, as `taxel compile` does. `weights` replaces the "
         "model's weights_file; `output` also writes the plan file. conv_order: auto, hops-on-inputs, "
         "hops-on-outputs, event-columns; propagation: auto, factored, sparse, dense; theta: auto, first, "
-        "after. Raises taxel.Error with the compiler's message.");
+        "after; precision: as `taxel compile --precision` (f32, bf16, int8, then LAYER=PRECISION overrides). "
+        "Raises taxel.Error with the compiler's message.");
 }
 
 }  // namespace taxel::python

@@ -25,10 +25,11 @@ taxel_test(compiler_tests
     compiler/static_lowering_test.cc
     compiler/lint_model_test.cc
   LIBS taxel_compiler taxel_executor taxel_train)
-taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc executor/branches_test.cc executor/static_kernels_test.cc executor/static_tag_conv_test.cc LIBS taxel_compiler taxel_executor)
+taxel_test(executor_tests SOURCES executor/kernels_test.cc executor/stream_test.cc executor/branches_test.cc executor/static_kernels_test.cc executor/static_tag_conv_test.cc
+           executor/low_precision_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_executor)
 taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc cli/static_train_cli_test.cc
-           cli/hostile_input_test.cc LIBS taxel_support taxel_plan nlohmann_json::nlohmann_json)
+           cli/hostile_input_test.cc cli/precision_cli_test.cc LIBS taxel_support taxel_plan nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
 taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc LIBS taxel_runs)
 taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc LIBS taxel_tools)

@@ -93,13 +93,16 @@ LayerFacts DescribeLayer(const ir::Model& model, const ir::Layer& layer, const i
   return f;
 }
 
-uint64_t OpFloats(const plan::Op& op) {
+// Bytes of what a step stores: its weights in their precision, biases, scales and tables in f32.
+uint64_t OpParameterBytes(const plan::Op& op) {
   struct Counter {
     uint64_t operator()(const plan::GraphConvOp& c) const {
       return c.propagation.value.size() + c.hop_weights.size() + c.hop_columns.size() + c.bias.size() + c.event_columns.size();
     }
     uint64_t operator()(const plan::ChannelAffineOp& a) const { return a.scale.size() + a.shift.size(); }
-    uint64_t operator()(const plan::LinearOp& l) const { return l.weight_by_input.size() + l.bias.size(); }
+    uint64_t operator()(const plan::LinearOp& l) const {
+      return Matrix(l.precision, l.in_features, l.out_features) + 4 * (l.bias.size() + l.low.scale.size());
+    }
     uint64_t operator()(const plan::TemporalMaxPoolOp&) const { return 0; }
     uint64_t operator()(const plan::LifOp&) const { return 0; }
     uint64_t operator()(const plan::SpikeRateOp&) const { return 0; }
@@ -108,12 +111,20 @@ uint64_t OpFloats(const plan::Op& op) {
       return c.left.value.size() + c.right.value.size() + c.g.value.size() + c.dense_g.size() + c.weight.size() +
              c.bias.size();
     }
-    uint64_t operator()(const plan::FullyConnectedOp& f) const { return uint64_t{f.in_features} * f.out_features + f.bias.size(); }
+    uint64_t operator()(const plan::FullyConnectedOp& f) const {
+      return Matrix(f.precision, f.in_features, f.out_features) + 4 * (f.bias.size() + f.low.scale.size());
+    }
     uint64_t operator()(const plan::ActivationOp&) const { return 0; }
     uint64_t operator()(const plan::FeatureMaxPoolOp&) const { return 0; }
     uint64_t operator()(const plan::ConcatOp&) const { return 0; }
+    static uint64_t Matrix(plan::WeightPrecision p, uint32_t in, uint32_t out) {
+      return uint64_t{in} * out * plan::WeightBytes(p);
+    }
   };
-  return std::visit(Counter{}, op);
+  // Every case above but the two weight matrices counts floats.
+  const uint64_t counted = std::visit(Counter{}, op);
+  const bool in_bytes = std::holds_alternative<plan::LinearOp>(op) || std::holds_alternative<plan::FullyConnectedOp>(op);
+  return in_bytes ? counted : 4 * counted;
 }
 
 std::string OpDetail(const plan::Op& op) {
@@ -137,7 +148,10 @@ std::string OpDetail(const plan::Op& op) {
             return std::string(plan::PropagationFormName(c.form)) + " (" + std::to_string(c.operator_entries()) +
                    " nz), " + (c.theta_first ? "Theta first" : "Theta after") + epilogue(c.epilogue);
           },
-          [&](const plan::FullyConnectedOp& f) { return "GEMM" + epilogue(f.epilogue); },
+          [&](const plan::FullyConnectedOp& f) {
+            return std::string(f.precision == plan::WeightPrecision::kF32 ? "GEMM" : "rows")+ ", " +
+                   plan::WeightPrecisionName(f.precision) + " weights" + epilogue(f.epilogue);
+          },
           [](const plan::LifOp& l) {
             char buf[64];
             std::snprintf(buf, sizeof buf, "decay %g, threshold %g", l.decay, l.threshold);
@@ -146,7 +160,7 @@ std::string OpDetail(const plan::Op& op) {
           // The op's name says it all.
           [](const plan::TemporalMaxPoolOp&) { return std::string(); },
           [](const plan::ChannelAffineOp&) { return std::string(); },
-          [](const plan::LinearOp&) { return std::string(); },
+          [](const plan::LinearOp& l) { return std::string(plan::WeightPrecisionName(l.precision)) + " weights"; },
           [](const plan::SpikeRateOp&) { return std::string(); },
           [](const plan::VotingOp&) { return std::string(); },
           [](const plan::ActivationOp&) { return std::string(); },
@@ -232,7 +246,7 @@ Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
   PlanReport report{std::move(loaded).value(), nlohmann::json::array(), 0, 0};
   const plan::Plan& plan = report.exec.plan();
   for (const plan::Step& step : plan.steps) {
-    report.floats += OpFloats(step.op);
+    report.parameter_bytes += OpParameterBytes(step.op);
     // What the step reads, by name: a model input or an earlier step.
     nlohmann::json reads = nlohmann::json::array();
     for (uint32_t v : step.operands) {
@@ -241,8 +255,13 @@ Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
     }
     report.steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
                             {"in_width", step.in_width}, {"out_width", step.out_width},
-                            {"time_steps", step.time_steps_out}, {"parameter_floats", OpFloats(step.op)},
+                            {"time_steps", step.time_steps_out}, {"parameter_bytes", OpParameterBytes(step.op)},
                             {"reads", reads}});
+    if (const auto* l = std::get_if<plan::LinearOp>(&step.op)) {
+      report.steps.back()["precision"] = plan::WeightPrecisionName(l->precision);
+    } else if (const auto* f = std::get_if<plan::FullyConnectedOp>(&step.op)) {
+      report.steps.back()["precision"] = plan::WeightPrecisionName(f->precision);
+    }
   }
   if (plan.is_static) {
     auto session = report.exec.NewStaticSession(1);
@@ -262,7 +281,7 @@ nlohmann::json PlanReportJson(const std::string& path, const PlanReport& r) {
   }
   return {{"file", path}, {"version", plan.version}, {"model", plan.model_name}, {"producer", plan.producer},
           {"execution", plan.is_static ? "static" : "spiking"}, {"inputs", inputs},
-          {"outputs", plan.num_outputs()}, {"steps", r.steps}, {"parameter_bytes", r.floats * 4},
+          {"outputs", plan.num_outputs()}, {"steps", r.steps}, {"parameter_bytes", r.parameter_bytes},
           {"stream_state_bytes", r.state_bytes}};
 }
 

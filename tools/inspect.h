@@ -38,7 +38,7 @@ nlohmann::json ModelReportJson(const std::string& path, const ModelReport& repor
 struct PlanReport {
   executor::Executor exec;
   nlohmann::json steps;
-  uint64_t floats = 0;
+  uint64_t parameter_bytes = 0;  // weights in their stored precision, the rest f32
   size_t state_bytes = 0;
 };
 

@@ -198,3 +198,16 @@ def test_the_python_example_reports_what_the_plan_computes(tiny_evtouch, source_
     correct = int(np.sum(predicted == np.arange(4) % 3))
     assert "accuracy: %.2f%% (%d/4)" % (100.0 * correct / 4, correct) in done.stdout
     assert "batch    4:" in done.stdout
+
+
+def test_precision_plans_equal_the_cli_ones(source_dir, cli, tmp_path):
+    model = os.path.join(source_dir, "models", "sgcn_objects.pbtxt")
+    for precision in ("bf16", "int8,fc3=bf16"):
+        from_python = tmp_path / "python.plan"
+        from_cli = tmp_path / "cli.plan"
+        taxel.compile(model, output=str(from_python), precision=precision)
+        code, out, err = run_cli(cli, "compile", model, "--precision", precision, "-o", str(from_cli))
+        assert code == 0, err
+        assert from_python.read_bytes() == from_cli.read_bytes()
+    with pytest.raises(taxel.Error, match="--precision: expected a precision f32, bf16 or int8, found 'int4'"):
+        taxel.compile(model, precision="int4")

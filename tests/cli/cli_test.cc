@@ -112,7 +112,7 @@ TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
   const Outcome p = Taxel("inspect " + plan + " --json");
   ASSERT_EQ(p.exit_code, 0) << p.output;
   const nlohmann::json j = nlohmann::json::parse(p.output);
-  EXPECT_EQ(j["version"], 4);
+  EXPECT_EQ(j["version"], 5);
   EXPECT_EQ(j["steps"][0]["in_width"], 78);
   // What each step reads: the model input first, then the step before it (a chain).
   EXPECT_EQ(j["steps"][0]["reads"], nlohmann::json::array({"events"}));

@@ -277,7 +277,7 @@ TEST_F(StaticCliTest, GoldenHgcnCompileInspectRunMatchesTheReference) {
   const Outcome i = Taxel("inspect " + Q(plan) + " --json");
   ASSERT_EQ(i.exit_code, 0) << i.output;
   const nlohmann::json j = nlohmann::json::parse(i.output);
-  EXPECT_EQ(j["version"], 4);
+  EXPECT_EQ(j["version"], 5);
   EXPECT_EQ(j["model"], "hgcn_A_tacpos");
   ASSERT_EQ(j["steps"].size(), 10u) << j.dump(1);
   for (size_t s = 0; s < 5; ++s) {

@@ -108,7 +108,8 @@ TEST(StaticKernels, PackedFullyConnectedMatchesReference) {
   std::mt19937 rng(9);
   // Shapes around the packing blocks: a remainder of rows and of depth, and a large layer.
   for (auto [in, out] : {std::pair<uint32_t, uint32_t>{7, 5}, {300, 211}, {2704, 1536}}) {
-    plan::FullyConnectedOp op{in, out, Random(size_t{in} * out, rng), Random(out, rng), {plan::Activation::kRelu, 1}};
+    plan::FullyConnectedOp op{in, out, Random(size_t{in} * out, rng), Random(out, rng), {plan::Activation::kRelu, 1},
+                               plan::WeightPrecision::kF32, {}};
     for (uint32_t batch : {1u, 3u, 16u}) {
       std::vector<float> weight = op.weight;  // packing may release the source's pages
       const kernels::PackedWeights packed = kernels::PackWeights(weight.data(), out, in, 16, /*release_source=*/true);

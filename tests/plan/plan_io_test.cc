@@ -71,7 +71,7 @@ Plan SmallPlan() {
       step("spike1", LifOp{0.25f, 0.5f, LifReset::kSubtract}, 12, 12, false, 4),
       step("conv2", conv2, 12, 3, true, 3),
       step("spike2", LifOp{0.5f, 1.f, LifReset::kToZero}, 3, 3, false, 3),
-      step("fc", LinearOp{3, 4, Pattern(12, -0.75f), {0, 1, 2, 3}}, 3, 4, true, 3),
+      step("fc", LinearOp{3, 4, Pattern(12, -0.75f), {0, 1, 2, 3}, WeightPrecision::kF32, {}}, 3, 4, true, 3),
       step("spike3", LifOp{0.125f, 0.75f, LifReset::kToZero}, 4, 4, false, 3),
       step("rate", SpikeRateOp{}, 4, 4, true, 0),
       step("vote", VotingOp{2, 2}, 4, 2, false, 0),
@@ -105,7 +105,7 @@ Plan SmallStaticPlan() {
   conv.weight = Pattern(12, 0.5f);
   conv.bias = {0.f, 0.1f, 0.2f, 0.3f};
   conv.epilogue = Epilogue{Activation::kRelu, 2};
-  FullyConnectedOp fc{4, 2, Pattern(8, -0.25f), {0.f, 1.f}, Epilogue{Activation::kSigmoid, 1}};
+  FullyConnectedOp fc{4, 2, Pattern(8, -0.25f), {0.f, 1.f}, Epilogue{Activation::kSigmoid, 1}, WeightPrecision::kF32, {}};
   auto step = [](std::string name, Op op, uint32_t in, uint32_t out, std::vector<uint32_t> operands, uint32_t buffer) {
     return Step{std::move(name), std::move(op), in, out, false, 0, std::move(operands), buffer};
   };
@@ -210,6 +210,10 @@ struct SameOp {
       EXPECT_EQ(a.out_features, b->out_features) << what;
       EXPECT_EQ(Bits(a.weight_by_input), Bits(b->weight_by_input)) << what;
       EXPECT_EQ(Bits(a.bias), Bits(b->bias)) << what;
+      EXPECT_EQ(a.precision, b->precision) << what;
+      EXPECT_EQ(a.low.bf16, b->low.bf16) << what;
+      EXPECT_EQ(a.low.int8, b->low.int8) << what;
+      EXPECT_EQ(Bits(a.low.scale), Bits(b->low.scale)) << what;
     }
   }
   void operator()(const SpikeRateOp&) const { Other<SpikeRateOp>(); }
@@ -267,11 +271,38 @@ TEST(PlanFile, RoundTripIsExact) {
   EXPECT_TRUE(checked.ok()) << checked.message();
 }
 
+// The small plan's linear step (3 -> 4) in int8, or its static fully connected step in bf16.
+void MakeLinearInt8(Plan& p) {
+  auto& l = std::get<LinearOp>(p.steps[6].op);
+  l.precision = WeightPrecision::kInt8;
+  l.low.int8 = {1, -2, 3, -4, 5, -6, 7, -8, 9, -10, 127, -127};
+  l.low.scale = {0.5f, 0.25f, 0.125f, 1.f};
+  l.weight_by_input.clear();
+}
+
+TEST(PlanFile, LowPrecisionWeightsRoundTripExactly) {
+  Plan original = SmallPlan();
+  MakeLinearInt8(original);
+  ASSERT_TRUE(CheckPlan(original, kName).ok()) << CheckPlan(original, kName).message();
+  const std::string bytes = SerializePlan(original);
+  auto read = DeserializePlan(bytes, kName);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  ExpectSamePlan(original, *read);
+  EXPECT_EQ(SerializePlan(*read), bytes);
+}
+
+TEST(PlanFileRejects, BadWeightPrecision) {
+  Plan plan = SmallPlan();
+  std::get<LinearOp>(plan.steps[6].op).precision = static_cast<WeightPrecision>(3);
+  ExpectMessageHas(DeserializeError(SerializePlan(plan)),
+                   {"expected a weight precision 0..2 (f32, bf16, int8), found 3"});
+}
+
 TEST(PlanFile, StartsWithMagicAndLittleEndianVersion) {
   const std::string bytes = SerializePlan(SmallPlan());
   ASSERT_GE(bytes.size(), 12u);
   EXPECT_EQ(bytes.substr(0, 8), "TAXELPLN");
-  EXPECT_EQ(bytes.substr(8, 4), std::string("\x04\x00\x00\x00", 4));
+  EXPECT_EQ(bytes.substr(8, 4), std::string("\x05\x00\x00\x00", 4));
 }
 
 TEST(PlanFile, EmptyStringsAndVectorsRoundTrip) {
@@ -295,20 +326,24 @@ TEST(PlanFileRejects, BadMagic) {
 
 TEST(PlanFileRejects, OtherVersionNamesBoth) {
   Plan newer = SmallPlan();
-  newer.version = 5;
+  newer.version = 6;
   ExpectMessageHas(DeserializeError(SerializePlan(newer)),
-                   {"plan version 5, this executor reads version 4"});
+                   {"plan version 6, this executor reads version 5"});
   std::string zero = SerializePlan(SmallPlan());
   PutU32(zero, 8, 0);
-  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 4"});
+  ExpectMessageHas(DeserializeError(zero), {"plan version 0, this executor reads version 5"});
   Plan older = SmallPlan();
   older.version = 1;  // the chain format before steps named their operands
   ExpectMessageHas(DeserializeError(SerializePlan(older)),
-                   {"plan version 1, this executor reads version 4", "compile the model again"});
+                   {"plan version 1, this executor reads version 5", "compile the model again"});
   Plan chain_only = SmallPlan();
   chain_only.version = 3;  // spiking plans were chains: plans written before then are compiled again
   ExpectMessageHas(DeserializeError(SerializePlan(chain_only)),
-                   {"plan version 3, this executor reads version 4", "compile the model again"});
+                   {"plan version 3, this executor reads version 5", "compile the model again"});
+  Plan f32_only = SmallPlan();
+  f32_only.version = 4;  // weights were f32 only: the linear records lack their precision
+  ExpectMessageHas(DeserializeError(SerializePlan(f32_only)),
+                   {"plan version 4, this executor reads version 5", "compile the model again"});
 }
 
 TEST(PlanFileRejects, EveryPrefixIsAnError) {
@@ -397,11 +432,12 @@ TEST(PlanFileRejects, AbsurdLengthsAreTruncationNotAllocation) {
   PutU32(name, 12, 0xffffffffu);
   ExpectMessageHas(DeserializeError(name), {"at byte 16: truncated plan: model name needs 4294967295 bytes"});
 
-  // A linear step with no weights ends with the bias vector's element count (then the output
-  // value and the empty buffer-size vector).
+  // A linear step with no weights ends with the bias vector's element count, then its precision
+  // and three empty low-precision vectors (16 bytes), then the output value and the empty
+  // buffer-size vector.
   std::string bias = SerializePlan(OneStepPlan(LinearOp{}));
-  PutU32(bias, bias.size() - 12, 0xffffffffu);
-  ExpectMessageHas(DeserializeError(bias), {"truncated plan: bias needs 17179869180 bytes, 8 remain"});
+  PutU32(bias, bias.size() - 28, 0xffffffffu);
+  ExpectMessageHas(DeserializeError(bias), {"truncated plan: bias needs 17179869180 bytes, 24 remain"});
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -485,6 +521,37 @@ std::vector<CheckCase> CheckCases() {
        {"step 6 'fc' (linear), weight: expected 12 values, found 11"}},
       {"linear_bias_size", [](Plan& p) { OpAt<LinearOp>(p, 6).bias.pop_back(); },
        {"step 6 'fc' (linear), bias: expected 4 values, found 3"}},
+      {"int8_linear_keeping_f32_weights",
+       [](Plan& p) {
+         const std::vector<float> w = OpAt<LinearOp>(p, 6).weight_by_input;
+         MakeLinearInt8(p);
+         OpAt<LinearOp>(p, 6).weight_by_input = w;
+       },
+       {"step 6 'fc' (linear), weight of a step stored as int8: expected 0 values, found 12"}},
+      {"int8_linear_weight_size", [](Plan& p) { MakeLinearInt8(p), OpAt<LinearOp>(p, 6).low.int8.pop_back(); },
+       {"step 6 'fc' (linear), int8 weight: expected 12 values, found 11"}},
+      {"int8_linear_scale_size", [](Plan& p) { MakeLinearInt8(p), OpAt<LinearOp>(p, 6).low.scale.pop_back(); },
+       {"step 6 'fc' (linear), int8 scale: expected 4 values, found 3"}},
+      {"int8_linear_minus_128", [](Plan& p) { MakeLinearInt8(p), OpAt<LinearOp>(p, 6).low.int8[5] = -128; },
+       {"step 6 'fc' (linear): expected int8 weights in [-127, 127] (symmetric), found -128 at 5"}},
+      {"int8_linear_nan_scale", [](Plan& p) { MakeLinearInt8(p), OpAt<LinearOp>(p, 6).low.scale[2] = std::nanf(""); },
+       {"step 6 'fc' (linear): expected finite int8 scales >= 0, found nan for output 2"}},
+      {"int8_linear_negative_scale", [](Plan& p) { MakeLinearInt8(p), OpAt<LinearOp>(p, 6).low.scale[0] = -1.f; },
+       {"step 6 'fc' (linear): expected finite int8 scales >= 0, found -1.000000 for output 0"}},
+      {"f32_linear_with_bf16_weights", [](Plan& p) { OpAt<LinearOp>(p, 6).low.bf16.assign(12, 0); },
+       {"step 6 'fc' (linear), bf16 weight of a step stored as f32: expected 0 values, found 12"}},
+      {"bf16_linear_infinite_weight",
+       [](Plan& p) {
+         auto& l = OpAt<LinearOp>(p, 6);
+         l.precision = WeightPrecision::kBf16;
+         l.weight_by_input.clear();
+         l.low.bf16.assign(12, 0x3f80);  // 1.0
+         l.low.bf16[7] = 0x7f80;         // +inf
+       },
+       {"step 6 'fc' (linear): expected finite bf16 weights, found a non-finite one at 7"}},
+      {"linear_precision_out_of_range",
+       [](Plan& p) { OpAt<LinearOp>(p, 6).precision = static_cast<WeightPrecision>(9); },
+       {"step 6 'fc' (linear): expected a weight precision 0..2 (f32, bf16, int8), found 9"}},
       {"no_readout", [](Plan& p) { p.steps.resize(8); },
        {"expected the last step 'spike3' to be a readout (spike_rate or voting), found lif"}},
       {"voting_not_after_spike_rate",
@@ -698,6 +765,22 @@ std::vector<CheckCase> StaticCheckCases() {
        {"dense operator: expected 4 values, found 3"}},
       {"fc_weight_size", [](Plan& p) { std::get<FullyConnectedOp>(p.steps[4].op).weight.resize(3); },
        {"step 4 'fc' (fully_connected), weight: expected 8 values, found 3"}},
+      {"int8_fc_without_scales",
+       [](Plan& p) {
+         auto& f = std::get<FullyConnectedOp>(p.steps[4].op);
+         f.precision = WeightPrecision::kInt8;
+         f.weight.clear();
+         f.low.int8.assign(8, 1);
+       },
+       {"step 4 'fc' (fully_connected), int8 scale: expected 2 values, found 0"}},
+      {"bf16_fc_weight_size",
+       [](Plan& p) {
+         auto& f = std::get<FullyConnectedOp>(p.steps[4].op);
+         f.precision = WeightPrecision::kBf16;
+         f.weight.clear();
+         f.low.bf16.assign(7, 0);
+       },
+       {"step 4 'fc' (fully_connected), bf16 weight: expected 8 values, found 7"}},
       {"concat_zero_rows", [](Plan& p) { std::get<ConcatOp>(p.steps[3].op).rows = 0; },
        {"step 3 'cat' (concat): expected rows >= 1, found 0"}},
       {"concat_rows_do_not_split", [](Plan& p) { std::get<ConcatOp>(p.steps[3].op).rows = 3; },
