@@ -11,66 +11,110 @@ namespace {
 
 using plan::WeightPrecision;
 
-inline float Widen(uint16_t b) { return Bf16ToFloat(b); }
-inline float Widen(int8_t q) { return static_cast<float>(q); }
+// GCC vector types, as kernels.cc's: sixteen float lanes per register.
+typedef float Vec16 __attribute__((vector_size(64)));
+constexpr uint32_t kLanes = 16;
 
-template <class W>
-void WidenRow(const W* __restrict w, uint32_t n, float* __restrict out) {
-  for (uint32_t i = 0; i < n; ++i) out[i] = Widen(w[i]);
+template <class V, class T>
+inline V LoadAs(const T* p) {
+  V v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline Vec16 LoadF(const float* p) { return LoadAs<Vec16>(p); }
+inline void StoreF(float* p, Vec16 v) { std::memcpy(p, &v, sizeof v); }
+
+inline float Widen1(int8_t q) { return static_cast<float>(q); }
+inline float Widen1(uint16_t b) { return Bf16ToFloat(b); }
+
+// The lanes added in a fixed order: a dot product depends on its inputs only.
+inline float SumLanes(Vec16 v) {
+  float s = 0.f;
+  for (uint32_t k = 0; k < kLanes; ++k) s += v[k];
+  return s;
 }
 
-// Sixteen running sums per row, added in a fixed order: the result depends on the inputs only.
-constexpr uint32_t kLanes = 16;
 constexpr uint32_t kRowBlock = 4;
 
-inline float SumLanes(const float* lanes, float tail) {
-  float s = 0.f;
-  for (uint32_t k = 0; k < kLanes; ++k) s += lanes[k];
-  return s + tail;
-}
-
-// dots[r] = rows[r] . x for kRowBlock widened rows of n floats each (stride n).
-void DotRowBlock(const float* __restrict rows, const float* __restrict x, uint32_t n, float* dots) {
-  float lanes[kRowBlock][kLanes] = {};
+// dots[r] = row r . x for kRowBlock widened rows (stride n).
+void DotWidenedRows(const float* rows, const float* x, uint32_t n, float* dots) {
+  Vec16 acc[kRowBlock] = {};
   uint32_t i = 0;
   for (; i + kLanes <= n; i += kLanes) {
-    for (uint32_t r = 0; r < kRowBlock; ++r) {
-      const float* __restrict w = rows + size_t{r} * n + i;
-      for (uint32_t k = 0; k < kLanes; ++k) lanes[r][k] += w[k] * x[i + k];
-    }
+    const Vec16 xv = LoadF(x + i);
+    for (uint32_t r = 0; r < kRowBlock; ++r) acc[r] += LoadF(rows + size_t{r} * n + i) * xv;
   }
   for (uint32_t r = 0; r < kRowBlock; ++r) {
     float tail = 0.f;
     for (uint32_t j = i; j < n; ++j) tail += rows[size_t{r} * n + j] * x[j];
-    dots[r] = SumLanes(lanes[r], tail);
+    dots[r] = SumLanes(acc[r]) + tail;
   }
 }
 
+// The same for two samples at once over rows already widened to floats: each row load serves
+// both samples.
+void DotWidenedRows2(const float* rows, const float* x0, const float* x1, uint32_t n, float* dots0, float* dots1) {
+  Vec16 a0[kRowBlock] = {}, a1[kRowBlock] = {};
+  uint32_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) {
+    const Vec16 u = LoadF(x0 + i), v = LoadF(x1 + i);
+    for (uint32_t r = 0; r < kRowBlock; ++r) {
+      const Vec16 w = LoadF(rows + size_t{r} * n + i);
+      a0[r] += w * u;
+      a1[r] += w * v;
+    }
+  }
+  for (uint32_t r = 0; r < kRowBlock; ++r) {
+    float t0 = 0.f, t1 = 0.f;
+    for (uint32_t j = i; j < n; ++j) t0 += rows[size_t{r} * n + j] * x0[j], t1 += rows[size_t{r} * n + j] * x1[j];
+    dots0[r] = SumLanes(a0[r]) + t0;
+    dots1[r] = SumLanes(a1[r]) + t1;
+  }
+}
+
+// A plain loop: GCC vectorizes it (it scalarizes a vector-type conversion from int8).
+template <class W>
+void WidenRows(const W* __restrict w, size_t n, float* __restrict out) {
+  for (size_t i = 0; i < n; ++i) out[i] = Widen1(w[i]);
+}
+
+// acc [batch][out] = x W^T (int8: times each output's scale), row block by row block. A short
+// last block reads zero rows from `padded`.
 template <class W>
 void FullyConnectedRows(const plan::FullyConnectedOp& op, const W* weight, const float* x, uint32_t batch,
-                        float* acc, float* rows) {
+                        float* acc, float* widened, W* padded) {
   const uint32_t in = op.in_features, out = op.out_features;
   const bool int8 = op.precision == WeightPrecision::kInt8;
   for (uint32_t o = 0; o < out; o += kRowBlock) {
     const uint32_t block = std::min(kRowBlock, out - o);
-    // A short last block is padded with zero rows, whose dots are dropped.
-    for (uint32_t r = 0; r < kRowBlock; ++r) {
-      if (r < block) {
-        WidenRow(weight + size_t{o + r} * in, in, rows + size_t{r} * in);
-      } else {
-        std::fill(rows + size_t{r} * in, rows + size_t{r + 1} * in, 0.f);
-      }
+    const W* rows = weight + size_t{o} * in;
+    if (block < kRowBlock) {
+      std::fill(padded, padded + size_t{kRowBlock} * in, W{0});
+      std::copy(rows, rows + size_t{block} * in, padded);
+      rows = padded;
     }
-    for (uint32_t b = 0; b < batch; ++b) {
-      float dots[kRowBlock];
-      DotRowBlock(rows, x + size_t{b} * in, in, dots);
+    auto emit = [&](uint32_t b, const float* dots) {
       for (uint32_t r = 0; r < block; ++r) acc[size_t{b} * out + o + r] = int8 ? dots[r] * op.low.scale[o + r] : dots[r];
+    };
+    // Widened once per block (in L1), then read for every pair of samples.
+    WidenRows(rows, size_t{kRowBlock} * in, widened);
+    uint32_t b = 0;
+    for (; b + 2 <= batch; b += 2) {
+      float d0[kRowBlock], d1[kRowBlock];
+      DotWidenedRows2(widened, x + size_t{b} * in, x + size_t{b + 1} * in, in, d0, d1);
+      emit(b, d0), emit(b + 1, d1);
+    }
+    if (b < batch) {
+      float dots[kRowBlock];
+      DotWidenedRows(widened, x + size_t{b} * in, in, dots);
+      emit(b, dots);
     }
   }
 }
 
 }  // namespace
 
+// Plain loops over the row: GCC vectorizes the widening adds (it scalarizes int8 vector types).
 void AddRowsBf16(const uint16_t* rows, uint32_t row_width, const uint32_t* active, uint32_t count, float* out) {
   for (uint32_t a = 0; a < count; ++a) {
     const uint16_t* __restrict w = rows + size_t{active[a]} * row_width;
@@ -126,17 +170,19 @@ void LinearDenseLowPrecision(const plan::LinearOp& op, const float* x, float* __
 }
 
 size_t LowPrecisionFullyConnectedScratchSize(const plan::FullyConnectedOp& op, uint32_t batch) {
-  return size_t{batch} * op.out_features + size_t{kRowBlock} * op.in_features;
+  // The accumulator, one widened row block, and a zero-padded stored one (in floats' room).
+  return size_t{batch} * op.out_features + 2 * size_t{kRowBlock} * op.in_features;
 }
 
 void LowPrecisionFullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t batch, float* out,
                                 float* scratch) {
   float* acc = scratch;
-  float* rows = scratch + size_t{batch} * op.out_features;
+  float* widened = acc + size_t{batch} * op.out_features;
+  void* padded = widened + size_t{kRowBlock} * op.in_features;
   if (op.precision == WeightPrecision::kBf16) {
-    FullyConnectedRows(op, op.low.bf16.data(), x, batch, acc, rows);
+    FullyConnectedRows(op, op.low.bf16.data(), x, batch, acc, widened, static_cast<uint16_t*>(padded));
   } else {
-    FullyConnectedRows(op, op.low.int8.data(), x, batch, acc, rows);
+    FullyConnectedRows(op, op.low.int8.data(), x, batch, acc, widened, static_cast<int8_t*>(padded));
   }
   ApplyEpilogue(op.epilogue, op.bias.data(), acc, batch, op.out_features, out);
 }
