@@ -55,6 +55,7 @@ int RunCompile(const CompileArgs& args) {
   if (args.propagation == "dense") options.force_propagation = ir::PropagationForm::kDense;
   if (args.theta != "auto") options.force_theta_first = args.theta == "first";
   options.fuse_epilogue = !args.no_fuse_epilogue;
+  options.keep_model_weights = false;  // only the plan is written: hold the weights once
   auto precision = compiler::ParsePrecisionChoice(args.precision);
   if (!precision.ok()) return ReportError(precision.status());
   const std::string weights = args.weights.empty() ? "" : AbsolutePath(args.weights);

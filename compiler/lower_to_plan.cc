@@ -191,7 +191,7 @@ std::vector<float> BuildEventColumns(const ir::TagConv& conv, uint32_t nodes) {
   return columns;
 }
 
-Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
+Expected<plan::Plan> LowerToPlan(ir::Model& model, bool move_weights) {
   auto analysis = ir::ValidateModel(model);
   if (!analysis.ok()) return analysis.status();
   plan::Plan plan;
@@ -257,10 +257,16 @@ Expected<plan::Plan> LowerToPlan(const ir::Model& model) {
                                  lif.reset == ir::LifReset::kSubtract ? plan::LifReset::kSubtract : plan::LifReset::kToZero});
             },
             [&](const ir::Linear& linear) -> Lowered {
-              if (!model.is_static()) return emit(LowerLinear(linear));
-              return emit(plan::FullyConnectedOp{linear.in_features, linear.out_features, linear.weight.values,
-                                            BiasOrZeros(linear.bias, linear.out_features), LowerEpilogue(linear.epilogue),
-                                            plan::WeightPrecision::kF32, {}});
+              std::vector<float>& weight = std::get<ir::Linear>(model.layers[index].kind).weight.values;
+              if (!model.is_static()) {
+                plan::LinearOp op = LowerLinear(linear);  // transposed: a copy, then the source goes
+                if (move_weights) std::vector<float>().swap(weight);
+                return emit(std::move(op));
+              }
+              return emit(plan::FullyConnectedOp{linear.in_features, linear.out_features,
+                                                 move_weights ? std::move(weight) : weight,
+                                                 BiasOrZeros(linear.bias, linear.out_features),
+                                                 LowerEpilogue(linear.epilogue), plan::WeightPrecision::kF32, {}});
             },
             [&](const ir::SpikeRate&) -> Lowered { return emit(plan::SpikeRateOp{}); },
             [&](const ir::Voting& voting) -> Lowered { return emit(plan::VotingOp{voting.num_classes, voting.group_size}); },

@@ -7,7 +7,9 @@
 
 namespace taxel::compiler {
 
-Expected<plan::Plan> LowerToPlan(const ir::Model& model);
+// With `move_weights`, each linear layer's weight matrix moves into the plan (the model's tensor
+// is left empty), so that lowering never holds the largest weights twice.
+Expected<plan::Plan> LowerToPlan(ir::Model& model, bool move_weights = false);
 // An IR operator (double, as the passes compute it) rounded to float, as plans and the trainers
 // hold it.
 plan::CsrMatrix LowerCsr(const ir::SparseMatrix& m);

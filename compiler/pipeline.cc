@@ -42,7 +42,7 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
     }
     log.push_back(std::string("conv order forced to ") + ir::ConvOrderName(*options.force_conv_order));
   }
-  auto plan = LowerToPlan(model);
+  auto plan = LowerToPlan(model, !options.keep_model_weights);
   if (!plan.ok()) return plan.status().WithContext(where);
   if (options.precision.all != plan::WeightPrecision::kF32 || !options.precision.layers.empty()) {
     TAXEL_RETURN_IF_ERROR(QuantizeWeights(*plan, options.precision, log));

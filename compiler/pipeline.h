@@ -25,6 +25,9 @@ struct CompileOptions {
   PropagationCostModel propagation_cost_model;
   // How linear and fully connected weights are stored (f32 unless asked).
   PrecisionChoice precision;
+  // When false, linear layers' weight matrices move from the model into the plan, so a compile
+  // holds them once; CompileResult::optimized then has those tensors empty.
+  bool keep_model_weights = true;
 };
 
 struct CompileResult {

@@ -1,8 +1,16 @@
+// GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
+// ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 #include "executor/low_precision_kernels.h"
 
 #include <algorithm>
 #include <cstring>
 #include <vector>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 #include "executor/static_kernels.h"
 
@@ -26,6 +34,25 @@ inline void StoreF(float* p, Vec16 v) { std::memcpy(p, &v, sizeof v); }
 
 inline float Widen1(int8_t q) { return static_cast<float>(q); }
 inline float Widen1(uint16_t b) { return Bf16ToFloat(b); }
+
+// Sixteen stored weights as floats. With AVX-512, one widening load and a convert or shift (GCC
+// 12 scalarizes the same conversion written with vector types); otherwise a loop it vectorizes.
+#if defined(__AVX512F__)
+inline Vec16 Widen16(const int8_t* p) {
+  return reinterpret_cast<Vec16>(_mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)))));
+}
+inline Vec16 Widen16(const uint16_t* p) {
+  const __m512i wide = _mm512_cvtepu16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  return reinterpret_cast<Vec16>(_mm512_castsi512_ps(_mm512_slli_epi32(wide, 16)));
+}
+#else
+template <class W>
+inline Vec16 Widen16(const W* p) {
+  Vec16 v;
+  for (uint32_t k = 0; k < kLanes; ++k) v[k] = Widen1(p[k]);
+  return v;
+}
+#endif
 
 // The lanes added in a fixed order: a dot product depends on its inputs only.
 inline float SumLanes(Vec16 v) {
@@ -51,6 +78,23 @@ void DotWidenedRows(const float* rows, const float* x, uint32_t n, float* dots) 
   }
 }
 
+// dots[r] = row r . x for kRowBlock stored rows (stride n), widened as they are read: one pass
+// over the weights, for a single sample.
+template <class W>
+void DotStoredRows(const W* rows, const float* x, uint32_t n, float* dots) {
+  Vec16 acc[kRowBlock] = {};
+  uint32_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) {
+    const Vec16 xv = LoadF(x + i);
+    for (uint32_t r = 0; r < kRowBlock; ++r) acc[r] += Widen16(rows + size_t{r} * n + i) * xv;
+  }
+  for (uint32_t r = 0; r < kRowBlock; ++r) {
+    float tail = 0.f;
+    for (uint32_t j = i; j < n; ++j) tail += Widen1(rows[size_t{r} * n + j]) * x[j];
+    dots[r] = SumLanes(acc[r]) + tail;
+  }
+}
+
 // The same for two samples at once over rows already widened to floats: each row load serves
 // both samples.
 void DotWidenedRows2(const float* rows, const float* x0, const float* x1, uint32_t n, float* dots0, float* dots1) {
@@ -72,10 +116,11 @@ void DotWidenedRows2(const float* rows, const float* x0, const float* x1, uint32
   }
 }
 
-// A plain loop: GCC vectorizes it (it scalarizes a vector-type conversion from int8).
 template <class W>
 void WidenRows(const W* __restrict w, size_t n, float* __restrict out) {
-  for (size_t i = 0; i < n; ++i) out[i] = Widen1(w[i]);
+  size_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) StoreF(out + i, Widen16(w + i));
+  for (; i < n; ++i) out[i] = Widen1(w[i]);
 }
 
 // acc [batch][out] = x W^T (int8: times each output's scale), row block by row block. A short
@@ -96,6 +141,12 @@ void FullyConnectedRows(const plan::FullyConnectedOp& op, const W* weight, const
     auto emit = [&](uint32_t b, const float* dots) {
       for (uint32_t r = 0; r < block; ++r) acc[size_t{b} * out + o + r] = int8 ? dots[r] * op.low.scale[o + r] : dots[r];
     };
+    if (batch == 1) {
+      float dots[kRowBlock];
+      DotStoredRows(rows, x, in, dots);
+      emit(0, dots);
+      continue;
+    }
     // Widened once per block (in L1), then read for every pair of samples.
     WidenRows(rows, size_t{kRowBlock} * in, widened);
     uint32_t b = 0;
@@ -114,20 +165,54 @@ void FullyConnectedRows(const plan::FullyConnectedOp& op, const W* weight, const
 
 }  // namespace
 
-// Plain loops over the row: GCC vectorizes the widening adds (it scalarizes int8 vector types).
+// As kernels.cc's AddRows: blocks of 4 x 16 outputs stay in registers while the active rows
+// stream past; the adds for each output are in active order, as the f32 kernel's.
 void AddRowsBf16(const uint16_t* rows, uint32_t row_width, const uint32_t* active, uint32_t count, float* out) {
-  for (uint32_t a = 0; a < count; ++a) {
+  uint32_t begin = 0;
+  for (; begin + 4 * kLanes <= row_width; begin += 4 * kLanes) {
+    Vec16 acc[4];
+    for (uint32_t v = 0; v < 4; ++v) acc[v] = LoadF(out + begin + v * kLanes);
+    for (uint32_t a = 0; a < count; ++a) {
+      const uint16_t* row = rows + size_t{active[a]} * row_width + begin;
+      for (uint32_t v = 0; v < 4; ++v) acc[v] += Widen16(row + v * kLanes);
+    }
+    for (uint32_t v = 0; v < 4; ++v) StoreF(out + begin + v * kLanes, acc[v]);
+  }
+  for (uint32_t a = 0; a < count && begin < row_width; ++a) {
     const uint16_t* __restrict w = rows + size_t{active[a]} * row_width;
-    float* __restrict y = out;
-    for (uint32_t c = 0; c < row_width; ++c) y[c] += Bf16ToFloat(w[c]);
+    for (uint32_t c = begin; c < row_width; ++c) out[c] += Bf16ToFloat(w[c]);
   }
 }
 
-void AddRowsInt8(const int8_t* rows, uint32_t row_width, const uint32_t* active, uint32_t count, int32_t* sums) {
+#if defined(__AVX512F__)
+// sums[begin, begin + V*16) += rows[a][same range] for every active a, in V registers.
+template <uint32_t V>
+void AddRowsInt8Block(const int8_t* rows, uint32_t row_width, const uint32_t* active, uint32_t count, uint32_t begin,
+                      int32_t* sums) {
+  __m512i acc[V];
+  for (uint32_t v = 0; v < V; ++v) acc[v] = _mm512_loadu_si512(sums + begin + v * kLanes);
   for (uint32_t a = 0; a < count; ++a) {
+    const int8_t* row = rows + size_t{active[a]} * row_width + begin;
+    for (uint32_t v = 0; v < V; ++v) {
+      const __m128i q = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + v * kLanes));
+      acc[v] = _mm512_add_epi32(acc[v], _mm512_cvtepi8_epi32(q));
+    }
+  }
+  for (uint32_t v = 0; v < V; ++v) _mm512_storeu_si512(sums + begin + v * kLanes, acc[v]);
+}
+#endif
+
+void AddRowsInt8(const int8_t* rows, uint32_t row_width, const uint32_t* active, uint32_t count, int32_t* sums) {
+  uint32_t begin = 0;
+#if defined(__AVX512F__)
+  // A 128-output row in one sweep of the active list, as the f32 kernel reads it.
+  for (; begin + 8 * kLanes <= row_width; begin += 8 * kLanes) AddRowsInt8Block<8>(rows, row_width, active, count, begin, sums);
+  for (; begin + kLanes <= row_width; begin += kLanes) AddRowsInt8Block<1>(rows, row_width, active, count, begin, sums);
+#endif
+  for (uint32_t a = 0; a < count && begin < row_width; ++a) {
     const int8_t* __restrict w = rows + size_t{active[a]} * row_width;
     int32_t* __restrict s = sums;
-    for (uint32_t c = 0; c < row_width; ++c) s[c] += w[c];
+    for (uint32_t c = begin; c < row_width; ++c) s[c] += w[c];
   }
 }
 
@@ -204,24 +289,24 @@ std::vector<float> Widened(plan::WeightPrecision precision, const plan::LowPreci
   return w;
 }
 
-}  // namespace
-
-plan::LinearOp Dequantized(const plan::LinearOp& op) {
-  plan::LinearOp f = op;
+// `op` with its stored matrix widened into `matrix` (stored by input, or by output).
+template <class Op>
+Op DequantizedOp(const Op& op, std::vector<float> Op::*matrix, bool by_input) {
+  Op f = op;
   if (op.precision == WeightPrecision::kF32) return f;
-  f.weight_by_input = Widened(op.precision, op.low, size_t{op.in_features} * op.out_features, op.out_features, true);
+  f.*matrix = Widened(op.precision, op.low, size_t{op.in_features} * op.out_features, op.out_features, by_input);
   f.precision = WeightPrecision::kF32;
   f.low = {};
   return f;
 }
 
+}  // namespace
+
+plan::LinearOp Dequantized(const plan::LinearOp& op) {
+  return DequantizedOp(op, &plan::LinearOp::weight_by_input, true);
+}
 plan::FullyConnectedOp Dequantized(const plan::FullyConnectedOp& op) {
-  plan::FullyConnectedOp f = op;
-  if (op.precision == WeightPrecision::kF32) return f;
-  f.weight = Widened(op.precision, op.low, size_t{op.in_features} * op.out_features, op.out_features, false);
-  f.precision = WeightPrecision::kF32;
-  f.low = {};
-  return f;
+  return DequantizedOp(op, &plan::FullyConnectedOp::weight, false);
 }
 
 }  // namespace reference

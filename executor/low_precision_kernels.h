@@ -39,7 +39,7 @@ void LowPrecisionFullyConnected(const plan::FullyConnectedOp& op, const float* x
                                 float* scratch);
 
 namespace reference {
-// The same layer with its stored weights widened to f32 exactly (bf16 -> f32, int8 * scale).
+// The same layer with its stored weights widened to f32 (bf16 exactly, int8 * scale rounded once).
 plan::LinearOp Dequantized(const plan::LinearOp& op);
 plan::FullyConnectedOp Dequantized(const plan::FullyConnectedOp& op);
 }  // namespace reference

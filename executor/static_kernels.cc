@@ -1,3 +1,7 @@
+// GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's packing
+// and GEMM kernels, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 #include "executor/static_kernels.h"
 
 #include <algorithm>

@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <deque>
 #include <limits>
+#include <string_view>
 
 #include "support/overloaded.h"
 #include "support/tensor_io.h"
@@ -22,25 +24,51 @@ enum class Tag : uint32_t {
   kFeatureMaxPool = 11, kConcat = 12,
 };
 
+// Collects a plan's bytes as pieces: small fields in owned chunks, large vectors as views of the
+// plan's own memory, so that writing a 500 MB plan never holds a second copy of its weights.
 class Writer {
  public:
   void U32(uint32_t v) { Raw(&v, sizeof v); }
   void F32(float v) { Raw(&v, sizeof v); }
   void Str(const std::string& s) {
     U32(static_cast<uint32_t>(s.size()));
-    bytes_.append(s);
+    Raw(s.data(), s.size());
   }
   template <class T>
   void Vec(const std::vector<T>& v) {
     static_assert(sizeof(T) == 4 || sizeof(T) == 2 || sizeof(T) == 1);
     U32(static_cast<uint32_t>(v.size()));
-    Raw(v.data(), v.size() * sizeof(T));
+    const size_t n = v.size() * sizeof(T);
+    if (n < kViewBytes) return Raw(v.data(), n);
+    pieces_.push_back({-1, std::string_view(reinterpret_cast<const char*>(v.data()), n)});
   }
-  std::string Take() { return std::move(bytes_); }
+  // The pieces in order; valid while the plan and this writer live.
+  std::vector<std::string_view> Pieces() const {
+    std::vector<std::string_view> views;
+    for (const Piece& p : pieces_) views.push_back(p.chunk >= 0 ? std::string_view(chunks_[p.chunk]) : p.view);
+    return views;
+  }
+  std::string Take() const {
+    std::string bytes;
+    for (std::string_view v : Pieces()) bytes.append(v);
+    return bytes;
+  }
 
  private:
-  void Raw(const void* p, size_t n) { bytes_.append(static_cast<const char*>(p), n); }
-  std::string bytes_;
+  static constexpr size_t kViewBytes = 4096;
+  struct Piece {
+    int64_t chunk;  // index into chunks_, or -1 for `view`
+    std::string_view view;
+  };
+  void Raw(const void* p, size_t n) {
+    if (pieces_.empty() || pieces_.back().chunk < 0) {
+      chunks_.emplace_back();
+      pieces_.push_back({static_cast<int64_t>(chunks_.size() - 1), {}});
+    }
+    chunks_.back().append(static_cast<const char*>(p), n);
+  }
+  std::deque<std::string> chunks_;
+  std::vector<Piece> pieces_;
 };
 
 // Where a plan's bytes come from: a string in memory, or a file read straight into each vector
@@ -445,9 +473,10 @@ const char* PropagationFormName(PropagationForm form) {
   return "?";
 }
 
-std::string SerializePlan(const Plan& plan) {
-  Writer w;
-  std::string out(kPlanMagic);
+namespace {
+
+// Writes `plan` after the magic bytes into `w`.
+void WritePlan(const Plan& plan, Writer& w) {
   w.U32(plan.version);
   w.Str(plan.model_name);
   w.Str(plan.producer);
@@ -476,7 +505,14 @@ std::string SerializePlan(const Plan& plan) {
   }
   w.U32(plan.output);
   w.Vec(plan.buffer_floats);
-  return out + w.Take();
+}
+
+}  // namespace
+
+std::string SerializePlan(const Plan& plan) {
+  Writer w;
+  WritePlan(plan, w);
+  return std::string(kPlanMagic) + w.Take();
 }
 
 namespace {
@@ -547,7 +583,11 @@ Expected<Plan> DeserializePlan(const std::string& bytes, const std::string& name
 }
 
 Status WritePlanFile(const Plan& plan, const std::string& path) {
-  return WriteFileAtomically(path, SerializePlan(plan));
+  Writer w;
+  WritePlan(plan, w);
+  std::vector<std::string_view> pieces = {kPlanMagic};
+  for (std::string_view piece : w.Pieces()) pieces.push_back(piece);
+  return WriteFilesAtomically({{path, std::move(pieces)}});
 }
 
 Expected<Plan> ReadPlanFile(const std::string& path) {

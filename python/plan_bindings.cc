@@ -155,6 +155,7 @@ PyPlan Compile(const std::string& model_path, const std::optional<std::string>& 
   options.fold_batch_norm = fold_batch_norm;
   options.fuse_pool_into_conv = fuse_pool;
   options.fuse_epilogue = fuse_epilogue;
+  options.keep_model_weights = false;  // only the plan is kept
   if (conv_order == "hops-on-inputs") options.force_conv_order = ir::ConvOrder::kHopsOnInputs;
   else if (conv_order == "hops-on-outputs") options.force_conv_order = ir::ConvOrder::kHopsOnOutputs;
   else if (conv_order == "event-columns") options.force_conv_order = ir::ConvOrder::kEventColumns;

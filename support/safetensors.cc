@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 #include <zlib.h>
 #include <string>
 #include <utility>
@@ -317,9 +318,54 @@ static Expected<std::string> Gunzip(const std::string& compressed, const std::st
   return out;
 }
 
+class SafetensorsFile::OpenFile {
+ public:
+  explicit OpenFile(OpenedFile file) : file_(file) {}
+  ~OpenFile() { ::close(file_.fd); }
+  OpenFile(const OpenFile&) = delete;
+  OpenFile& operator=(const OpenFile&) = delete;
+  uint64_t size() const { return file_.size; }
+  // False on an I/O error or a file that shrank since it was opened.
+  bool Read(uint64_t pos, void* out, size_t n) const {
+    char* p = static_cast<char*>(out);
+    while (n > 0) {
+      const ssize_t got = ::pread(file_.fd, p, n, static_cast<off_t>(pos));
+      if (got < 0 && errno == EINTR) continue;
+      if (got <= 0) return false;
+      p += got, pos += static_cast<uint64_t>(got), n -= static_cast<size_t>(got);
+    }
+    return true;
+  }
+
+ private:
+  OpenedFile file_;
+};
+
 Expected<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
+  {
+    TAXEL_ASSIGN_OR_RETURN(OpenedFile opened, OpenRegularFile(path));
+    auto file = std::make_shared<const OpenFile>(opened);
+    char length[8];
+    // A header the file holds in full is read alone; anything else (gzip, a short or damaged
+    // header, a file over the size limit) is read whole below, where it is reported as before.
+    const bool plain = file->size() >= 8 && file->size() <= kMaxFileBytes && file->Read(0, length, 8) &&
+                       !(static_cast<unsigned char>(length[0]) == 0x1f && static_cast<unsigned char>(length[1]) == 0x8b);
+    if (plain) {
+      const uint64_t header_length = LoadLittleEndian(length, 8);
+      if (header_length <= kMaxSafetensorsHeaderBytes && header_length <= file->size() - 8) {
+        std::string head(static_cast<size_t>(8 + header_length), '\0');
+        if (!file->Read(0, head.data(), head.size())) return FileError(path, "read failed in the header");
+        TAXEL_ASSIGN_OR_RETURN(SafetensorsFile parsed, FromHeader(head, file->size(), path));
+        parsed.file_ = std::move(file);
+        return parsed;
+      }
+    }
+  }
   TAXEL_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
-  if (bytes.size() >= 2 && static_cast<unsigned char>(bytes[0]) == 0x1f && static_cast<unsigned char>(bytes[1]) == 0x8b) {
+  // Compared through data(): GCC 12 warns (falsely) that operator[] on the moved-in string may
+  // read an uninitialized short-string buffer.
+  const auto* head = reinterpret_cast<const unsigned char*>(bytes.data());
+  if (bytes.size() >= 2 && head[0] == 0x1f && head[1] == 0x8b) {
     TAXEL_ASSIGN_OR_RETURN(std::string inflated, Gunzip(bytes, path));
     return Parse(std::move(inflated), path);
   }
@@ -328,11 +374,18 @@ Expected<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
 
 Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
                                                  const std::string& name_for_errors) {
+  TAXEL_ASSIGN_OR_RETURN(SafetensorsFile file, FromHeader(bytes, bytes.size(), name_for_errors));
+  file.bytes_ = std::move(bytes);
+  return file;
+}
+
+Expected<SafetensorsFile> SafetensorsFile::FromHeader(const std::string& head, uint64_t total_size,
+                                                      const std::string& name_for_errors) {
   SafetensorsFile file;
-  Expected<nlohmann::json> header = ParseSafetensorsHeader(bytes, &file.data_offset_);
+  Expected<nlohmann::json> header = ParseSafetensorsHeader(head, &file.data_offset_);
   if (!header.ok()) return header.status().WithContext(name_for_errors);
 
-  const uint64_t data_size = bytes.size() - file.data_offset_;
+  const uint64_t data_size = total_size - file.data_offset_;
   for (auto it = header->begin(); it != header->end(); ++it) {
     if (it.key() == kMetadataKey) {
       if (!it.value().is_object()) {
@@ -382,7 +435,6 @@ Expected<SafetensorsFile> SafetensorsFile::Parse(std::string bytes,
                                           " trailing bytes)");
   }
   file.path_ = name_for_errors;
-  file.bytes_ = std::move(bytes);
   return file;
 }
 
@@ -422,8 +474,25 @@ Expected<FloatTensor> SafetensorsFile::Get(const std::string& name) const {
   tensor.shape = entry.shape;
   // Parse() checked that [begin, end) lies in the data section and matches the shape.
   const int64_t count = static_cast<int64_t>((entry.end - entry.begin) / dtype->size);
-  tensor.data =
-      DecodeElements(bytes_.data() + data_offset_ + entry.begin, count, dtype->size, dtype->decode);
+  if (!file_) {
+    tensor.data = DecodeElements(bytes_.data() + data_offset_ + entry.begin, count, dtype->size, dtype->decode);
+    return tensor;
+  }
+  const uint64_t at = data_offset_ + entry.begin, length = entry.end - entry.begin;
+  const auto read_failed = [&] {
+    return FileError(path_, "tensor '" + name + "': read failed at byte " + std::to_string(at) +
+                                " (the file may have changed since it was opened)");
+  };
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  if (entry.dtype == "F32") {  // the file's bytes are the floats: read straight into them
+    tensor.data.resize(static_cast<size_t>(count));
+    if (!file_->Read(at, tensor.data.data(), static_cast<size_t>(length))) return read_failed();
+    return tensor;
+  }
+#endif
+  std::string raw(static_cast<size_t>(length), '\0');
+  if (!file_->Read(at, raw.data(), raw.size())) return read_failed();
+  tensor.data = DecodeElements(raw.data(), count, dtype->size, dtype->decode);
   return tensor;
 }
 

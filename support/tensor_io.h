@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -75,6 +76,9 @@ Status WriteNpy(const std::string& path, const FloatTensor& tensor);  // <f4, at
 // BF16, converted) tensors are accepted by Get(); others are listed but refused with a clear error.
 class SafetensorsFile {
  public:
+  // An uncompressed file is read in two parts: its header when opened, each tensor's bytes from
+  // the file when asked for (so a 500 MB file is never held beside the tensors made from it). A
+  // gzip file is inflated into memory.
   static Expected<SafetensorsFile> Open(const std::string& path);
   static Expected<SafetensorsFile> Parse(std::string bytes, const std::string& name_for_errors);
 
@@ -91,8 +95,14 @@ class SafetensorsFile {
     std::vector<int64_t> shape;
     uint64_t begin = 0, end = 0;  // offsets into data section
   };
+  // The layout of a file whose first `head.size()` bytes hold at least the length field and the
+  // header, `total_size` bytes in all.
+  static Expected<SafetensorsFile> FromHeader(const std::string& head, uint64_t total_size,
+                                              const std::string& name_for_errors);
+  class OpenFile;
   std::string path_;
-  std::string bytes_;
+  std::string bytes_;                      // the whole file, when it was read or inflated
+  std::shared_ptr<const OpenFile> file_;   // else the open file the tensors are read from
   uint64_t data_offset_ = 0;
   std::map<std::string, Entry> entries_;
   std::map<std::string, std::string> metadata_;

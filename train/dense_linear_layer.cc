@@ -1,3 +1,7 @@
+// GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
+// ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 // Fully connected layer on real-valued rows (static models): Y = X W^T + b with W [out][in] as
 // the model stores it, so every product is one Eigen GEMM over the batch.
 #include <algorithm>

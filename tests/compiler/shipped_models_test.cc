@@ -10,6 +10,8 @@
 #include "compiler/pipeline.h"
 #include "ir/model_import.h"
 #include "ir/validate.h"
+#include "plan/plan_io.h"
+#include "train/init.h"
 #include "tests/temp_dir.h"
 #include "tests/test_paths.h"
 
@@ -90,6 +92,39 @@ INSTANTIATE_TEST_SUITE_P(Models, ShippedModels,
                            std::string name = info.param.file;
                            return name.substr(0, name.find('.'));
                          });
+
+}  // namespace
+}  // namespace taxel
+
+namespace taxel {
+namespace {
+
+// Moving the linear weights into the plan (what `taxel compile` does) changes nothing in it.
+TEST(MovedWeights, GiveTheSamePlanAndEmptyTheModelsMatrices) {
+  for (const char* file : {"tactile_sgnet_objects.pbtxt", "hgcn_A_tacpos.pbtxt"}) {
+    SCOPED_TRACE(file);
+    ir::ImportOptions import;
+    import.architecture_only = true;  // the hand models' weights are drawn, not shipped
+    auto model = ir::ImportModelFile(testing::ModelPath(file), import);
+    ASSERT_TRUE(model.ok()) << model.status().message();
+    train::InitializeParameters(*model, 5);
+    compiler::CompileOptions keep, move;
+    move.keep_model_weights = false;
+    auto kept = compiler::CompileModel(*model, keep);
+    auto moved = compiler::CompileModel(*model, move);
+    ASSERT_TRUE(kept.ok()) << kept.status().message();
+    ASSERT_TRUE(moved.ok()) << moved.status().message();
+    EXPECT_EQ(plan::SerializePlan(kept->plan), plan::SerializePlan(moved->plan));
+    size_t emptied = 0;
+    for (const ir::Layer& layer : moved->optimized.layers) {
+      if (const auto* linear = std::get_if<ir::Linear>(&layer.kind)) {
+        EXPECT_TRUE(linear->weight.values.empty()) << layer.name;
+        ++emptied;
+      }
+    }
+    EXPECT_GT(emptied, 0u);
+  }
+}
 
 }  // namespace
 }  // namespace taxel

@@ -195,7 +195,7 @@ class LowPrecisionLinear : public ::testing::TestWithParam<WeightPrecision> {};
 
 TEST_P(LowPrecisionLinear, EventsAndDenseMatchTheReference) {
   std::mt19937 rng(7);
-  for (const auto& [in, out] : std::vector<std::pair<uint32_t, uint32_t>>{{1, 1}, {37, 5}, {300, 129}}) {
+  for (const auto& [in, out] : std::vector<std::pair<uint32_t, uint32_t>>{{1, 1}, {37, 5}, {300, 129}, {50, 200}}) {
     const plan::LinearOp op = Quantized(RandomLinear(in, out, rng), GetParam());
     const plan::LinearOp twin = kernels::reference::Dequantized(op);
     std::bernoulli_distribution spike(0.3);

@@ -11,7 +11,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <set>
 #include <string>
 #include <vector>
@@ -647,6 +649,24 @@ TEST(PlanFileOnDisk, WriteThenRead) {
   auto read = ReadPlanFile(dir.file("tiny.taxelplan"));
   ASSERT_TRUE(read.ok()) << read.status().message();
   ExpectSamePlan(SmallPlan(), *read);
+}
+
+TEST(PlanFileOnDisk, LargeVectorsAreWrittenAsTheBytesSerializePlanGives) {
+  // The file is written in pieces (views of vectors of 4 KiB and more, small fields in between):
+  // its bytes must be SerializePlan's, for weights of every element size.
+  Plan plan = SmallPlan();
+  auto& l = std::get<LinearOp>(plan.steps[6].op);
+  l.precision = WeightPrecision::kBf16;
+  l.weight_by_input.clear();
+  l.low.bf16.assign(12, 0x3f80);
+  plan.steps[6].name = std::string(5000, 'n');  // a long string field between the views
+  auto& conv = std::get<GraphConvOp>(plan.steps[1].op);
+  conv.hop_weights.resize(4000, 0.5f);  // mismatched sizes are the checker's business, not the writer's
+  TempDir dir;
+  ASSERT_TRUE(WritePlanFile(plan, dir.file("big.taxelplan")).ok());
+  std::ifstream in(dir.file("big.taxelplan"), std::ios::binary);
+  const std::string on_disk((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(on_disk, SerializePlan(plan));
 }
 
 TEST(PlanFileOnDisk, OverwriteReplacesTheWholeFile) {

@@ -544,6 +544,52 @@ TEST_F(TempDirTest, SafetensorsRoundTrip) {
   }
 }
 
+// The bytes of a safetensors file: the 8-byte little-endian header length, the header, the data.
+std::string SafetensorsBytes(const std::string& header, const std::string& data) {
+  std::string bytes(8, '\0');
+  uint64_t n = header.size();
+  for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((n >> (8 * i)) & 0xff);
+  return bytes + header + data;
+}
+
+TEST_F(TempDirTest, SafetensorsFromAFileDecodesAsFromMemory) {
+  // BF16 1.0 and -2.0, then F32 0.5: tensors read from the open file, not from a copy of it.
+  const std::string bytes = SafetensorsBytes(
+      R"({"b":{"dtype":"BF16","shape":[2],"data_offsets":[0,4]},"f":{"dtype":"F32","shape":[1],"data_offsets":[4,8]}})",
+      std::string("\x80\x3f\x00\xc0", 4) + std::string("\x00\x00\x00\x3f", 4));
+  ASSERT_TRUE(WriteFileAtomically(PathFor("mixed.safetensors"), bytes).ok());
+  auto file = SafetensorsFile::Open(PathFor("mixed.safetensors"));
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  auto b = file->Get("b");
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  EXPECT_EQ(b->data, (std::vector<float>{1.f, -2.f}));
+  auto f = file->Get("f");
+  ASSERT_TRUE(f.ok()) << f.status().message();
+  EXPECT_EQ(f->data, (std::vector<float>{0.5f}));
+}
+
+TEST_F(TempDirTest, SafetensorsFileThatShrinksAfterOpeningIsAnError) {
+  ASSERT_TRUE(WriteSafetensors(PathFor("shrinks.safetensors"), {{"t", {{4}, {1, 2, 3, 4}}}}).ok());
+  auto file = SafetensorsFile::Open(PathFor("shrinks.safetensors"));
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  std::filesystem::resize_file(PathFor("shrinks.safetensors"), 20);  // into the header
+  ExpectError(file->Get("t"), {PathFor("shrinks.safetensors"), "tensor 't': read failed at byte",
+                               "changed since it was opened"});
+}
+
+TEST_F(TempDirTest, SafetensorsFileRejectionsEqualTheInMemoryOnes) {
+  const std::string bytes = SafetensorsBytes(
+      R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},"b":{"dtype":"F32","shape":[1],"data_offsets":[2,6]}})",
+      std::string(8, '\0'));
+  ASSERT_TRUE(WriteFileAtomically(PathFor("overlap.safetensors"), bytes).ok());
+  auto from_file = SafetensorsFile::Open(PathFor("overlap.safetensors"));
+  auto from_memory = SafetensorsFile::Parse(bytes, PathFor("overlap.safetensors"));
+  ASSERT_FALSE(from_file.ok());
+  ASSERT_FALSE(from_memory.ok());
+  EXPECT_EQ(from_file.status().message(), from_memory.status().message());
+  EXPECT_NE(from_file.status().message().find("overlap the previous tensor 'a'"), std::string::npos);
+}
+
 TEST_F(TempDirTest, WriteSafetensorsWithNoTensors) {
   ASSERT_TRUE(WriteSafetensors(PathFor("none.safetensors"), {}).ok());
   Expected<SafetensorsFile> file = SafetensorsFile::Open(PathFor("none.safetensors"));
