@@ -74,7 +74,12 @@ TEST_F(PrecisionCliTest, CalibrationReportsBothPlansAndInspectShowsPrecisions) {
 TEST_F(PrecisionCliTest, BadPrecisionRequestsWriteNothing) {
   TAXEL_SKIP_UNLESS_EXISTS(Golden() + "/weights.safetensors");
   const std::string plan = Path("bad.plan");
+  // Samples of another sensor's shape: 10 taxels, not the model's 39.
+  const std::string other = Path("other_sensor");
+  fs::create_directories(other);
+  ASSERT_TRUE(WriteNpy(other + "/sample_0_label_1.npy", FloatTensor{{10, 2, 250}, std::vector<float>(5000, 0.f)}).ok());
   const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--precision int8 --calibrate " + other, "expected shape [batch, 39, 2, 250]"},
       {"--precision int4", "--precision: expected a precision f32, bf16 or int8, found 'int4'"},
       {"--precision f32,conv1=int8", "--precision conv1: only linear and fully connected layers take int8 weights"},
       {"--precision int8,fc9=bf16", "found no step named 'fc9'"},
