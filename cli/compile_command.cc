@@ -65,7 +65,9 @@ int RunCompile(const CompileArgs& args) {
   for (const std::string& w : compiled->warnings) std::fprintf(stderr, "taxel: warning: %s\n", w.c_str());
   std::optional<plan::Plan> f32_plan;
   if (!args.calibrate.empty()) f32_plan = compiled->plan;
-  if (Status s = compiler::QuantizeWeights(compiled->plan, *precision, compiled->log); !s.ok()) {
+  const bool all_f32 = precision->all == plan::WeightPrecision::kF32 && precision->layers.empty();
+  if (Status s = all_f32 ? Status::Ok() : compiler::QuantizeWeights(compiled->plan, *precision, compiled->log);
+      !s.ok()) {
     return ReportError(s.WithContext(args.model));
   }
   if (Status s = plan::CheckPlan(compiled->plan, args.model); !s.ok()) return ReportError(s);

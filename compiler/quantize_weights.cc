@@ -36,7 +36,7 @@ void QuantizeInt8(const std::vector<float>& weight, uint32_t inputs, uint32_t ou
   for (uint32_t o = 0; o < outputs; ++o) {
     float max_abs = 0.f;
     for (uint32_t i = 0; i < inputs; ++i) max_abs = std::max(max_abs, std::fabs(weight[i * in_stride + o * out_stride]));
-    if (max_abs == 0.f) continue;
+    if (!(max_abs / 127.f > 0.f)) continue;  // all zero, or so small the step would round to 0
     // The clipping range with the least squared error over this output's weights, from max |w|
     // down to half of it: a few large weights should not coarsen every other one's step.
     float scale = max_abs / 127.f;
@@ -63,6 +63,12 @@ void QuantizeInt8(const std::vector<float>& weight, uint32_t inputs, uint32_t ou
 void ToBf16(const std::vector<float>& weight, plan::LowPrecisionWeights& low) {
   low.bf16.resize(weight.size());
   for (size_t i = 0; i < weight.size(); ++i) low.bf16[i] = Eigen::bfloat16(weight[i]).value;  // nearest even
+}
+
+// Whether every weight is finite: the scales and rounding assume it (a plan read from a file or
+// built by a compile is checked before, a plan built in code may not be).
+bool AllFinite(const std::vector<float>& weight) {
+  return std::all_of(weight.begin(), weight.end(), [](float w) { return std::isfinite(w); });
 }
 
 // Replaces the float matrix of a step by `precision`'s form; `by_input`: stored [in][out].
@@ -119,6 +125,14 @@ Status QuantizeWeights(plan::Plan& plan, const PrecisionChoice& choice, PassLog&
     all_steps.insert(step.name);
     if (std::holds_alternative<plan::LinearOp>(step.op) || std::holds_alternative<plan::FullyConnectedOp>(step.op)) {
       takers.insert(step.name);
+    }
+  }
+  for (const plan::Step& step : plan.steps) {
+    const auto* linear = std::get_if<plan::LinearOp>(&step.op);
+    const auto* fc = std::get_if<plan::FullyConnectedOp>(&step.op);
+    if ((linear && !AllFinite(linear->weight_by_input)) || (fc && !AllFinite(fc->weight))) {
+      return Status::Error("layer '" + step.name + "': expected finite weights to store in a lower precision, "
+                           "found a NaN or infinity");
     }
   }
   for (const auto& [layer, precision] : choice.layers) {

@@ -123,32 +123,28 @@ void WidenRows(const W* __restrict w, size_t n, float* __restrict out) {
   for (; i < n; ++i) out[i] = Widen1(w[i]);
 }
 
-// acc [batch][out] = x W^T (int8: times each output's scale), row block by row block. A short
-// last block reads zero rows from `padded`.
+// acc [batch][out] = x W^T (int8: times each output's scale), row block by row block.
 template <class W>
 void FullyConnectedRows(const plan::FullyConnectedOp& op, const W* weight, const float* x, uint32_t batch,
-                        float* acc, float* widened, W* padded) {
+                        float* acc, float* widened) {
   const uint32_t in = op.in_features, out = op.out_features;
   const bool int8 = op.precision == WeightPrecision::kInt8;
   for (uint32_t o = 0; o < out; o += kRowBlock) {
     const uint32_t block = std::min(kRowBlock, out - o);
     const W* rows = weight + size_t{o} * in;
-    if (block < kRowBlock) {
-      std::fill(padded, padded + size_t{kRowBlock} * in, W{0});
-      std::copy(rows, rows + size_t{block} * in, padded);
-      rows = padded;
-    }
     auto emit = [&](uint32_t b, const float* dots) {
       for (uint32_t r = 0; r < block; ++r) acc[size_t{b} * out + o + r] = int8 ? dots[r] * op.low.scale[o + r] : dots[r];
     };
-    if (batch == 1) {
+    if (batch == 1 && block == kRowBlock) {
       float dots[kRowBlock];
       DotStoredRows(rows, x, in, dots);
       emit(0, dots);
       continue;
     }
-    // Widened once per block (in L1), then read for every pair of samples.
-    WidenRows(rows, size_t{kRowBlock} * in, widened);
+    // Widened once per block (in L1), then read for every pair of samples; a short last block
+    // is padded with zero rows, whose dots are dropped.
+    WidenRows(rows, size_t{block} * in, widened);
+    std::fill(widened + size_t{block} * in, widened + size_t{kRowBlock} * in, 0.f);
     uint32_t b = 0;
     for (; b + 2 <= batch; b += 2) {
       float d0[kRowBlock], d1[kRowBlock];
@@ -255,19 +251,18 @@ void LinearDenseLowPrecision(const plan::LinearOp& op, const float* x, float* __
 }
 
 size_t LowPrecisionFullyConnectedScratchSize(const plan::FullyConnectedOp& op, uint32_t batch) {
-  // The accumulator, one widened row block, and a zero-padded stored one (in floats' room).
-  return size_t{batch} * op.out_features + 2 * size_t{kRowBlock} * op.in_features;
+  // The accumulator and one widened row block.
+  return size_t{batch} * op.out_features + size_t{kRowBlock} * op.in_features;
 }
 
 void LowPrecisionFullyConnected(const plan::FullyConnectedOp& op, const float* x, uint32_t batch, float* out,
                                 float* scratch) {
   float* acc = scratch;
   float* widened = acc + size_t{batch} * op.out_features;
-  void* padded = widened + size_t{kRowBlock} * op.in_features;
   if (op.precision == WeightPrecision::kBf16) {
-    FullyConnectedRows(op, op.low.bf16.data(), x, batch, acc, widened, static_cast<uint16_t*>(padded));
+    FullyConnectedRows(op, op.low.bf16.data(), x, batch, acc, widened);
   } else {
-    FullyConnectedRows(op, op.low.int8.data(), x, batch, acc, widened, static_cast<int8_t*>(padded));
+    FullyConnectedRows(op, op.low.int8.data(), x, batch, acc, widened);
   }
   ApplyEpilogue(op.epilogue, op.bias.data(), acc, batch, op.out_features, out);
 }

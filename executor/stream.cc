@@ -88,7 +88,8 @@ size_t Stream::state_bytes() const {
   size_t bytes = input_active_.size() * sizeof(uint32_t) + scores_.size() * sizeof(float);
   for (const StepState& s : states_) {
     bytes += (s.out.size() + s.membrane.size() + s.window.size() + s.pooled.size() + s.scratch.size()) * sizeof(float) +
-             (s.active.size() + s.pooled_active.size()) * sizeof(uint32_t) + s.rate_sums.size() * sizeof(double);
+             (s.active.size() + s.pooled_active.size()) * sizeof(uint32_t) + s.rate_sums.size() * sizeof(double) +
+             s.int_sums.size() * sizeof(int32_t);
   }
   return bytes;
 }

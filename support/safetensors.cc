@@ -354,10 +354,11 @@ Expected<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
       const uint64_t header_length = LoadLittleEndian(length, 8);
       if (header_length <= kMaxSafetensorsHeaderBytes && header_length <= file->size() - 8) {
         std::string head(static_cast<size_t>(8 + header_length), '\0');
-        if (!file->Read(0, head.data(), head.size())) return FileError(path, "read failed in the header");
-        TAXEL_ASSIGN_OR_RETURN(SafetensorsFile parsed, FromHeader(head, file->size(), path));
-        parsed.file_ = std::move(file);
-        return parsed;
+        if (file->Read(0, head.data(), head.size())) {  // else (the file shrank): read whole below
+          TAXEL_ASSIGN_OR_RETURN(SafetensorsFile parsed, FromHeader(head, file->size(), path));
+          parsed.file_ = std::move(file);
+          return parsed;
+        }
       }
     }
   }

@@ -123,6 +123,30 @@ TEST(QuantizeWeights, AllZeroOutputHasScaleZero) {
   EXPECT_EQ(q.low.int8[2], 0);
 }
 
+TEST(QuantizeWeights, RefusesNonFiniteWeightsAndStoresNothing) {
+  plan::LinearOp op;
+  op.in_features = 2, op.out_features = 1;
+  op.weight_by_input = {1.f, std::nanf("")};
+  op.bias = {0.f};
+  plan::Plan p = OneStepPlan(op);
+  compiler::PassLog log;
+  const Status s = compiler::QuantizeWeights(p, Every(WeightPrecision::kInt8), log);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.message(), "layer 'fc': expected finite weights to store in a lower precision, found a NaN or infinity");
+  EXPECT_EQ(std::get<plan::LinearOp>(p.steps[0].op).precision, WeightPrecision::kF32);
+}
+
+TEST(QuantizeWeights, OutputTooSmallForAStepIsStoredAsZero) {
+  // max |w| / 127 underflows to 0: the output is stored as zeros with scale 0, as an all-zero one.
+  plan::LinearOp op;
+  op.in_features = 2, op.out_features = 1;
+  op.weight_by_input = {1e-44f, 0.f};
+  op.bias = {0.f};
+  const plan::LinearOp q = Quantized(op, WeightPrecision::kInt8);
+  EXPECT_EQ(q.low.scale, (std::vector<float>{0.f}));
+  EXPECT_EQ(q.low.int8, (std::vector<int8_t>{0, 0}));
+}
+
 TEST(QuantizeWeights, Bf16RoundsToNearestEven) {
   // 1 + 2^-8 lies halfway between bf16 1.0 (0x3f80) and 1 + 2^-7 (0x3f81): even is 0x3f80.
   // 1 + 3 * 2^-8 lies halfway between 0x3f81 and 0x3f82: even is 0x3f82. 1 + 2^-8 + 2^-12
