@@ -34,6 +34,8 @@ inline void StoreF(float* p, Vec16 v) { std::memcpy(p, &v, sizeof v); }
 
 inline float Widen1(int8_t q) { return static_cast<float>(q); }
 inline float Widen1(uint16_t b) { return Bf16ToFloat(b); }
+inline float Widen1(float f) { return f; }
+inline Vec16 Widen16(const float* p) { return LoadF(p); }
 
 // Sixteen stored weights as floats. With AVX-512, one widening load and a convert or shift (GCC
 // 12 scalarizes the same conversion written with vector types); otherwise a loop it vectorizes.
@@ -63,23 +65,8 @@ inline float SumLanes(Vec16 v) {
 
 constexpr uint32_t kRowBlock = 4;
 
-// dots[r] = row r . x for kRowBlock widened rows (stride n).
-void DotWidenedRows(const float* rows, const float* x, uint32_t n, float* dots) {
-  Vec16 acc[kRowBlock] = {};
-  uint32_t i = 0;
-  for (; i + kLanes <= n; i += kLanes) {
-    const Vec16 xv = LoadF(x + i);
-    for (uint32_t r = 0; r < kRowBlock; ++r) acc[r] += LoadF(rows + size_t{r} * n + i) * xv;
-  }
-  for (uint32_t r = 0; r < kRowBlock; ++r) {
-    float tail = 0.f;
-    for (uint32_t j = i; j < n; ++j) tail += rows[size_t{r} * n + j] * x[j];
-    dots[r] = SumLanes(acc[r]) + tail;
-  }
-}
-
-// dots[r] = row r . x for kRowBlock stored rows (stride n), widened as they are read: one pass
-// over the weights, for a single sample.
+// dots[r] = row r . x for kRowBlock rows (stride n), stored (widened as they are read: one pass
+// over the weights) or already widened (W = float).
 template <class W>
 void DotStoredRows(const W* rows, const float* x, uint32_t n, float* dots) {
   Vec16 acc[kRowBlock] = {};
@@ -153,7 +140,7 @@ void FullyConnectedRows(const plan::FullyConnectedOp& op, const W* weight, const
     }
     if (b < batch) {
       float dots[kRowBlock];
-      DotWidenedRows(widened, x + size_t{b} * in, in, dots);
+      DotStoredRows(static_cast<const float*>(widened), x + size_t{b} * in, in, dots);
       emit(b, dots);
     }
   }
