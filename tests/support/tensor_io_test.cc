@@ -544,17 +544,9 @@ TEST_F(TempDirTest, SafetensorsRoundTrip) {
   }
 }
 
-// The bytes of a safetensors file: the 8-byte little-endian header length, the header, the data.
-std::string SafetensorsBytes(const std::string& header, const std::string& data) {
-  std::string bytes(8, '\0');
-  uint64_t n = header.size();
-  for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((n >> (8 * i)) & 0xff);
-  return bytes + header + data;
-}
-
 TEST_F(TempDirTest, SafetensorsFromAFileDecodesAsFromMemory) {
   // BF16 1.0 and -2.0, then F32 0.5: tensors read from the open file, not from a copy of it.
-  const std::string bytes = SafetensorsBytes(
+  const std::string bytes = Safetensors(
       R"({"b":{"dtype":"BF16","shape":[2],"data_offsets":[0,4]},"f":{"dtype":"F32","shape":[1],"data_offsets":[4,8]}})",
       std::string("\x80\x3f\x00\xc0", 4) + std::string("\x00\x00\x00\x3f", 4));
   ASSERT_TRUE(WriteFileAtomically(PathFor("mixed.safetensors"), bytes).ok());
@@ -578,7 +570,7 @@ TEST_F(TempDirTest, SafetensorsFileThatShrinksAfterOpeningIsAnError) {
 }
 
 TEST_F(TempDirTest, SafetensorsFileRejectionsEqualTheInMemoryOnes) {
-  const std::string bytes = SafetensorsBytes(
+  const std::string bytes = Safetensors(
       R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},"b":{"dtype":"F32","shape":[1],"data_offsets":[2,6]}})",
       std::string(8, '\0'));
   ASSERT_TRUE(WriteFileAtomically(PathFor("overlap.safetensors"), bytes).ok());
