@@ -1,13 +1,12 @@
 #include <cstdio>
 #include <filesystem>
-
-#include "cli/commands.h"
 #include <optional>
 
+#include "cli/commands.h"
 #include "compiler/pipeline.h"
 #include "executor/executor.h"
-#include "tools/calibration.h"
 #include "plan/plan_io.h"
+#include "tools/calibration.h"
 
 namespace taxel::cli {
 namespace {
@@ -65,8 +64,8 @@ int RunCompile(const CompileArgs& args) {
   for (const std::string& w : compiled->warnings) std::fprintf(stderr, "taxel: warning: %s\n", w.c_str());
   std::optional<plan::Plan> f32_plan;
   if (!args.calibrate.empty()) f32_plan = compiled->plan;
-  const bool all_f32 = precision->all == plan::WeightPrecision::kF32 && precision->layers.empty();
-  if (Status s = all_f32 ? Status::Ok() : compiler::QuantizeWeights(compiled->plan, *precision, compiled->log);
+  if (Status s = precision->all_f32() ? Status::Ok()
+                                      : compiler::QuantizeWeights(compiled->plan, *precision, compiled->log);
       !s.ok()) {
     return ReportError(s.WithContext(args.model));
   }

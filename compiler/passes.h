@@ -105,6 +105,7 @@ struct PrecisionChoice {
   plan::WeightPrecision all = plan::WeightPrecision::kF32;
   uint64_t min_bytes = uint64_t{256} << 10;
   std::vector<std::pair<std::string, plan::WeightPrecision>> layers;
+  bool all_f32() const { return all == plan::WeightPrecision::kF32 && layers.empty(); }
 };
 // "int8", "bf16,fc3=f32": a precision for every layer, then LAYER=PRECISION overrides.
 Expected<PrecisionChoice> ParsePrecisionChoice(const std::string& text);

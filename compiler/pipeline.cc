@@ -44,7 +44,7 @@ Expected<CompileResult> CompileModel(ir::Model model, const CompileOptions& opti
   }
   auto plan = LowerToPlan(model, !options.keep_model_weights);
   if (!plan.ok()) return plan.status().WithContext(where);
-  if (options.precision.all != plan::WeightPrecision::kF32 || !options.precision.layers.empty()) {
+  if (!options.precision.all_f32()) {
     TAXEL_RETURN_IF_ERROR(run(QuantizeWeights(*plan, options.precision, log)));
   }
   // A plan the compiler writes must pass the executor's own checks.

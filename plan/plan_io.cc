@@ -98,16 +98,7 @@ class FileSource : public ByteSource {
   FileSource(int fd, uint64_t size) : fd_(fd), size_(size) {}
   ~FileSource() override { ::close(fd_); }
   uint64_t size() const override { return size_; }
-  bool Read(uint64_t pos, void* out, size_t n) override {
-    char* p = static_cast<char*>(out);
-    while (n > 0) {
-      const ssize_t got = ::pread(fd_, p, n, static_cast<off_t>(pos));
-      if (got < 0 && errno == EINTR) continue;
-      if (got <= 0) return false;
-      p += got, pos += static_cast<uint64_t>(got), n -= static_cast<size_t>(got);
-    }
-    return true;
-  }
+  bool Read(uint64_t pos, void* out, size_t n) override { return ReadFileAt(fd_, pos, out, n); }
 
  private:
   int fd_;

@@ -181,6 +181,17 @@ Expected<OpenedFile> OpenRegularFile(const std::string& path) {
   return OpenedFile{fd, static_cast<uint64_t>(info.st_size)};
 }
 
+bool ReadFileAt(int fd, uint64_t pos, void* out, size_t n) {
+  char* p = static_cast<char*>(out);
+  while (n > 0) {
+    const ssize_t got = ::pread(fd, p, n, static_cast<off_t>(pos));
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0) return false;
+    p += got, pos += static_cast<uint64_t>(got), n -= static_cast<size_t>(got);
+  }
+  return true;
+}
+
 Expected<std::string> ReadFileToString(const std::string& path) {
   // Only regular files, and only up to their size: /dev/zero or a pipe never ends.
   TAXEL_ASSIGN_OR_RETURN(const OpenedFile file, OpenRegularFile(path));

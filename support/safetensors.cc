@@ -326,16 +326,7 @@ class SafetensorsFile::OpenFile {
   OpenFile& operator=(const OpenFile&) = delete;
   uint64_t size() const { return file_.size; }
   // False on an I/O error or a file that shrank since it was opened.
-  bool Read(uint64_t pos, void* out, size_t n) const {
-    char* p = static_cast<char*>(out);
-    while (n > 0) {
-      const ssize_t got = ::pread(file_.fd, p, n, static_cast<off_t>(pos));
-      if (got < 0 && errno == EINTR) continue;
-      if (got <= 0) return false;
-      p += got, pos += static_cast<uint64_t>(got), n -= static_cast<size_t>(got);
-    }
-    return true;
-  }
+  bool Read(uint64_t pos, void* out, size_t n) const { return ReadFileAt(file_.fd, pos, out, n); }
 
  private:
   OpenedFile file_;

@@ -61,6 +61,9 @@ struct OpenedFile {
   uint64_t size = 0;
 };
 Expected<OpenedFile> OpenRegularFile(const std::string& path);
+// Reads exactly n bytes at `pos` of an open file (retrying short reads and EINTR); false on an
+// I/O error or end of file.
+bool ReadFileAt(int fd, uint64_t pos, void* out, size_t n);
 // Whether `path` is a regular file (what ReadFileToString would accept), without opening it.
 Status CheckRegularFile(const std::string& path);
 // `path` made absolute against the working directory (unchanged if that fails).
