@@ -27,7 +27,8 @@ void AddTrainOptions(CLI::App& cmd, runs::TrainSettings& args) {
                "Start from the model's own weights instead of fresh ones drawn from --seed");
   cmd.add_option("--validation", args.validation,
                  "Hold out part of the training split to choose the epoch: a fraction of each class (0.125: 2 of "
-                 "16) or a file naming the samples, one per line (a run's validation.txt)");
+                 "16) or a file naming the samples, one per line (a run's validation.txt); static models hold "
+                 "out whole trials");
   cmd.add_option("--validation-seed", args.validation_seed, "Seed of the stratified validation choice (not --seed's)");
   cmd.add_option("--lr-schedule", args.lr_schedule, "step (--lr-step, --lr-factor) or cosine (from --lr to 0 over --epochs)")
       ->check(CLI::IsMember({"step", "cosine"}));

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "data/frame_dataset.h"
 #include "data/sample_set.h"
 #include "support/status.h"
 
@@ -27,5 +28,13 @@ SampleSet SplitOff(SampleSet& train, const std::vector<size_t>& held_out);
 // The file ChooseValidation reads back: a comment saying how the part was chosen, then one
 // sample file name per line.
 std::string ValidationFileText(const SampleSet& validation, const std::string& how_chosen);
+
+// The same for a frames folder, by whole trials (files), since the frames of one grasp are
+// nearly the same: a fraction of each class, a class being a label vector (a trial's first
+// frame's labels), or a file naming trial files (as sponge_t03.safetensors).
+Expected<ValidationChoice> ChooseValidationTrials(const FrameSplit& train, const std::string& spec, uint64_t seed);
+// Moves the frames of the files at `held_out` (ascending indices into train.files) into a new split.
+FrameSplit SplitOffTrials(FrameSplit& train, const std::vector<size_t>& held_out);
+std::string ValidationFileText(const FrameSplit& validation, const std::string& how_chosen);
 
 }  // namespace taxel::data

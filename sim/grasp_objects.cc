@@ -123,26 +123,26 @@ const std::vector<GraspObject>& StandardObjects() {
     mango.kind = ShapeKind::kEllipsoid;
     mango.half = Vec3{0.070 / 2, 0.110 / 2, 0.075 / 2};
 
-    // name, labels (cuboidal, curved, flat, non_flat, irregular), shape, sizes, stiffness,
-    // friction, bumps (RMS, wavelength). The roll and the chip can are curved and also flat (their
-    // end faces), so that "flat" is not a copy of "cuboidal".
+    // name, labels (cuboidal, curved, flat, non_flat, irregular) as the HGCN paper's Table I gives
+    // them, shape, sizes, stiffness, friction, bumps (RMS, wavelength). Only the irregular objects
+    // have bumps; the sponge is told apart by its softness.
     std::vector<GraspObject> list = {
         {"mayonnaise_tube", {0, 1, 0, 1, 1},
          "tapered tube: elliptic section from 50 x 50 mm (cap end) to 12 x 60 mm (crimped end) "
          "over 180 mm, with bumps (a squeezed, half-empty tube)",
          {180, 60, 50}, tube, 1.2e4, 0.6, 1.5, 25},
-        {"saran_wrap_box", {1, 0, 1, 0, 0}, "box 300 x 45 x 45 mm, 2 mm corner radius",
+        {"saran_wrap_box", {1, 0, 0, 1, 0}, "box 300 x 45 x 45 mm, 2 mm corner radius",
          {300, 45, 45}, box(45, 300, 45, 2), 2.5e4, 0.45, 0, 0},
-        {"kitchen_paper_roll", {0, 1, 1, 1, 0}, "cylinder radius 55 mm, length 240 mm",
+        {"kitchen_paper_roll", {0, 1, 0, 1, 0}, "cylinder radius 55 mm, length 240 mm",
          {240, 110, 110}, cylinder(55, 240), 8e3, 0.6, 0, 0},
         {"wallet", {1, 0, 1, 0, 0}, "box 110 x 90 x 15 mm, 3 mm corner radius",
          {110, 90, 15}, box(15, 110, 90, 3), 1.5e4, 0.5, 0, 0},
         {"plastic_tube", {0, 1, 0, 1, 0}, "cylinder radius 15 mm, length 200 mm",
          {200, 30, 30}, cylinder(15, 200), 3e4, 0.35, 0, 0},
-        {"potato_chip_cylinder", {0, 1, 1, 1, 0}, "cylinder radius 38 mm, length 230 mm",
+        {"potato_chip_cylinder", {0, 1, 0, 1, 0}, "cylinder radius 38 mm, length 230 mm",
          {230, 76, 76}, cylinder(38, 230), 2e4, 0.4, 0, 0},
-        {"sponge", {1, 0, 1, 0, 1}, "box 95 x 65 x 30 mm, 3 mm corner radius, with bumps; soft",
-         {95, 65, 30}, box(30, 95, 65, 3), 3e3, 0.8, 1.2, 14},
+        {"sponge", {1, 0, 0, 1, 0}, "box 95 x 65 x 30 mm, 3 mm corner radius; soft",
+         {95, 65, 30}, box(30, 95, 65, 3), 3e3, 0.8, 0, 0},
         {"mango", {0, 1, 0, 1, 1}, "ellipsoid 110 x 75 x 70 mm (replica), with bumps",
          {110, 75, 70}, mango, 2.5e4, 0.5, 1.5, 30},
     };

@@ -180,7 +180,7 @@ void StaticTrainer::TrainStep(const LabeledFrames& frames, const std::vector<uin
 }
 
 StaticEpochMetrics StaticTrainer::RunEpoch(const LabeledFrames& train, const LabeledFrames& test,
-                                           const ProgressCallback& progress) {
+                                           const ProgressCallback& progress, const LabeledFrames* validation) {
   const uint32_t epoch = epochs_done_ + 1;
   const auto start = std::chrono::steady_clock::now();
   const std::vector<uint32_t> order = EpochOrder(train.count, options_.seed, epoch, options_.shuffle);
@@ -196,6 +196,10 @@ StaticEpochMetrics StaticTrainer::RunEpoch(const LabeledFrames& train, const Lab
   metrics.train = tally.Result();
   metrics.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   metrics.test = Evaluate(test);
+  if (validation != nullptr) {
+    metrics.has_validation = true;
+    metrics.validation = Evaluate(*validation);
+  }
   epochs_done_ = epoch;
   history_.push_back(metrics);
   return metrics;

@@ -57,6 +57,8 @@ struct StaticEpochMetrics {
   MultiLabelMetrics train;  // over the epoch's training steps (train-mode outputs as they were)
   MultiLabelMetrics test;   // after the epoch
   double train_seconds = 0;
+  bool has_validation = false;
+  MultiLabelMetrics validation;  // frames held out of the training split, after the epoch
 };
 
 // Counts predictions against targets, batch by batch.
@@ -88,8 +90,9 @@ class StaticTrainer {
   static Expected<std::unique_ptr<StaticTrainer>> Create(const ir::Model& model, const StaticTrainOptions& options);
   ~StaticTrainer();
 
+  // With `validation`, the held-out frames are scored after the epoch too.
   StaticEpochMetrics RunEpoch(const LabeledFrames& train, const LabeledFrames& test,
-                              const ProgressCallback& progress = nullptr);
+                              const ProgressCallback& progress = nullptr, const LabeledFrames* validation = nullptr);
   // Probabilities [count][outputs] into `probabilities` when it is not null.
   MultiLabelMetrics Evaluate(const LabeledFrames& frames, std::vector<float>* probabilities = nullptr);
   // One optimizer step on frames order[first, first + count); adds to `tally`.

@@ -41,6 +41,12 @@ Status StaticTrainer::SaveState(const std::string& path) const {
     AppendMetrics(m.test, history.data);
   }
   if (!history_.empty()) tensors.Own("history", std::move(history));
+  // A held-out validation part's metrics apart, so that states of runs without one stay as they were.
+  if (!history_.empty() && history_.front().has_validation) {
+    FloatTensor validation{{static_cast<int64_t>(history_.size()), static_cast<int64_t>(4 + properties)}, {}};
+    for (const StaticEpochMetrics& m : history_) AppendMetrics(m.validation, validation.data);
+    tensors.Own("validation_history", std::move(validation));
+  }
   return tensors.Write(path);
 }
 
@@ -68,6 +74,14 @@ Status StaticTrainer::LoadState(const SafetensorsFile& file) {
       m.train = MetricsFrom(r + 3, properties);
       m.test = MetricsFrom(r + 3 + 4 + properties, properties);
       history.push_back(std::move(m));
+    }
+    if (file.contains("validation_history")) {
+      std::vector<float> validation(size_t{*epochs} * (4 + properties));
+      TAXEL_RETURN_IF_ERROR(RestoreVector(file, "validation_history", validation));
+      for (uint32_t e = 0; e < *epochs; ++e) {
+        history[e].has_validation = true;
+        history[e].validation = MetricsFrom(validation.data() + size_t{e} * (4 + properties), properties);
+      }
     }
   }
   epochs_done_ = *epochs;

@@ -4,9 +4,11 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include "data/frame_binding.h"
 #include "data/training_data.h"
+#include "data/validation_split.h"
 #include "ir/model_import.h"
 #include "ir/validate.h"
 #include "training_runs/run_folder.h"
@@ -31,11 +33,19 @@ std::string DefaultOutDir(const TrainRequest& args) {
 // shuffled mini-batches (32 unless --batch-size says otherwise).
 Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) {
   if (args.common.UsesSpikingOnlyOptions()) {
-    return Status::Error(args.model + ": --validation, --lr-schedule, --weight-decay, --surrogate-half-width, "
+    return Status::Error(args.model + ": --lr-schedule, --weight-decay, --surrogate-half-width, "
                          "--learn-lif and --augment-* are for spiking models; this model is static");
   }
   auto data = data::LoadFrameDataset(args.data);
   if (!data.ok()) return data.status();
+  data::FrameSplit validation;
+  std::string validation_how;
+  if (!args.common.validation.empty()) {
+    auto choice = data::ChooseValidationTrials(data->train, args.common.validation, args.common.validation_seed);
+    if (!choice.ok()) return choice.status();
+    validation = data::SplitOffTrials(data->train, choice->held_out);
+    validation_how = choice->how;
+  }
   const std::vector<data::InputBinding> bindings = data::BindingsOf(model.inputs);
   auto analysis = StaticOutputCount(model);
   if (!analysis.ok()) return analysis.status();
@@ -43,6 +53,12 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   if (!train_frames.ok()) return train_frames.status();
   auto test_frames = data::BindFrames(data->test, bindings, *analysis);
   if (!test_frames.ok()) return test_frames.status();
+  std::optional<data::BoundFrames> validation_frames;
+  if (validation.num_frames > 0) {
+    auto bound = data::BindFrames(validation, bindings, *analysis);
+    if (!bound.ok()) return bound.status();
+    validation_frames = std::move(bound).value();
+  }
 
   StaticTrainingRun run;
   run.model = std::move(model);
@@ -65,8 +81,9 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   run.verbose = args.verbose;
   run.on_epoch = args.on_epoch;
   run.label = run.model.name;
+  if (validation_frames) run.validation_file_text = data::ValidationFileText(validation, validation_how);
   if (args.verbose && data->simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
-  auto summary = RunStaticTraining(run, *train_frames, *test_frames);
+  auto summary = RunStaticTraining(run, *train_frames, *test_frames, validation_frames ? &*validation_frames : nullptr);
   if (!summary.ok()) return summary.status();
   const train::StaticEpochMetrics& last = summary->final_epoch;
   // What the comparison tables read: the final epoch (a fixed epoch count, not chosen on the
@@ -81,7 +98,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   };
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
-  const nlohmann::json report = {
+  const nlohmann::json base_report = {
       {"model", run.model.name}, {"data", AbsolutePath(args.data)}, {"simulated", data->simulated.value_or(false)},
       {"epochs", summary->epochs}, {"batch_size", run.options.batch_size}, {"threads", run.options.threads},
       {"train_frames", train_frames->count}, {"test_frames", test_frames->count},
@@ -89,14 +106,31 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
       {"best_test_epoch", {{"epoch", summary->best_epoch.epoch}, {"test", metrics_json(summary->best_epoch.test)}}},
       {"mean_train_seconds_per_epoch", summary->mean_train_seconds},
       {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024.0}};
+  nlohmann::json report = base_report;
+  if (summary->has_validation()) {
+    const train::StaticEpochMetrics& chosen = summary->selected_epoch;
+    report["validation_frames"] = validation_frames->count;
+    report["validation_trials"] = validation.files.size();
+    report["validation_chosen_epoch"] = {{"epoch", chosen.epoch},
+                                         {"validation", metrics_json(chosen.validation)},
+                                         {"test", metrics_json(chosen.test)}};
+  }
   TAXEL_RETURN_IF_ERROR(WriteSummary(run.out_dir, report));
   if (!args.verbose) return report;
   std::printf("final epoch %u: test exact-match %.2f%%, detection rate %.2f%%, mean per-property accuracy %.2f%%\n",
               last.epoch, 100 * last.test.exact_match, 100 * last.test.detection_rate, 100 * last.test.mean_accuracy);
+  if (summary->has_validation()) {
+    const train::StaticEpochMetrics& chosen = summary->selected_epoch;
+    std::printf("epoch chosen on the validation part (%zu trials, %zu frames): %u, validation exact-match %.2f%%, "
+                "test exact-match %.2f%%, detection rate %.2f%%\n",
+                validation.files.size(), validation_frames->count, chosen.epoch, 100 * chosen.validation.exact_match,
+                100 * chosen.test.exact_match, 100 * chosen.test.detection_rate);
+  }
   std::printf("best test epoch (chosen on the test split) %u: exact-match %.2f%%; %.2f s per training epoch\n",
               summary->best_epoch.epoch, 100 * summary->best_epoch.test.exact_match, summary->mean_train_seconds);
-  std::printf("wrote %s/{best,final}.pbtxt (+ .safetensors), metrics.csv, curves.svg, summary.json\n",
-              run.out_dir.c_str());
+  std::printf("wrote %s/{best,final%s}.pbtxt (+ .safetensors), metrics.csv, curves.svg, summary.json%s\n",
+              run.out_dir.c_str(), summary->has_validation() ? ",selected" : "",
+              summary->has_validation() ? ", validation.txt" : "");
   return report;
 }
 
@@ -237,7 +271,11 @@ nlohmann::json NonDefaultLaterOptions(const TrainSettings& args) {
 
 }  // namespace
 
-bool TrainSettings::UsesSpikingOnlyOptions() const { return !NonDefaultLaterOptions(*this).empty(); }
+bool TrainSettings::UsesSpikingOnlyOptions() const {
+  nlohmann::json set = NonDefaultLaterOptions(*this);
+  set.erase("validation"), set.erase("validation_seed");  // both families hold out a validation part
+  return !set.empty();
+}
 
 std::string RunConfigJson(const std::string& model, const std::string& data, const TrainSettings& args) {
   // Epochs are left out: a finished run can be extended with more.

@@ -5,6 +5,7 @@
 // that do not fit the model are refused before anything is written.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -138,6 +139,69 @@ TEST_F(StaticTrainCli, TrainsResumesAndDoesNotDependOnThreads) {
   EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), 100 * exact, 1e-9);
 }
 
+// The epoch the held-out trials choose, from metrics.csv's columns (the rule written out again):
+// the highest validation exact match, then the lowest validation loss, then the earliest.
+uint32_t ChosenFromMetrics(const std::string& csv) {
+  std::istringstream lines(csv);
+  std::string line;
+  std::getline(lines, line);
+  std::vector<std::string> header;
+  for (std::stringstream cells(line); std::getline(cells, line, ',');) header.push_back(line);
+  const auto column = [&](const std::string& name) {
+    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  const size_t exact = column("validation_exact_match"), loss = column("validation_loss");
+  EXPECT_LT(exact, header.size());
+  uint32_t chosen = 0;
+  double best_exact = -1, best_loss = 0;
+  while (std::getline(lines, line)) {
+    std::vector<double> row;
+    for (std::stringstream cells(line); std::getline(cells, line, ',');) row.push_back(std::stod(line));
+    if (row[exact] > best_exact || (row[exact] == best_exact && row[loss] < best_loss)) {
+      chosen = static_cast<uint32_t>(row[0]), best_exact = row[exact], best_loss = row[loss];
+    }
+  }
+  return chosen;
+}
+
+TEST_F(StaticTrainCli, HoldsOutWholeTrialsAndChoosesTheEpochOnThem) {
+  const std::string a = (dir_.path() / "a").string(), b = (dir_.path() / "b").string();
+  Outcome first = Taxel("train " + Train(a, "--epochs 3 --validation 0.34"));
+  ASSERT_EQ(first.exit_code, 0) << first.output;
+  Outcome resumed = Taxel("train " + Train(a, "--epochs 8 --validation 0.34"));
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("epoch chosen on the validation part"), std::string::npos) << resumed.output;
+  Outcome straight = Taxel("train " + Train(b, "--epochs 8 --validation 0.34"));
+  ASSERT_EQ(straight.exit_code, 0) << straight.output;
+  EXPECT_EQ(Read(a + "/final.safetensors"), Read(b + "/final.safetensors")) << "resumed and straight differ";
+  EXPECT_EQ(Read(a + "/validation.txt"), Read(b + "/validation.txt"));
+
+  // Whole trial files are held out (no frame of them is trained on).
+  std::vector<std::string> held;
+  std::istringstream names(Read(a + "/validation.txt"));
+  for (std::string line; std::getline(names, line);) {
+    if (!line.empty() && line[0] != '#') held.push_back(line);
+  }
+  ASSERT_FALSE(held.empty());
+  for (const std::string& name : held) EXPECT_TRUE(fs::exists(data_ + "/train/" + name)) << name;
+  const nlohmann::json summary = nlohmann::json::parse(Read(a + "/summary.json"));
+  EXPECT_EQ(summary["validation_trials"], held.size());
+  EXPECT_EQ(summary["validation_frames"], 40 * held.size());
+  EXPECT_EQ(summary["train_frames"], 240 - 40 * held.size());
+
+  const uint32_t chosen = ChosenFromMetrics(Read(a + "/metrics.csv"));
+  EXPECT_EQ(summary["validation_chosen_epoch"]["epoch"], chosen);
+  const std::string selected = Read(a + "/selected.pbtxt");
+  EXPECT_NE(selected.find("epoch " + std::to_string(chosen) + ","), std::string::npos) << selected.substr(0, 300);
+
+  // The file the run wrote chooses the same trials when given back.
+  const std::string c = (dir_.path() / "c").string();
+  Outcome from_file = Taxel("train " + Train(c, "--epochs 1 --validation " + a + "/validation.txt"));
+  ASSERT_EQ(from_file.exit_code, 0) << from_file.output;
+  const std::string text = Read(c + "/validation.txt");
+  for (const std::string& name : held) EXPECT_NE(text.find(name), std::string::npos) << name;
+}
+
 struct BadFrames {
   const char* name;
   FrameShapes shapes;
@@ -186,7 +250,7 @@ TEST_F(StaticTrainCli, RefusesTheSpikingOnlyOptions) {
   const std::string data = (dir_.path() / "frames").string();
   WriteFolder(data);
   const std::string out = (dir_.path() / "out").string();
-  for (const char* option : {"--validation 0.2", "--lr-schedule cosine", "--augment-shift 2", "--weight-decay 0.1"}) {
+  for (const char* option : {"--lr-schedule cosine", "--augment-shift 2", "--weight-decay 0.1"}) {
     Outcome o = Taxel("train " + model_ + " --data " + data + " --epochs 1 " + option + " -o " + out);
     EXPECT_EQ(o.exit_code, 1) << option << "\n" << o.output;
     EXPECT_NE(o.output.find("are for spiking models; this model is static"), std::string::npos) << o.output;

@@ -1,6 +1,6 @@
 // The held-out validation part: stratified per class from a fixed seed, written as a file that
-// reads back to the same part, every malformed file refused with its line; and the rule that
-// chooses the epoch on it.
+// reads back to the same part, every malformed file refused with its line; for frames folders,
+// whole trials per label vector; and the rule that chooses the epoch on it.
 #include <gtest/gtest.h>
 
 #include <map>
@@ -98,6 +98,80 @@ TEST(ValidationSplit, MalformedSpecsAreRefusedWithWhereAndWhat) {
     ASSERT_FALSE(got.ok()) << c.spec;
     EXPECT_NE(got.status().message().find(c.message), std::string::npos) << got.status().message();
   }
+}
+
+// `trials` files of 3 frames each; trial t's labels are {t % 3 == 0, t % 3 == 1} on every frame
+// (three classes) and its "x" values are 10 t + the frame's row, so that moves can be traced.
+data::FrameSplit MakeFrames(uint32_t trials) {
+  data::FrameSplit split;
+  split.dir = "/data/train";
+  data::FrameField& labels = split.fields["labels"];
+  labels.frame_shape = {2}, labels.frame_size = 2;
+  data::FrameField& x = split.fields["x"];
+  x.frame_shape = {1}, x.frame_size = 1;
+  for (uint32_t t = 0; t < trials; ++t) {
+    split.files.push_back("trial_" + std::to_string(t) + ".safetensors");
+    split.file_metadata.push_back({{"trial", std::to_string(t)}});
+    for (uint32_t row = 0; row < 3; ++row) {
+      labels.values.push_back(t % 3 == 0 ? 1.f : 0.f);
+      labels.values.push_back(t % 3 == 1 ? 1.f : 0.f);
+      x.values.push_back(static_cast<float>(10 * t + row));
+      split.frame_file.push_back(t);
+      split.frame_in_file.push_back(row);
+      ++split.num_frames;
+    }
+  }
+  return split;
+}
+
+TEST(ValidationSplit, FramesAreHeldOutAsWholeTrialsPerLabelVector) {
+  const data::FrameSplit original = MakeFrames(12);  // 4 trials of each of 3 label vectors
+  auto choice = data::ChooseValidationTrials(original, "0.25", 3);
+  ASSERT_TRUE(choice.ok()) << choice.status().message();
+  std::map<uint32_t, int> per_class;
+  for (size_t f : choice->held_out) ++per_class[f % 3];
+  EXPECT_EQ(per_class, (std::map<uint32_t, int>{{0, 1}, {1, 1}, {2, 1}})) << "round(0.25 x 4) = 1 trial per class";
+  EXPECT_EQ(choice->held_out, data::ChooseValidationTrials(original, "0.25", 3)->held_out);
+
+  data::FrameSplit train = original;
+  const data::FrameSplit validation = data::SplitOffTrials(train, choice->held_out);
+  ASSERT_EQ(validation.files.size(), 3u);
+  EXPECT_EQ(validation.num_frames, 9);
+  EXPECT_EQ(train.num_frames, 27);
+  EXPECT_EQ(train.files.size(), 9u);
+  for (size_t i = 0; i < validation.files.size(); ++i) {
+    const size_t t = choice->held_out[i];
+    EXPECT_EQ(validation.files[i], original.files[t]);
+    EXPECT_EQ(validation.file_metadata[i].at("trial"), std::to_string(t));
+    for (uint32_t row = 0; row < 3; ++row) {
+      EXPECT_EQ(validation.fields.at("x").values[3 * i + row], static_cast<float>(10 * t + row)) << "whole trial";
+      EXPECT_EQ(validation.frame_file[3 * i + row], i);
+      EXPECT_EQ(validation.frame_in_file[3 * i + row], row);
+    }
+    EXPECT_EQ(validation.fields.at("labels").values[6 * i], t % 3 == 0 ? 1.f : 0.f);
+  }
+  for (size_t frame = 0; frame < static_cast<size_t>(train.num_frames); ++frame) {
+    const std::string& file = train.files[train.frame_file[frame]];
+    const float x = train.fields.at("x").values[frame];
+    EXPECT_EQ(file, "trial_" + std::to_string(static_cast<int>(x) / 10) + ".safetensors") << "kept frames stay with their trial";
+  }
+
+  // The written file names the trials and reads back to the same part.
+  testing::TempDir dir;
+  ASSERT_TRUE(WriteFileAtomically(dir.file("validation.txt"), data::ValidationFileText(validation, "by hand")).ok());
+  auto read = data::ChooseValidationTrials(original, dir.file("validation.txt"), 0);
+  ASSERT_TRUE(read.ok()) << read.status().message();
+  EXPECT_EQ(read->held_out, choice->held_out);
+  ASSERT_TRUE(WriteFileAtomically(dir.file("bad.txt"), "trial_0.safetensors\nsponge_t99.safetensors\n").ok());
+  auto bad = data::ChooseValidationTrials(original, dir.file("bad.txt"), 0);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find(
+                "bad.txt:2: expected the name of a training trial file, found 'sponge_t99.safetensors'"),
+            std::string::npos)
+      << bad.status().message();
+  auto fraction = data::ChooseValidationTrials(original, "1.5", 0);
+  ASSERT_FALSE(fraction.ok());
+  EXPECT_NE(fraction.status().message().find("or a file of trial names, found 1.5"), std::string::npos);
 }
 
 train::EpochMetrics Epoch(uint32_t epoch, double test, double validation, double validation_loss) {

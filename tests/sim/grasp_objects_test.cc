@@ -83,11 +83,12 @@ TEST(ShapeTest, TaperedTubeDistances) {
 TEST(ObjectsTest, EightObjectsWithThePapersLabels) {
   const auto& objects = StandardObjects();
   ASSERT_EQ(objects.size(), 8u);
+  // The HGCN paper's Table I (../shared/notes/hgcn-paper-tables.md).
   const std::pair<const char*, std::array<int, 5>> expected[] = {
-      {"mayonnaise_tube", {0, 1, 0, 1, 1}},    {"saran_wrap_box", {1, 0, 1, 0, 0}},
-      {"kitchen_paper_roll", {0, 1, 1, 1, 0}}, {"wallet", {1, 0, 1, 0, 0}},
-      {"plastic_tube", {0, 1, 0, 1, 0}},       {"potato_chip_cylinder", {0, 1, 1, 1, 0}},
-      {"sponge", {1, 0, 1, 0, 1}},             {"mango", {0, 1, 0, 1, 1}},
+      {"mayonnaise_tube", {0, 1, 0, 1, 1}},    {"saran_wrap_box", {1, 0, 0, 1, 0}},
+      {"kitchen_paper_roll", {0, 1, 0, 1, 0}}, {"wallet", {1, 0, 1, 0, 0}},
+      {"plastic_tube", {0, 1, 0, 1, 0}},       {"potato_chip_cylinder", {0, 1, 0, 1, 0}},
+      {"sponge", {1, 0, 0, 1, 0}},             {"mango", {0, 1, 0, 1, 1}},
   };
   for (size_t i = 0; i < 8; ++i) {
     EXPECT_EQ(objects[i].name, expected[i].first);
