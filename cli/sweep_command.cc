@@ -115,8 +115,10 @@ void AddSweepCommand(CLI::App& app, int& exit_code) {
   runs::SweepRequest& request = args->request;
   CLI::App* cmd = app.add_subcommand("sweep", "Train a model over compression configurations, with and without tdBN, "
                                               "and seeds, here or as a Slurm job array");
-  cmd->add_option("model", request.model, "Model file with a temporal_max_pool layer (e.g. models/sgcn_objects.pbtxt)");
-  cmd->add_option("--data", request.data, "Folder with train/ and test/ sample folders");
+  cmd->add_option("model", request.model,
+                  "Model file: spiking with a temporal_max_pool layer (e.g. models/sgcn_objects.pbtxt), or static "
+                  "with --configs model (give its --batch-size: the hand tables use 32)");
+  cmd->add_option("--data", request.data, "Folder with train/ and test/ sample folders, or a frames folder");
   cmd->add_option("-o,--out", request.out, "Output folder: one subfolder per run, sweep.json and summary.md");
   cmd->add_option("--configs", request.configs, "Window-stride pairs (default: the paper's Table 1), or model: the model as it is, over seeds")->delimiter(',');
   cmd->add_option("--tdbn", request.tdbn, "With tdBN (on), without (off), or both")

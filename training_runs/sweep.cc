@@ -5,46 +5,31 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
-#include <memory>
-#include <set>
-#include <cctype>
-#include <optional>
 #include <atomic>
-#include <cmath>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <memory>
 #include <mutex>
-#include <sstream>
+#include <optional>
+#include <set>
 #include <thread>
 
 #include "data/training_data.h"
 #include "ir/graph_edit.h"
+#include "ir/model_import.h"
 #include "ir/validate.h"
 #include "training_runs/run_folder.h"
 #include "training_runs/spiking_run.h"
+#include "training_runs/sweep_tables.h"
 #include "train/init.h"
 
 namespace taxel::runs {
 namespace {
 
-// window 0: the model as it is (configuration "model"), over seeds only.
-struct Variant {
-  uint32_t window = 0, stride = 0;
-  bool tdbn = false;
-  uint64_t seed = 0;
-  bool as_is() const { return window == 0; }
-  std::string name() const {
-    if (as_is()) return "model-seed" + std::to_string(seed);
-    return "w" + std::to_string(window) + "s" + std::to_string(stride) + (tdbn ? "-tdbn" : "-nobn") + "-seed" +
-           std::to_string(seed);
-  }
-  std::string config() const {
-    if (as_is()) return "as in the model";
-    return std::to_string(window) + "-" + std::to_string(stride) + (tdbn ? " tdBN" : " no BN");
-  }
-};
+using Variant = SweepVariant;
+using Outcome = SweepOutcome;
 
 // "model" is (0, 0): the model's own compression and normalization.
 Expected<std::pair<uint32_t, uint32_t>> ParseConfig(const std::string& text) {
@@ -56,6 +41,23 @@ Expected<std::pair<uint32_t, uint32_t>> ParseConfig(const std::string& text) {
     return Status::Error("--configs: expected window-stride pairs such as 5-2, found '" + text + "' (or: model, the model as it is)");
   }
   return std::make_pair(uint32_t{window}, uint32_t{stride});
+}
+
+// Whether the sweep trains a static model (frames, multi-label outputs): those sweep over seeds
+// only, the model as it is.
+Expected<bool> IsStaticSweep(const SweepRequest& args) {
+  ir::ImportOptions options;
+  options.architecture_only = true;
+  auto model = ir::ImportModelFile(args.model, options);
+  if (!model.ok()) return model.status();
+  if (!model->is_static()) return false;
+  for (const std::string& config : args.configs) {
+    if (config != "model") {
+      return Status::Error(args.model + ": a static model is swept over seeds only, as it is: expected --configs "
+                           "model, found '" + config + "'");
+    }
+  }
+  return true;
 }
 
 // The model with its temporal max-pool set to the variant and its tdBN kept, removed or added
@@ -103,135 +105,6 @@ Expected<ir::Model> MakeVariant(const ir::Model& base, const Variant& v) {
   return model;
 }
 
-struct Outcome {
-  Variant variant;
-  RunSummary summary;
-  Status status;
-  size_t validation_samples = 0;
-};
-
-// The SGCN paper's figure for a configuration on the data set the sweep trains on (its Table 5
-// without tdBN; its Table 4's mean of five repeats with tdBN, window 5 and stride 3), or none. The set is told by the data folder's name.
-std::optional<double> PaperFigure(const std::string& data, const Variant& v) {
-  if (v.as_is()) return std::nullopt;
-  std::string name = data;
-  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
-  const bool containers = name.find("containers") != std::string::npos;
-  if (!containers && name.find("objects") == std::string::npos) return std::nullopt;
-  if (v.tdbn) {
-    if (v.window == 5 && v.stride == 3) return containers ? 74.46 : 93.10;
-    return std::nullopt;
-  }
-  struct Row { uint32_t window, stride; double objects, containers; };
-  static constexpr Row kTable5[] = {{2, 2, 89.58, 70.00}, {3, 3, 90.97, 70.00}, {4, 2, 91.67, 70.00},
-                                    {4, 3, 91.67, 70.00}, {4, 4, 90.28, 73.33}, {5, 2, 91.67, 70.00},
-                                    {5, 3, 91.67, 73.33}, {5, 5, 91.67, 70.00}};
-  for (const Row& row : kTable5) {
-    if (row.window == v.window && row.stride == v.stride) return containers ? row.containers : row.objects;
-  }
-  return std::nullopt;
-}
-
-std::string SummaryTables(const std::vector<Outcome>& outcomes, const SweepRequest& args) {
-  std::ostringstream csv, md;
-  const bool validation = !outcomes.empty() && outcomes.front().summary.has_validation();
-  csv << "window,stride,tdbn,seed,best_accuracy,best_epoch,final_accuracy,epochs,train_seconds_per_epoch,"
-         "selected_epoch,selected_validation_accuracy,selected_test_accuracy\n";
-  bool paper = false;
-  for (const Outcome& o : outcomes) paper = paper || PaperFigure(args.data, o.variant).has_value();
-  md << "| window-stride | tdBN | best test accuracy, mean +- std (%) | per seed | mean best epoch |"
-     << (validation ? " test accuracy at the validation-chosen epoch, mean +- std (%) | per seed | mean chosen epoch |" : "")
-     << (paper ? " paper (%) |" : "") << " s/epoch |\n"
-     << "|---|---|---|---|---|" << (validation ? "---|---|---|" : "") << (paper ? "---|" : "") << "---|\n";
-  // Mean and sample standard deviation (0 for one value) as "m +- s".
-  auto mean_std = [](const std::vector<double>& values) {
-    const double n = static_cast<double>(values.size());
-    double sum = 0, squares = 0;
-    for (double v : values) sum += v, squares += v * v;
-    const double mean = sum / n;
-    const double std_dev = n > 1 ? std::sqrt(std::max(0.0, (squares - n * mean * mean) / (n - 1))) : 0.0;
-    char text[64];
-    std::snprintf(text, sizeof text, "%.2f +- %.2f", mean, std_dev);
-    return std::string(text);
-  };
-  auto listed = [](const std::vector<double>& values) {
-    std::string text;
-    for (double v : values) {
-      char item[32];
-      std::snprintf(item, sizeof item, "%s%.2f", text.empty() ? "" : ", ", v);
-      text += item;
-    }
-    return text;
-  };
-  for (size_t first = 0; first < outcomes.size();) {
-    size_t last = first;
-    double epochs = 0, seconds = 0, chosen_epochs = 0;
-    std::vector<double> best, chosen;
-    while (last < outcomes.size() && outcomes[last].variant.window == outcomes[first].variant.window &&
-           outcomes[last].variant.stride == outcomes[first].variant.stride &&
-           outcomes[last].variant.tdbn == outcomes[first].variant.tdbn) {
-      const Outcome& o = outcomes[last];
-      char row[256];
-      std::snprintf(row, sizeof row, "%u,%u,%d,%llu,%.4f,%u,%.4f,%u,%.3f,", o.variant.window, o.variant.stride,
-                    o.variant.tdbn ? 1 : 0, static_cast<unsigned long long>(o.variant.seed),
-                    100 * o.summary.best_accuracy, o.summary.best_epoch, 100 * o.summary.final_accuracy,
-                    o.summary.epochs, o.summary.mean_train_seconds);
-      csv << row;
-      if (o.summary.has_validation()) {
-        std::snprintf(row, sizeof row, "%u,%.4f,%.4f", o.summary.selected_epoch,
-                      100 * o.summary.selected_validation_accuracy, 100 * o.summary.selected_test_accuracy);
-        csv << row;
-      } else {
-        csv << ",,";
-      }
-      csv << "\n";
-      best.push_back(100 * o.summary.best_accuracy);
-      chosen.push_back(100 * o.summary.selected_test_accuracy);
-      epochs += o.summary.best_epoch, seconds += o.summary.mean_train_seconds;
-      chosen_epochs += o.summary.selected_epoch;
-      ++last;
-    }
-    const double n = static_cast<double>(last - first);
-    char head[64], tail[64];
-    if (outcomes[first].variant.as_is()) {
-      std::snprintf(head, sizeof head, "| as in the model | - | ");
-    } else {
-      std::snprintf(head, sizeof head, "| %u-%u | %s | ", outcomes[first].variant.window,
-                    outcomes[first].variant.stride, outcomes[first].variant.tdbn ? "yes" : "no");
-    }
-    std::snprintf(tail, sizeof tail, " %.1f |", epochs / n);
-    md << head << mean_std(best) << " | " << listed(best) << " |" << tail;
-    if (validation) {
-      std::snprintf(tail, sizeof tail, " %.1f |", chosen_epochs / n);
-      md << " " << mean_std(chosen) << " | " << listed(chosen) << " |" << tail;
-    }
-    if (paper) {
-      const std::optional<double> figure = PaperFigure(args.data, outcomes[first].variant);
-      if (figure) {
-        std::snprintf(tail, sizeof tail, " %.2f |", *figure);
-        md << tail;
-      } else {
-        md << " |";
-      }
-    }
-    std::snprintf(tail, sizeof tail, " %.2f |\n", seconds / n);
-    md << tail;
-    first = last;
-  }
-  md << "\n" << args.common.epochs << " epochs, batch " << args.common.batch_size << ", data " << args.data;
-  if (validation) {
-    md << "; best test accuracy: the epoch chosen on the test split (as the papers report); the validation-chosen "
-          "epoch: chosen on " << outcomes.front().validation_samples << " samples held out of the training split ("
-       << args.common.validation << ")";
-  }
-  if (paper) {
-    md << "; paper: the SGCN paper's Table 5 (no tdBN) and Table 4's mean of five repeats (tdBN, 5-3), each its best "
-          "test accuracy";
-  }
-  md << "\n";
-  return csv.str() + "\n" + md.str();
-}
-
 // Every run of the sweep, in task order: configurations, then tdBN on/off, then seeds.
 Expected<std::vector<Variant>> VariantsOf(const SweepRequest& args) {
   const uint64_t most = uint64_t{args.configs.size()} * std::max<size_t>(1, args.tdbn.size()) * args.seeds;
@@ -268,18 +141,28 @@ std::string RunDir(const SweepRequest& args, const Variant& v) {
   return (std::filesystem::path(args.out) / v.name()).string();
 }
 
-std::string RunConfig(const SweepRequest& args, const Variant& v) {
+// What a run's run.json holds: as `taxel train` writes it (a static run adds its loss), then the variant.
+std::string RunConfig(const SweepRequest& args, const Variant& v, bool is_static) {
   TrainSettings common = args.common;
   common.seed = v.seed;
-  return RunConfigJson(args.model, args.data, common) + "variant " + v.name() + "\n";
+  return RunConfigJson(args.model, args.data, common) + (is_static ? "loss bce\n" : "") + "variant " + v.name() + "\n";
 }
 
 // The data set and the base architecture, loaded once for every run trained here.
+// A static sweep's runs read their frames themselves (as `taxel train` does).
 struct SweepInputs {
+  bool is_static = false;
   data::TrainingData data;
   ir::Model base;
 };
 Expected<SweepInputs> LoadSweepInputs(const SweepRequest& args) {
+  auto is_static = IsStaticSweep(args);
+  if (!is_static.ok()) return is_static.status();
+  if (*is_static) {
+    SweepInputs inputs;
+    inputs.is_static = true;
+    return inputs;
+  }
   auto data = data::LoadTrainingData(args.data);
   if (!data.ok()) return data.status();
   if (!args.common.validation.empty()) {
@@ -289,7 +172,13 @@ Expected<SweepInputs> LoadSweepInputs(const SweepRequest& args) {
   fresh.init_from_model = false;
   auto base = LoadModelForTraining(args.model, fresh);
   if (!base.ok()) return base.status();
-  return SweepInputs{std::move(data).value(), std::move(base).value()};
+  return SweepInputs{false, std::move(data).value(), std::move(base).value()};
+}
+
+// The variant's model; a static run builds its own (TrainStaticRun).
+Expected<ir::Model> ModelFor(const SweepInputs& inputs, const Variant& v) {
+  if (inputs.is_static) return ir::Model{};
+  return MakeVariant(inputs.base, v);
 }
 
 // Trains (or resumes, or finds finished) one run and writes its summary.json.
@@ -317,16 +206,48 @@ class RunLock {
   int fd_;
 };
 
+// A static run, as `taxel train --seed S` trains it (fresh weights from the seed, batch and
+// data as the sweep gives them); its summary.json gains the variant.
+Expected<RunSummary> TrainStaticRun(const SweepRequest& args, const Variant& v) {
+  TrainRequest request;
+  request.model = args.model;
+  request.data = args.data;
+  request.out = RunDir(args, v);
+  request.common = args.common;
+  request.common.seed = v.seed;
+  request.batch_size_given = true;
+  request.verbose = false;
+  request.identity_suffix = "variant " + v.name() + "\n";
+  auto report = TrainModel(request);
+  if (!report.ok()) return report.status();
+  nlohmann::json json = *report;
+  json["variant"] = v.name();
+  TAXEL_RETURN_IF_ERROR(WriteSummary(request.out, json));
+  RunSummary summary;  // what the progress line shows: exact match as the accuracy
+  summary.epochs = json["epochs"].get<uint32_t>();
+  summary.best_epoch = json["best_test_epoch"]["epoch"].get<uint32_t>();
+  summary.best_accuracy = json["best_test_epoch"]["test"]["exact_match"].get<double>();
+  summary.final_accuracy = json["final_epoch"]["test"]["exact_match"].get<double>();
+  summary.mean_train_seconds = json["mean_train_seconds_per_epoch"].get<double>();
+  if (json.contains("validation_chosen_epoch")) {
+    summary.selected_epoch = json["validation_chosen_epoch"]["epoch"].get<uint32_t>();
+    summary.selected_validation_accuracy = json["validation_chosen_epoch"]["validation"]["exact_match"].get<double>();
+    summary.selected_test_accuracy = json["validation_chosen_epoch"]["test"]["exact_match"].get<double>();
+  }
+  return summary;
+}
+
 Expected<RunSummary> TrainOne(const SweepRequest& args, const SweepInputs& inputs, const Variant& v,
                               const ir::Model& model) {
   auto lock = RunLock::Take(RunDir(args, v));
   if (!lock.ok()) return lock.status();
+  if (inputs.is_static) return TrainStaticRun(args, v);
   TrainingRun run;
   run.model = model;
   run.options = TrainOptionsFrom(args.common);
   run.options.seed = v.seed;
   run.out_dir = RunDir(args, v);
-  run.config = RunConfig(args, v);
+  run.config = RunConfig(args, v, false);
   run.label = v.name();
   auto summary = RunTraining(run, inputs.data);
   if (!summary.ok()) return summary.status();
@@ -356,7 +277,7 @@ std::string ReportLine(size_t finished, size_t total, const std::string& name, c
 }
 
 // A finished run's summary.json back as the outcome the tables are made of; none when absent.
-Expected<std::optional<Outcome>> ReadOutcome(const SweepRequest& args, const Variant& v) {
+Expected<std::optional<Outcome>> ReadOutcome(const SweepRequest& args, const Variant& v, bool is_static) {
   const std::string path = (std::filesystem::path(RunDir(args, v)) / "summary.json").string();
   if (!std::filesystem::exists(path)) return std::optional<Outcome>();
   auto text = ReadFileToString(path);
@@ -368,15 +289,17 @@ Expected<std::optional<Outcome>> ReadOutcome(const SweepRequest& args, const Var
     return value.is_number() ? value.get<double>() : -1;
   };
   const auto field = [&](const char* name) { return json.is_object() && json.contains(name) ? json[name] : nlohmann::json(); };
+  const bool has_final = is_static ? field("final_epoch").is_object() && field("final_epoch").contains("test")
+                                   : number("final_epoch", "test_accuracy") >= 0;
   if (!field("variant").is_string() || field("variant").get<std::string>() != v.name() ||
-      number("best_test_epoch", "epoch") < 0 || number("final_epoch", "test_accuracy") < 0 ||
-      !field("epochs").is_number_unsigned()) {
+      number("best_test_epoch", "epoch") < 0 || !has_final || !field("epochs").is_number_unsigned()) {
     return Status::Error(path + ": expected the summary of sweep run " + v.name() + ", found something else");
   }
   // A run trained for fewer epochs than this sweep asks is not finished for it.
   if (field("epochs").get<uint64_t>() != args.common.epochs) return std::optional<Outcome>();
   Outcome o;
   o.variant = v;
+  o.summary_json = json;
   o.summary.epochs = json["epochs"].get<uint32_t>();
   o.summary.best_epoch = static_cast<uint32_t>(number("best_test_epoch", "epoch"));
   o.summary.best_accuracy = number("best_test_epoch", "test_accuracy");
@@ -438,6 +361,8 @@ Expected<SweepRequest> ReadSweepFile(const std::string& out, const std::string& 
 }
 
 Status CheckSweepFolder(const SweepRequest& args) {
+  auto is_static = IsStaticSweep(args);
+  if (!is_static.ok()) return is_static.status();
   const std::string path = (std::filesystem::path(args.out) / "sweep.json").string();
   if (std::filesystem::exists(path)) {
     auto text = ReadFileToString(path);
@@ -464,7 +389,7 @@ Status CheckSweepFolder(const SweepRequest& args) {
     if (!std::filesystem::exists(dir / "run.json")) continue;
     auto saved = ReadFileToString((dir / "run.json").string());
     if (!saved.ok()) return saved.status();
-    if (*saved != RunConfig(args, v)) {
+    if (*saved != RunConfig(args, v, *is_static)) {
       return Status::Error((dir / "run.json").string() + ": a run of a different sweep (its settings differ from "
                            "this command's); use another --out folder");
     }
@@ -478,7 +403,7 @@ Status CheckSweepInputs(const SweepRequest& args) {
   auto inputs = LoadSweepInputs(args);
   if (!inputs.ok()) return inputs.status();
   for (const Variant& v : *variants) {
-    auto model = MakeVariant(inputs->base, v);
+    auto model = ModelFor(*inputs, v);
     if (!model.ok()) return model.status();
   }
   return Status::Ok();
@@ -545,7 +470,7 @@ Expected<RunSummary> TrainSweepRun(const SweepRequest& args, size_t index) {
   auto trained = [&]() -> Expected<RunSummary> {
     auto inputs = LoadSweepInputs(args);
     if (!inputs.ok()) return inputs.status();
-    auto model = MakeVariant(inputs->base, v);
+    auto model = ModelFor(*inputs, v);
     if (!model.ok()) return model.status();
     return TrainOne(args, *inputs, v, *model);
   }();
@@ -562,10 +487,12 @@ Expected<RunSummary> TrainSweepRun(const SweepRequest& args, size_t index) {
 Expected<std::string> CollectSweep(const SweepRequest& args) {
   auto variants = VariantsOf(args);
   if (!variants.ok()) return variants.status();
+  auto is_static = IsStaticSweep(args);
+  if (!is_static.ok()) return is_static.status();
   std::vector<Outcome> outcomes;
   std::vector<std::string> missing;
   for (const Variant& v : *variants) {
-    auto outcome = ReadOutcome(args, v);
+    auto outcome = ReadOutcome(args, v, *is_static);
     if (!outcome.ok()) return outcome.status();
     if (*outcome) {
       outcomes.push_back(**outcome);
@@ -574,7 +501,7 @@ Expected<std::string> CollectSweep(const SweepRequest& args) {
     }
   }
   if (outcomes.empty()) return Status::Error(args.out + ": no run of the sweep has finished yet");
-  std::string tables = SummaryTables(outcomes, args);
+  std::string tables = *is_static ? StaticSweepTables(outcomes, args) : SpikingSweepTables(outcomes, args);
   if (!missing.empty()) {
     tables += "\n" + std::to_string(outcomes.size()) + " of " + std::to_string(variants->size()) +
               " runs finished; not yet: " + missing.front() + (missing.size() > 1 ? " and others" : "") + "\n";
@@ -595,7 +522,7 @@ Expected<std::string> RunSweep(const SweepRequest& args, const std::function<voi
   if (!inputs.ok()) return inputs.status();
   std::vector<ir::Model> models;
   for (const Variant& v : *variants) {
-    auto model = MakeVariant(inputs->base, v);
+    auto model = ModelFor(*inputs, v);
     if (!model.ok()) return model.status();
     models.push_back(std::move(model).value());
   }

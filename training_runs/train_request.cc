@@ -76,7 +76,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
   TrainSettings identity = args.common;
   identity.batch_size = run.options.batch_size;
-  run.config = RunConfigJson(args.model, args.data, identity) + "loss " + args.loss + "\n";
+  run.config = RunConfigJson(args.model, args.data, identity) + "loss " + args.loss + "\n" + args.identity_suffix;
   run.restart = args.restart;
   run.verbose = args.verbose;
   run.on_epoch = args.on_epoch;
@@ -147,7 +147,7 @@ Expected<nlohmann::json> TrainSpiking(const TrainRequest& args, ir::Model model)
   run.model = std::move(model);
   run.options = TrainOptionsFrom(args.common);
   run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
-  run.config = RunConfigJson(args.model, args.data, args.common);
+  run.config = RunConfigJson(args.model, args.data, args.common) + args.identity_suffix;
   run.restart = args.restart;
   run.verbose = args.verbose;
   run.on_epoch = args.on_epoch;

@@ -56,6 +56,7 @@ struct TrainRequest {
   std::string loss = "bce";       // static models: bce or mse
   bool batch_size_given = false;  // static models train at batch 32 unless given
   bool verbose = true;            // progress bars and one line per epoch on stdout
+  std::string identity_suffix;    // appended to the run's identity (run.json): a sweep names its run
   // After each epoch, with its metrics; an error stops the run and is returned.
   std::function<Status(const nlohmann::json& epoch)> on_epoch;
 };

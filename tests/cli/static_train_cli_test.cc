@@ -202,6 +202,44 @@ TEST_F(StaticTrainCli, HoldsOutWholeTrialsAndChoosesTheEpochOnThem) {
   for (const std::string& name : held) EXPECT_NE(text.find(name), std::string::npos) << name;
 }
 
+// A static model swept over seeds: each run is `taxel train --seed S` with the same options, the
+// table's means are those of the runs' own summaries, and a compression configuration is refused.
+TEST_F(StaticTrainCli, SweepsOverSeedsAsTrainDoes) {
+  const std::string sweep = (dir_.path() / "sweep").string();
+  const std::string options = " --data " + data_ + " --lr 0.01 --batch-size 8 --epochs 3 --validation 0.34";
+  Outcome o = Taxel("sweep " + model_ + options + " --configs model --seeds 2 --seed 5 -o " + sweep);
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  double exact_sum = 0;
+  for (int seed : {5, 6}) {
+    const std::string run = sweep + "/model-seed" + std::to_string(seed);
+    const std::string alone = (dir_.path() / ("alone" + std::to_string(seed))).string();
+    Outcome train = Taxel("train " + model_ + options + " --seed " + std::to_string(seed) + " -o " + alone);
+    ASSERT_EQ(train.exit_code, 0) << train.output;
+    EXPECT_EQ(Read(run + "/final.safetensors"), Read(alone + "/final.safetensors")) << seed;
+    EXPECT_EQ(Read(run + "/validation.txt"), Read(alone + "/validation.txt")) << seed;
+    exact_sum += nlohmann::json::parse(Read(run + "/summary.json"))["final_epoch"]["test"]["exact_match"].get<double>();
+  }
+  const std::string summary = Read(sweep + "/summary.md");
+  char mean[32];
+  std::snprintf(mean, sizeof mean, "| tiny_hand | 3 | 2 | %.2f +- ", 100 * exact_sum / 2);
+  EXPECT_NE(summary.find(mean), std::string::npos) << mean << "\n" << summary;
+  EXPECT_NE(summary.find("exact match at the validation-chosen epoch (%)"), std::string::npos) << summary;
+
+  // Swept again: every run is finished, nothing trains; status agrees.
+  o = Taxel("sweep " + model_ + options + " --configs model --seeds 2 --seed 5 -o " + sweep);
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  o = Taxel("sweep status " + sweep);
+  EXPECT_NE(o.output.find("2 done, 0 running, 0 failed, 0 interrupted, 0 pending"), std::string::npos) << o.output;
+
+  const std::string bad = (dir_.path() / "bad").string();
+  o = Taxel("sweep " + model_ + options + " --configs 5-2 -o " + bad);
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("a static model is swept over seeds only, as it is: expected --configs model, found '5-2'"),
+            std::string::npos)
+      << o.output;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 struct BadFrames {
   const char* name;
   FrameShapes shapes;
