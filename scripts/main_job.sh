@@ -30,7 +30,7 @@ if [ -f "$kinematics" ]; then
   for model in hgcn_A_tacpos_sim gcn_tacpos_sim; do
     echo "== $model on the simulated test grasps"
     "$taxel" compile "$root/models/$model.pbtxt" -o "$root/build/$model.plan" -v
-    "$taxel" run "$root/build/$model.plan" "$root/runs/hgcn_tables/data/test" -p "$root/build/$model.predictions.csv"
+    "$taxel" run "$root/build/$model.plan" "$root/runs/hand/data/test" -p "$root/build/$model.predictions.csv"
     "$taxel" bench "$root/build/$model.plan" -b 1 -n 200
   done
 else

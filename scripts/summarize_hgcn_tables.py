@@ -1,13 +1,11 @@
 #!/usr/bin/env python3
-"""Writes the HGCN comparison tables (markdown) from a folder of `taxel train` runs.
+"""Writes the HGCN comparison's Table V (training cost, markdown) from a folder of `taxel train` runs.
 
   scripts/summarize_hgcn_tables.py RUNS [--taxel-seconds S]
 
-RUNS/<model>/seed<S>/summary.json are taxel's runs; RUNS/cost/<model>/summary.json taxel's
-cost runs (2 epochs, one at a time) and RUNS/pytorch/<model>.json the PyTorch reference's
-(bench/pytorch_hgcn_training.py), if present. Accuracy is the final
-epoch's (a fixed epoch count, not chosen on the test split); the best test epoch is shown
-beside it, labelled as test-chosen. Mean +- sample standard deviation over seeds.
+RUNS/cost/<model>/summary.json are taxel's cost runs (2 epochs, one at a time) and
+RUNS/pytorch/<model>.json the PyTorch reference's (bench/pytorch_hgcn_training.py), if present.
+Tables III and IV (accuracy) are the sweeps' own: `scripts/hand_tables.sh collect`.
 """
 import argparse
 import glob
@@ -26,67 +24,13 @@ def mean_std(values):
     return m, sd
 
 
-def cell(values, scale=100.0):
-    m, sd = mean_std([scale * v for v in values])
-    return "n/a" if math.isnan(m) else "%.2f +- %.2f" % (m, sd)
-
-
-def load_runs(root, model):
-    runs = []
-    for path in sorted(glob.glob(os.path.join(root, model, "seed*", "summary.json"))):
-        with open(path) as f:
-            runs.append(json.load(f))
-    return runs
-
-
-def accuracy_row(label, runs):
-    final = [r["final_epoch"]["test"] for r in runs]
-    best = [r["best_test_epoch"]["test"]["exact_match"] for r in runs]
-    epochs = sorted({r["epochs"] for r in runs})
-    return "| %s | %s | %d | %s | %s | %s | %s |" % (
-        label, ",".join(str(e) for e in epochs), len(runs), cell([t["exact_match"] for t in final]),
-        cell([t["detection_rate"] for t in final]), cell([t["mean_accuracy"] for t in final]), cell(best))
-
-
-ACCURACY_HEADER = ("| model | epochs | seeds | exact match (%) | detection rate (%) | mean per-property accuracy (%) | "
-                   "exact match at the best test epoch (%, test-chosen) |\n|---|---|---|---|---|---|---|")
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("runs")
     parser.add_argument("--taxel-seconds", type=int, default=None)
     args = parser.parse_args()
     root = args.runs
-    sample = None
-    for path in sorted(glob.glob(os.path.join(root, "*", "seed*", "summary.json"))):
-        with open(path) as f:
-            record = json.load(f)
-        # The graph networks' epoch count (the FNN trains fewer, given in its rows).
-        if sample is None or not record["model"].startswith("fnn"):
-            sample = record
-        if not record["model"].startswith("fnn"):
-            break
-    if sample is None:
-        sys.exit("%s: no runs (expected <model>/seed<S>/summary.json)" % root)
     out = []
-    out.append("Data: SIMULATED grasps (`taxel simulate`, %s), %d training and %d test frames, split by trial. "
-               "Accuracy at the final epoch (%d epochs; the FNN's in its rows), mean +- std over seeds."
-               % (sample["data"], sample["train_frames"], sample["test_frames"], sample["epochs"]))
-    out.append("")
-    out.append("Table III (HGCN, Tac+Pos, by hypergraph):")
-    out.append("")
-    out.append(ACCURACY_HEADER)
-    for h in "ABCDE":
-        out.append(accuracy_row("HGCN %s" % h, load_runs(root, "hgcn_%s_tacpos" % h)))
-    out.append("")
-    out.append("Table IV (by network and features; HGCN with hypergraph A):")
-    out.append("")
-    out.append(ACCURACY_HEADER)
-    for arch, prefix in (("HGCN", "hgcn_A"), ("GCN", "gcn"), ("FNN", "fnn")):
-        for feature, label in (("tac", "Tac"), ("pos", "Pos"), ("tacpos", "Tac+Pos")):
-            out.append(accuracy_row("%s %s" % (arch, label), load_runs(root, "%s_%s" % (prefix, feature))))
-    out.append("")
     out.append("Table V (training cost per epoch over the training frames, one run at a time: batch 32 on 1 "
                "thread; the FNN at batch 128 on 2 threads. taxel: the mean of 2 epochs; PyTorch: 1 epoch after a "
                "warm-up one, with its tuned allocator, its FNN epoch scaled from 640 frames):")

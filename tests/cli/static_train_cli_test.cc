@@ -300,11 +300,11 @@ TEST_F(StaticTrainCli, RefusesTheSpikingOnlyOptions) {
 // grasps, score the test exact match their training run recorded (scripts/train_hand_models.sh
 // makes the weights and the runs; without them there is nothing to check).
 TEST(ShippedHandModels, ScoreWhatTheirTrainingRunRecorded) {
-  const std::string runs = testing::SourceDir() + "/runs/hgcn_tables";
+  const std::string runs = testing::SourceDir() + "/runs/hand";
   testing::TempDir dir;
   for (const char* name : {"hgcn_A_tacpos", "gcn_tacpos"}) {
     const std::string weights = testing::ModelPath(std::string(name) + "_sim.safetensors");
-    const std::string summary_path = runs + "/" + name + "/seed0/summary.json";
+    const std::string summary_path = runs + "/shipped/" + name + "/summary.json";
     if (!fs::exists(weights) || !fs::exists(summary_path)) {
       GTEST_SKIP() << "no " << weights << " or " << summary_path << ": run scripts/train_hand_models.sh";
     }
