@@ -114,23 +114,37 @@ Status ValidateHypergraphs(const Sensor& sensor, const Where& where) {
     if (graph.hyperedges.size() > kMaxHyperedges) {
       return where.Field(at + ".hyperedges", "at most " + Str(kMaxHyperedges), Str(graph.hyperedges.size()));
     }
+    std::set<std::string> edge_names;
     for (size_t e = 0; e < graph.hyperedges.size(); ++e) {
       const Hyperedge& edge = graph.hyperedges[e];
       const std::string he = at + ", hyperedges[" + Str(e) + "]" + (edge.name.empty() ? "" : " '" + edge.name + "'");
+      if (!edge.name.empty() && !edge_names.insert(edge.name).second) {
+        return where.Field(at + ", hyperedges[" + Str(e) + "].name", "a unique hyperedge name (or none)",
+                           "'" + edge.name + "' used twice");
+      }
       if (!(edge.weight > 0.f) || !std::isfinite(edge.weight)) {
         return where.Field(he + ".weight", "a finite weight > 0", Str(double{edge.weight}));
       }
+      std::set<uint32_t> listed;
       for (size_t i = 0; i < edge.taxels.size(); ++i) {
         if (edge.taxels[i] >= sensor.num_taxels) {
           return where.Field(he + ".taxels[" + Str(i) + "]", "a taxel index below " + Str(sensor.num_taxels),
                              Str(edge.taxels[i]) + " (no such taxel)");
         }
+        if (!listed.insert(edge.taxels[i]).second) {
+          return where.Field(he + ".taxels[" + Str(i) + "]", "each taxel once",
+                             "taxel " + Str(edge.taxels[i]) + " twice");
+        }
       }
       incidence += edge.taxels.size();
+      std::set<std::string> listed_patches;
       for (const std::string& patch : edge.patches) {
         auto it = patch_size.find(patch);
         if (it == patch_size.end()) {
           return where.Field(he + ".patches", "the name of one of the sensor's patches", "'" + patch + "'");
+        }
+        if (!listed_patches.insert(patch).second) {
+          return where.Field(he + ".patches", "each patch once", "'" + patch + "' twice");
         }
         incidence += it->second;
       }

@@ -126,11 +126,12 @@ TEST(BuildGraphOperators, FactorsMultiplyToG) {
 }
 
 // materialize_hypergraphs: one hyperedge per patch first, then the explicit ones, each a sorted
-// unique taxel list (a taxel named twice, or by a listed patch too, counts once in Be).
+// unique taxel list (a taxel named and also in a listed patch counts once in Be; validation
+// refuses a taxel named twice).
 TEST(MaterializeHypergraphs, PatchesResolvedSortedAndUnique) {
   StaticBuilder b(4, 1);
   b.Patch("p0", {1, 0}).Patch("p1", {2, 3});
-  b.Hypergraph("H", {Edge({3, 1, 3}, 2.f, {"p0"})}, /*per_patch=*/true);
+  b.Hypergraph("H", {Edge({3, 1}, 2.f, {"p0"})}, /*per_patch=*/true);
   b.HConv("hconv", "x", "H", 1, 1, ir::HypergraphNormalization::kPyg).Add("flat", {"hconv"}, ir::Flatten{});
   ir::Model model = b.Build();
   ASSERT_TRUE(ir::ValidateModel(model).ok());

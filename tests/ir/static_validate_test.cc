@@ -201,6 +201,13 @@ std::vector<StaticCase> HypergraphCases() {
   return {
       {"hyperedge_absent_taxel", {{"taxels: [1, 2] weight", "taxels: [1, 7] weight"}},
        {he + ".taxels[1]': expected a taxel index below 4, found 7 (no such taxel)"}},
+      {"hyperedge_taxel_twice", {{"taxels: [1, 2] weight", "taxels: [1, 2, 1] weight"}},
+       {he + ".taxels[2]': expected each taxel once, found taxel 1 twice"}},
+      {"hyperedge_patch_twice", {{"taxels: [1, 2] weight", "taxels: [1, 2] patches: [\"p0\", \"p0\"] weight"}},
+       {he + ".patches': expected each patch once, found 'p0' twice"}},
+      {"hyperedge_name_duplicate", {{kBridge, kBridge + kBridge}},
+       {"sensor, field 'hypergraph 'H', hyperedges[1].name': expected a unique hyperedge name (or none), found "
+        "'bridge' used twice"}},
       {"hyperedge_empty", {{"taxels: [1, 2] weight", "weight"}},
        {he + "': expected at least one taxel or patch, found an empty hyperedge"}},
       {"hyperedge_unknown_patch", {{"taxels: [1, 2] weight", "taxels: [1, 2] patches: [\"p0\", \"p9\"] weight"}},
