@@ -2,12 +2,14 @@
 # built as a replay program that runs files once (ctest: the regression corpus, every input
 # that ever failed, and the seed corpus) and, with -DTAXEL_FUZZ=ON (clang), as a libFuzzer
 # binary: build-fuzz/fuzz/fuzz_<target> fuzz/corpus/<target> -max_total_time=600.
-set(taxel_fuzz_targets npy safetensors plan model training_state)
+set(taxel_fuzz_targets npy safetensors plan model training_state frames_folder run_folder)
 set(taxel_fuzz_libs_npy taxel_support)
 set(taxel_fuzz_libs_safetensors taxel_support)
 set(taxel_fuzz_libs_plan taxel_executor taxel_plan)
 set(taxel_fuzz_libs_model taxel_compiler taxel_executor)
 set(taxel_fuzz_libs_training_state taxel_train taxel_compiler)
+set(taxel_fuzz_libs_frames_folder taxel_data taxel_ir)
+set(taxel_fuzz_libs_run_folder taxel_runs)
 
 foreach(target IN LISTS taxel_fuzz_targets)
   set(libs ${taxel_fuzz_libs_${target}})
@@ -28,5 +30,6 @@ foreach(target IN LISTS taxel_fuzz_targets)
     endif()
   endif()
   target_compile_definitions(${built} PRIVATE
-    TAXEL_FUZZ_SEED_MODEL="${CMAKE_CURRENT_SOURCE_DIR}/corpus/model/spiking_tiny.pbtxt")
+    TAXEL_FUZZ_SEED_MODEL="${CMAKE_CURRENT_SOURCE_DIR}/corpus/model/spiking_tiny.pbtxt"
+    TAXEL_FUZZ_SEED_STATIC_MODEL="${CMAKE_CURRENT_SOURCE_DIR}/corpus/model/static_tiny.pbtxt")
 endforeach()
