@@ -9,6 +9,7 @@
 #include "data/sample_set.h"
 #include "training_runs/progress.h"
 #include "support/tensor_io.h"
+#include "tools/confusion_svg.h"
 
 namespace taxel::cli {
 namespace {
@@ -158,6 +159,17 @@ int RunRun(const RunArgs& args) {
       text = PredictionsCsv(*samples, *outcome);
     }
     if (Status s = WriteFileAtomically(args.predictions, text); !s.ok()) return ReportError(s);
+    if (labelled) {
+      tools::ConfusionPanel panel;
+      char title[160];
+      std::snprintf(title, sizeof title, "%s: %zu samples, accuracy %.2f%%", exec->plan().model_name.c_str(), labelled,
+                    accuracy);
+      panel.title = title;
+      for (uint32_t c = 0; c < classes; ++c) panel.classes.push_back(std::to_string(c));
+      panel.counts = confusion;
+      const std::string picture = tools::ConfusionSvgPath(args.predictions);
+      if (Status s = WriteFileAtomically(picture, tools::ConfusionSvg({panel})); !s.ok()) return ReportError(s);
+    }
   }
   if (args.json) {
     std::printf("%s\n", JsonText(report).c_str());
@@ -179,7 +191,10 @@ int RunRun(const RunArgs& args) {
       std::printf("\n");
     }
   }
-  if (!args.predictions.empty()) std::printf("predictions written to %s\n", args.predictions.c_str());
+  if (!args.predictions.empty()) {
+    std::printf("predictions written to %s%s%s\n", args.predictions.c_str(), labelled ? ", confusion matrix to " : "",
+                labelled ? tools::ConfusionSvgPath(args.predictions).c_str() : "");
+  }
   return 0;
 }
 

@@ -10,6 +10,7 @@
 #include "data/frame_binding.h"
 #include "train/static_trainer.h"
 #include "support/tensor_io.h"
+#include "tools/confusion_svg.h"
 
 namespace taxel::cli {
 
@@ -147,6 +148,24 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
       csv << '\n';
     }
     if (Status s = WriteFileAtomically(args.predictions, csv.str()); !s.ok()) return ReportError(s);
+    if (!label_values.empty()) {
+      // One 2 x 2 panel per output (property): absent or present, true against predicted.
+      std::vector<tools::ConfusionPanel> panels;
+      for (uint32_t o = 0; o < outputs; ++o) {
+        tools::ConfusionPanel panel;
+        char title[96];
+        std::snprintf(title, sizeof title, "output %u: %.2f%%", o, per_output[o]);
+        panel.title = title;
+        panel.classes = {"absent", "present"};
+        panel.counts.assign(2, std::vector<uint32_t>(2, 0));
+        for (uint32_t b = 0; b < n; ++b) {
+          ++panel.counts[label_values[size_t{b} * outputs + o] == 1.f][result->labels[size_t{b} * outputs + o] ? 1 : 0];
+        }
+        panels.push_back(std::move(panel));
+      }
+      const std::string picture = tools::ConfusionSvgPath(args.predictions);
+      if (Status s = WriteFileAtomically(picture, tools::ConfusionSvg(panels)); !s.ok()) return ReportError(s);
+    }
   }
   if (args.json) {
     std::printf("%s\n", JsonText(report).c_str());
@@ -161,7 +180,11 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
     std::printf("detection rate (present properties predicted present): %.2f%%\n",
                 report["detection_rate_percent"].get<double>());
   }
-  if (!args.predictions.empty()) std::printf("predictions written to %s\n", args.predictions.c_str());
+  if (!args.predictions.empty()) {
+    std::printf("predictions written to %s%s%s\n", args.predictions.c_str(),
+                label_values.empty() ? "" : ", confusion matrices to ",
+                label_values.empty() ? "" : tools::ConfusionSvgPath(args.predictions).c_str());
+  }
   return 0;
 }
 

@@ -103,7 +103,9 @@ int Task(const std::string& out, size_t index, const std::string& token) {
   if (!request.ok()) return ReportError(request.status());
   auto summary = runs::TrainSweepRun(*request, index);
   if (!summary.ok()) return ReportError(summary.status());
-  std::printf("task %zu: %u epochs, best test accuracy %.2f%% at epoch %u, final %.2f%%\n", index, summary->epochs,
+  // A static model's accuracy here is its exact match.
+  std::printf("task %zu: %u epochs, best test accuracy (exact match for a static model) %.2f%% at epoch %u, final "
+              "%.2f%%\n", index, summary->epochs,
               100 * summary->best_accuracy, summary->best_epoch, 100 * summary->final_accuracy);
   return 0;
 }

@@ -31,8 +31,8 @@ taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_e
 taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc cli/static_train_cli_test.cc
            cli/hostile_input_test.cc cli/precision_cli_test.cc LIBS taxel_support taxel_plan nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
-taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc LIBS taxel_runs)
-taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc LIBS taxel_tools)
+taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc runs/curves_svg_test.cc LIBS taxel_runs)
+taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc tools/confusion_svg_test.cc LIBS taxel_tools)
 # Its own binary: it replaces the global operator new.
 taxel_test(cheb_conv_tests SOURCES executor/cheb_conv_test.cc LIBS taxel_compiler taxel_executor taxel_train)
 taxel_test(no_allocation_tests SOURCES executor/no_allocation_test.cc LIBS taxel_compiler taxel_executor)

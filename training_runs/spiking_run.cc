@@ -105,7 +105,7 @@ class SpikingEpochs final : public EpochTrainer {
     const RunSummary so_far = SummarizeHistory(trainer_.history());
     EpochRecord record;
     record.metrics_csv = MetricsCsv(trainer_.history());
-    record.curves_svg = CurvesSvg(trainer_.history(), run_.label);
+    record.curves_svg = CurvesSvg(trainer_.history(), run_.label, {"MSE on spike rates", "accuracy", so_far.selected_epoch});
     char what[160];
     if (has_validation) {
       std::snprintf(what, sizeof what, "epoch %u, validation accuracy %.2f%%, test accuracy %.2f%%", metrics.epoch,

@@ -20,12 +20,16 @@ train::LabeledFrames View(const data::BoundFrames& frames) {
   return view;
 }
 
-// The curves plot exact-match accuracy as "accuracy".
+// The curves plot exact-match accuracy in the accuracy panel.
 std::vector<train::EpochMetrics> ForCurves(const std::vector<train::StaticEpochMetrics>& history) {
   std::vector<train::EpochMetrics> out;
   for (const train::StaticEpochMetrics& m : history) {
-    out.push_back({m.epoch, m.learning_rate, m.train.loss, m.train.exact_match, m.test.loss, m.test.exact_match,
-                   m.train_seconds});
+    train::EpochMetrics curve{m.epoch, m.learning_rate, m.train.loss, m.train.exact_match, m.test.loss,
+                              m.test.exact_match, m.train_seconds};
+    curve.has_validation = m.has_validation;
+    curve.validation_loss = m.validation.loss;
+    curve.validation_accuracy = m.validation.exact_match;
+    out.push_back(curve);
   }
   return out;
 }
@@ -129,7 +133,9 @@ class StaticEpochs final : public EpochTrainer {
     const train::StaticEpochMetrics m = trainer_.RunEpoch(train_set_, test_set_, progress, validation_set_);
     EpochRecord record;
     record.metrics_csv = StaticMetricsCsv(trainer_.history(), run_.property_names);
-    record.curves_svg = CurvesSvg(ForCurves(trainer_.history()), run_.label);
+    const std::string loss = run_.options.loss == train::StaticLoss::kBinaryCrossEntropy ? "BCE" : "MSE";
+    record.curves_svg =
+        CurvesSvg(ForCurves(trainer_.history()), run_.label, {loss, "exact match", SelectedOf(trainer_.history()).epoch});
     char what[128];
     std::snprintf(what, sizeof what, "epoch %u, test exact-match %.2f%%, detection rate %.2f%%", m.epoch,
                   100 * m.test.exact_match, 100 * m.test.detection_rate);

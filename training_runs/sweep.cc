@@ -507,6 +507,10 @@ Expected<std::string> CollectSweep(const SweepRequest& args) {
               " runs finished; not yet: " + missing.front() + (missing.size() > 1 ? " and others" : "") + "\n";
   }
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically((std::filesystem::path(args.out) / "summary.md").string(), tables));
+  if (!*is_static) {
+    TAXEL_RETURN_IF_ERROR(WriteFileAtomically((std::filesystem::path(args.out) / "summary.svg").string(),
+                                              SpikingSweepPlot(outcomes, args)));
+  }
   return tables;
 }
 

@@ -4,8 +4,11 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <sstream>
+
+#include "support/svg_text.h"
 
 namespace taxel::runs {
 
@@ -66,7 +69,101 @@ std::optional<double> PaperFigure(const std::string& data, const SweepVariant& v
   return std::nullopt;
 }
 
+bool SameConfiguration(const SweepVariant& a, const SweepVariant& b) {
+  return a.window == b.window && a.stride == b.stride && a.tdbn == b.tdbn;
+}
+
+double Mean(const std::vector<double>& values) {
+  double sum = 0;
+  for (double v : values) sum += v;
+  return values.empty() ? 0 : sum / static_cast<double>(values.size());
+}
+
+double StdDev(const std::vector<double>& values) {
+  if (values.size() < 2) return 0;
+  const double mean = Mean(values);
+  double squares = 0;
+  for (double v : values) squares += (v - mean) * (v - mean);
+  return std::sqrt(squares / static_cast<double>(values.size() - 1));
+}
+
 }  // namespace
+
+std::string SpikingSweepPlot(const std::vector<SweepOutcome>& outcomes, const SweepRequest& args) {
+  struct Column {
+    std::string label;
+    std::vector<double> best, chosen;
+    std::optional<double> paper;
+  };
+  std::vector<Column> columns;
+  for (size_t first = 0, last = 0; first < outcomes.size(); first = last) {
+    Column column;
+    const SweepVariant& v = outcomes[first].variant;
+    column.label = v.as_is() ? "model" : std::to_string(v.window) + "-" + std::to_string(v.stride) + (v.tdbn ? " BN" : "");
+    column.paper = PaperFigure(args.data, v);
+    for (last = first; last < outcomes.size() && SameConfiguration(outcomes[last].variant, v); ++last) {
+      column.best.push_back(100 * outcomes[last].summary.best_accuracy);
+      if (outcomes[last].summary.has_validation()) column.chosen.push_back(100 * outcomes[last].summary.selected_test_accuracy);
+    }
+    columns.push_back(std::move(column));
+  }
+  double low = 100;
+  for (const Column& c : columns) {
+    for (double v : c.best) low = std::min(low, v);
+    for (double v : c.chosen) low = std::min(low, v);
+    if (c.paper) low = std::min(low, *c.paper);
+  }
+  low = std::max(0.0, 10 * std::floor(low / 10 - 0.5));
+  constexpr double kLeft = 55, kTop = 40, kHeight = 260, kColumn = 70;
+  const double width = kColumn * std::max<size_t>(1, columns.size());
+  const auto y_at = [&](double value) { return kTop + kHeight * (100 - value) / (100 - low); };
+  using svg::Number;
+  std::string out = "<svg xmlns='http://www.w3.org/2000/svg' width='" + Number(kLeft + width + 190) + "' height='" +
+                    Number(kTop + kHeight + 50) + "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='white'/>\n";
+  out += "<text x='" + Number(kLeft) + "' y='22' font-size='13'>" +
+         svg::Escape(std::filesystem::path(args.data).filename().string()) + ": test accuracy (%) by configuration, " +
+         Number(args.common.epochs) + " epochs</text>\n";
+  out += "<rect x='" + Number(kLeft) + "' y='" + Number(kTop) + "' width='" + Number(width) + "' height='" +
+         Number(kHeight) + "' fill='none' stroke='#888'/>\n";
+  for (double tick = low; tick <= 100 + 1e-9; tick += (100 - low) > 40 ? 20 : 5) {
+    out += "<text x='" + Number(kLeft - 5) + "' y='" + Number(y_at(tick) + 4) + "' font-size='10' text-anchor='end'>" +
+           Number(tick) + "</text>\n<line x1='" + Number(kLeft) + "' x2='" + Number(kLeft + width) + "' y1='" +
+           Number(y_at(tick)) + "' y2='" + Number(y_at(tick)) + "' stroke='#eee'/>\n";
+  }
+  for (size_t i = 0; i < columns.size(); ++i) {
+    const Column& c = columns[i];
+    const double x = kLeft + kColumn * (i + 0.5);
+    out += "<text x='" + Number(x) + "' y='" + Number(kTop + kHeight + 15) + "' font-size='10' text-anchor='middle'>" +
+           svg::Escape(c.label) + "</text>\n";
+    // Each seed's test-chosen accuracy, then the mean +- std over seeds.
+    const auto spread = [&](const std::vector<double>& values, double dx, const char* color) {
+      for (double v : values) {
+        out += "<circle cx='" + Number(x + dx - 8) + "' cy='" + Number(y_at(v)) + "' r='2' fill='" + color + "' opacity='0.6'/>\n";
+      }
+      const double mean = Mean(values), sd = StdDev(values);
+      out += "<line x1='" + Number(x + dx) + "' x2='" + Number(x + dx) + "' y1='" + Number(y_at(mean + sd)) + "' y2='" +
+             Number(y_at(mean - sd)) + "' stroke='" + color + "' stroke-width='2'/>\n";
+      out += "<rect x='" + Number(x + dx - 3) + "' y='" + Number(y_at(mean) - 3) + "' width='6' height='6' fill='" + color + "'/>\n";
+    };
+    spread(c.best, c.chosen.empty() ? 0 : -10, "#1f77b4");
+    if (!c.chosen.empty()) spread(c.chosen, 10, "#2ca02c");
+    if (c.paper) {
+      out += "<text x='" + Number(x) + "' y='" + Number(y_at(*c.paper) + 5) +
+             "' font-size='16' text-anchor='middle' fill='#d62728'>&#215;</text>\n";
+    }
+  }
+  const double legend = kLeft + width + 12;
+  out += "<text x='" + Number(legend) + "' y='" + Number(kTop + 12) + "' font-size='11' fill='#1f77b4'>best test epoch (test-chosen)</text>\n";
+  const bool validation = !outcomes.empty() && outcomes.front().summary.has_validation();
+  if (validation) {
+    out += "<text x='" + Number(legend) + "' y='" + Number(kTop + 28) + "' font-size='11' fill='#2ca02c'>validation-chosen epoch</text>\n";
+  }
+  out += "<text x='" + Number(legend) + "' y='" + Number(kTop + 44) + "' font-size='11' fill='#d62728'>&#215; the SGCN paper</text>\n";
+  out += "<text x='" + Number(legend) + "' y='" + Number(kTop + 60) + "' font-size='10' fill='#555'>square: mean over seeds;</text>\n";
+  out += "<text x='" + Number(legend) + "' y='" + Number(kTop + 74) + "' font-size='10' fill='#555'>bar: +- std; dots: seeds</text>\n";
+  out += "</svg>\n";
+  return out;
+}
 
 std::string SpikingSweepTables(const std::vector<SweepOutcome>& outcomes, const SweepRequest& args) {
   std::ostringstream csv, md;
@@ -83,9 +180,7 @@ std::string SpikingSweepTables(const std::vector<SweepOutcome>& outcomes, const 
     size_t last = first;
     double epochs = 0, seconds = 0, chosen_epochs = 0;
     std::vector<double> best, chosen;
-    while (last < outcomes.size() && outcomes[last].variant.window == outcomes[first].variant.window &&
-           outcomes[last].variant.stride == outcomes[first].variant.stride &&
-           outcomes[last].variant.tdbn == outcomes[first].variant.tdbn) {
+    while (last < outcomes.size() && SameConfiguration(outcomes[last].variant, outcomes[first].variant)) {
       const SweepOutcome& o = outcomes[last];
       char row[256];
       std::snprintf(row, sizeof row, "%u,%u,%d,%llu,%.4f,%u,%.4f,%u,%.3f,", o.variant.window, o.variant.stride,

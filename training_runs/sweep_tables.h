@@ -33,6 +33,9 @@ struct SweepOutcome {
 
 // Spiking sweeps: one row per configuration and tdBN, mean +- std over seeds (CSV, then Markdown).
 std::string SpikingSweepTables(const std::vector<SweepOutcome>& outcomes, const SweepRequest& args);
+// The spiking sweep as a picture: per configuration each seed's test-chosen accuracy, their mean
+// +- std, the same at the validation-chosen epoch, and the paper's figure as a marker (SVG).
+std::string SpikingSweepPlot(const std::vector<SweepOutcome>& outcomes, const SweepRequest& args);
 // Static sweeps (a model over seeds): the final epoch's, the validation-chosen epoch's and the
 // test-chosen epoch's exact match and detection rate, mean +- std over seeds (CSV, then Markdown).
 std::string StaticSweepTables(const std::vector<SweepOutcome>& outcomes, const SweepRequest& args);

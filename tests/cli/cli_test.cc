@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <sys/wait.h>
@@ -103,6 +104,17 @@ TEST_F(CliTest, RunsADirectoryWithAccuracyAndCsv) {
     std::getline(csv, line);
     EXPECT_EQ(line, "sample_0_label_" + std::to_string(predicted[0]) + ".npy," + std::to_string(predicted[0]) + "," +
                         std::to_string(predicted[0]) + ",1");
+    // The picture beside the CSV: a 36 x 36 grid whose only filled cells are the two predictions.
+    std::ifstream svg_file(Path("p.confusion.svg"));
+    const std::string svg((std::istreambuf_iterator<char>(svg_file)), std::istreambuf_iterator<char>());
+    EXPECT_NE(svg.find("2 samples, accuracy 100.00%"), std::string::npos) << svg.substr(0, 300);
+    size_t cells = 0, filled = 0;
+    for (size_t at = svg.find("<rect x="); at != std::string::npos; at = svg.find("<rect x=", at + 1)) {
+      ++cells;
+      filled += svg.compare(svg.find("fill='", at) + 6, 7, "#ffffff") != 0;
+    }
+    EXPECT_EQ(cells, 36u * 36u);
+    EXPECT_EQ(filled, predicted[0] == predicted[1] ? 1u : 2u);
   }
 }
 

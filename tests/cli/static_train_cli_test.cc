@@ -132,11 +132,26 @@ TEST_F(StaticTrainCli, TrainsResumesAndDoesNotDependOnThreads) {
   const std::string plan = (dir_.path() / "final.plan").string();
   Outcome compiled = Taxel("compile " + a + "/final.pbtxt -o " + plan);
   ASSERT_EQ(compiled.exit_code, 0) << compiled.output;
-  Outcome run = Taxel("run " + plan + " " + data_ + "/test --json");
+  const std::string predictions = (dir_.path() / "pred.csv").string();
+  Outcome run = Taxel("run " + plan + " " + data_ + "/test --json -p " + predictions);
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const nlohmann::json report = nlohmann::json::parse(run.output.substr(run.output.find('{')));
   EXPECT_EQ(report["samples"], 80);
   EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), 100 * exact, 1e-9);
+  // Beside the predictions, one 2 x 2 panel per output whose counts add up to the 80 frames.
+  const std::string svg = Read((dir_.path() / "pred.confusion.svg").string());
+  for (int o = 0; o < 2; ++o) {
+    char title[64];
+    std::snprintf(title, sizeof title, ">output %d: %.2f%%<", o,
+                  report["per_output_accuracy_percent"][o].get<double>());
+    EXPECT_NE(svg.find(title), std::string::npos) << title;
+  }
+  int total = 0;
+  for (size_t at = svg.find("text-anchor='middle' fill="); at != std::string::npos;
+       at = svg.find("text-anchor='middle' fill=", at + 1)) {
+    total += std::stoi(svg.substr(svg.find('>', at) + 1));
+  }
+  EXPECT_EQ(total, 2 * 80);
 }
 
 // The epoch the held-out trials choose, from metrics.csv's columns (the rule written out again):

@@ -184,6 +184,13 @@ TEST_F(TrainCliTest, SweepTrainsEveryConfigurationAndSummarizesOverSeeds) {
     EXPECT_NE(summary.find(row), std::string::npos) << row << "\n" << summary;
   }
   EXPECT_NE(summary.find("+-"), std::string::npos);
+  const std::string plot = Read(P("sweep/summary.svg"));
+  for (const char* column : {">2-2 BN<", ">2-2<", ">3-1 BN<", ">3-1<"}) {
+    EXPECT_NE(plot.find(column), std::string::npos) << column;
+  }
+  size_t seeds = 0;
+  for (size_t at = plot.find("<circle"); at != std::string::npos; at = plot.find("<circle", at + 1)) ++seeds;
+  EXPECT_EQ(seeds, 8u) << "one dot per run";
   for (const char* run : {"w2s2-tdbn-seed0", "w2s2-nobn-seed1", "w3s1-tdbn-seed1", "w3s1-nobn-seed0"}) {
     EXPECT_TRUE(fs::exists(P("sweep/") + run + "/best.pbtxt")) << run;
   }
