@@ -1,6 +1,8 @@
 // GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
 // ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 // Static models (HGCN family) on the Allegro hand's 384 taxels: whole networks at batch 1 and 16
 // through a preallocated session, each propagation form on hypergraphs of growing density, and

@@ -32,6 +32,8 @@ struct StaticRunArgs {
   std::string predictions;
   int threads = 1;
   bool json = false;
+  std::string expect;  // .npy of reference scores [samples, outputs]: a difference above atol fails
+  double atol = 1e-5;
 };
 int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args);
 

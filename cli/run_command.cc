@@ -23,6 +23,8 @@ struct RunArgs {
   std::string mode = "batch";
   int threads = 1;
   bool json = false;
+  std::string expect;
+  double atol = 1e-5;
 };
 
 struct Outcome {
@@ -98,7 +100,11 @@ int RunRun(const RunArgs& args) {
   auto exec = LoadExecutor(args.model, args.weights);
   if (!exec.ok()) return ReportError(exec.status());
   if (exec->plan().is_static) {
-    return RunStaticPlan(*exec, StaticRunArgs{args.inputs, args.labels, args.predictions, args.threads, args.json});
+    return RunStaticPlan(*exec, StaticRunArgs{args.inputs, args.labels, args.predictions, args.threads, args.json,
+                                              args.expect, args.atol});
+  }
+  if (!args.expect.empty()) {
+    return ReportError(Status::Error("--expect: compares a static plan's scores; " + args.model + " is spiking"));
   }
   if (args.inputs.size() != 1 || !args.labels.empty()) {
     return ReportError(Status::Error(args.model + ": a spiking model takes one input (a sample, a batch or a "
@@ -215,6 +221,10 @@ void AddRunCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"batch", "stream"}));
   cmd->add_option("-j,--threads", args->threads, "Worker threads (batch mode; static: over blocks of 16 samples)")->check(CLI::Range(1, 256));
   cmd->add_flag("--json", args->json, "Print the summary as JSON");
+  cmd->add_option("--expect", args->expect,
+                  "Static models: .npy of reference scores [samples, outputs] (e.g. a golden case's "
+                  "expected_output.npy); exit 1 when a score differs by more than --atol");
+  cmd->add_option("--atol", args->atol, "Largest score difference --expect accepts")->check(CLI::Range(0.0, 1.0));
   cmd->callback([args, &exit_code] { exit_code = RunRun(*args); });
 }
 

@@ -1,6 +1,7 @@
 // `taxel run` for static (one frame per sample) plans, e.g. HGCN on a hand's tactile frame:
 // multi-label outputs (score > 0.5), per-output and exact-match accuracy against 0/1 labels.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <sstream>
 
@@ -167,8 +168,35 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
       if (Status s = WriteFileAtomically(picture, tools::ConfusionSvg(panels)); !s.ok()) return ReportError(s);
     }
   }
+  // Against reference scores: the largest difference, and a failure beyond the tolerance (after
+  // the report, so that what was computed is still shown).
+  std::string mismatch;
+  if (!args.expect.empty()) {
+    auto expected = ReadNpy(args.expect);
+    if (!expected.ok()) return ReportError(expected.status().WithContext("--expect"));
+    const std::vector<int64_t> want = {static_cast<int64_t>(n), static_cast<int64_t>(outputs)};
+    if (expected->shape != want) {
+      return ReportError(Status::Error(args.expect + ": expected reference scores of shape " + ShapeToString(want) +
+                                       " (samples, outputs), found " + ShapeToString(expected->shape)));
+    }
+    double largest = 0;
+    size_t at = 0;
+    for (size_t i = 0; i < expected->data.size(); ++i) {
+      const double difference = std::fabs(double{result->scores[i]} - double{expected->data[i]});
+      if (!(difference <= largest)) largest = difference, at = i;  // a NaN counts as the largest
+    }
+    report["expected_scores"] = args.expect;
+    report["max_abs_score_difference"] = largest;
+    if (!(largest <= args.atol)) {
+      char where[256];
+      std::snprintf(where, sizeof where, "sample %zu, output %zu: score %.9g, expected %.9g (difference %.3g > atol %.3g)",
+                    at / outputs, at % outputs, result->scores[at], expected->data[at], largest, args.atol);
+      mismatch = args.expect + ": scores differ from the reference at " + std::string(where);
+    }
+  }
   if (args.json) {
     std::printf("%s\n", JsonText(report).c_str());
+    if (!mismatch.empty()) return ReportError(Status::Error(mismatch));
     return 0;
   }
   std::printf("model %s: %u samples, %d thread(s), %.3f ms per sample\n", plan.model_name.c_str(), n, args.threads,
@@ -179,6 +207,11 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
     std::printf("\nexact-match accuracy (every output right): %.2f%% (%zu/%u)\n", 100.0 * exact / n, exact, n);
     std::printf("detection rate (present properties predicted present): %.2f%%\n",
                 report["detection_rate_percent"].get<double>());
+  }
+  if (!args.expect.empty()) {
+    if (!mismatch.empty()) return ReportError(Status::Error(mismatch));
+    std::printf("scores match %s: largest difference %.3g (atol %.3g)\n", args.expect.c_str(),
+                report["max_abs_score_difference"].get<double>(), args.atol);
   }
   if (!args.predictions.empty()) {
     std::printf("predictions written to %s%s%s\n", args.predictions.c_str(),

@@ -1,6 +1,8 @@
 // GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
 // ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 // Stores linear and fully connected weights in bf16 or int8, on the lowered plan: precision is
 // a property of how the plan holds a layer, not of the authored model, so it is chosen last.

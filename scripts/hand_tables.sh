@@ -57,10 +57,13 @@ case "$action" in
   status)
     sweeps | while read -r model _; do echo "== $model"; "$taxel" sweep status "$out/$model" | tail -1; done
     ;;
-  collect)
+  collect)  # each sweep's summary.md is written; here one table of all of them (a header once)
+    header=1
     sweeps | while read -r model _; do
       [ -f "$out/$model/sweep.json" ] || continue
-      "$taxel" sweep collect "$out/$model" | sed -n '/^| model/,$p' || true
+      table="$("$taxel" sweep collect "$out/$model" 2> /dev/null)" || { echo "$model: no finished run yet"; continue; }
+      if [ "$header" = 1 ]; then echo "$table" | grep -A1 '^| model |'; header=0; fi
+      echo "$table" | grep "^| $model |"
     done
     ;;
   *)

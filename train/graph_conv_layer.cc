@@ -1,6 +1,8 @@
 // GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
 // ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 // Graph convolution (hypergraph or GCN) for training. Theta is applied first, then the operator:
 // per sample Z = X Theta^T [nodes x out], Y = G Z + b. The backward pass is then

@@ -1,6 +1,8 @@
 // GCC 12's own AVX-512 intrinsic headers (`__m512 __Y = __Y;`), inlined from Eigen's kernels or
 // ours, read as uninitialized registers to -Wmaybe-uninitialized: off for this file.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 // Leaky integrate-and-fire over time with backpropagation through time. Forward is the
 // reference's update in its float order (TO_ZERO: v = ((v * decay) * (1 - s)) + I); backward

@@ -175,6 +175,14 @@ TEST_F(CliTest, ControlLoopExamplePredictsTheReferenceClass) {
 }
 
 TEST_F(CliTest, BadInputGivesAClearErrorAndExitOne) {
+  // Reference scores are compared for static plans only.
+  const std::string tiny = testing::SourceDir() + "/fuzz/corpus/model/spiking_tiny.pbtxt";
+  Outcome spiking = Taxel("run " + tiny + " " + Path("nothing.npy") + " --expect " + Path("e.npy"));
+  EXPECT_EQ(spiking.exit_code, 1);
+  EXPECT_NE(spiking.output.find("--expect: compares a static plan's scores; " + tiny + " is spiking"),
+            std::string::npos)
+      << spiking.output;
+
   std::ofstream(Path("bad.pbtxt")) << "ir_version: 1\nlayers { nme: \"x\" }\n";
   Outcome o = Taxel("compile " + Path("bad.pbtxt") + " -o " + Path("bad.plan"));
   EXPECT_EQ(o.exit_code, 1);

@@ -310,6 +310,35 @@ TEST_F(StaticCliTest, GoldenHgcnCompileInspectRunMatchesTheReference) {
   }
 }
 
+// --expect: the golden scores match within the default tolerance; one score moved by 1e-3 fails
+// naming the sample and output; a wrong shape and a spiking plan are refused.
+TEST_F(StaticCliTest, ExpectComparesScoresWithAReference) {
+  TAXEL_SKIP_UNLESS_EXISTS(Golden("weights.safetensors.gz"));
+  const std::string plan = Path("golden.plan");
+  ASSERT_EQ(Taxel("compile " + Q(Model()) + " --weights " + Q(Golden("weights.safetensors.gz")) + " -o " + Q(plan)).exit_code, 0);
+  const std::string run = "run " + Q(plan) + " " + Q(Golden("input_x.npy")) + " " + Q(Golden("input_joints.npy"));
+  Outcome o = Taxel(run + " --expect " + Q(Golden("expected_output.npy")));
+  EXPECT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_NE(o.output.find("scores match"), std::string::npos) << o.output;
+
+  auto expected = ReadNpy(Golden("expected_output.npy"));
+  ASSERT_TRUE(expected.ok());
+  FloatTensor moved = *expected;
+  moved.data[2 * 5 + 3] += 1e-3f;
+  ASSERT_TRUE(WriteNpy(Path("moved.npy"), moved).ok());
+  o = Taxel(run + " --expect " + Q(Path("moved.npy")) + " --json");
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("scores differ from the reference at sample 2, output 3"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("\"max_abs_score_difference\""), std::string::npos) << "the report is still printed";
+  FloatTensor wrong{{4, 4}, std::vector<float>(16, 0.5f)};
+  ASSERT_TRUE(WriteNpy(Path("wrong.npy"), wrong).ok());
+  o = Taxel(run + " --expect " + Q(Path("wrong.npy")));
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.output.find("expected reference scores of shape [4, 5] (samples, outputs), found [4, 4]"),
+            std::string::npos)
+      << o.output;
+}
+
 // 2. Labels from the reference's own decisions: 100% exact match and per output; one label flipped
 // (sample 1, output 4): 3 of 4 samples exactly right (75%), output 4 right on 3 of 4 (75%).
 TEST_F(StaticCliTest, GoldenLabelsGiveExactMatchAndPerOutputAccuracy) {
