@@ -31,7 +31,8 @@ taxel_test(real_data_tests SOURCES real_data_test.cc LIBS taxel_compiler taxel_e
 taxel_test(cli_tests SOURCES cli/cli_test.cc cli/train_cli_test.cc cli/static_cli_test.cc cli/static_train_cli_test.cc
            cli/hostile_input_test.cc cli/precision_cli_test.cc LIBS taxel_support taxel_plan nlohmann_json::nlohmann_json)
 add_dependencies(cli_tests taxel control_loop)
-taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc runs/curves_svg_test.cc LIBS taxel_runs)
+taxel_test(training_protocol_tests SOURCES data/validation_split_test.cc runs/curves_svg_test.cc runs/slurm_array_test.cc
+           LIBS taxel_runs)
 taxel_test(synaptic_ops_tests SOURCES tools/synaptic_ops_test.cc tools/confusion_svg_test.cc LIBS taxel_tools)
 # Its own binary: it replaces the global operator new.
 taxel_test(cheb_conv_tests SOURCES executor/cheb_conv_test.cc LIBS taxel_compiler taxel_executor taxel_train)
@@ -65,6 +66,17 @@ if(TAXEL_INSTALL AND TAXEL_PYTHON)
                    ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
   set_tests_properties(install_outside_project PROPERTIES TIMEOUT 600)
 endif()
+
+# Every command block of README.md (and the marked ones of docs/), run in a scratch copy of the
+# source tree as a reader would run them.
+set(taxel_docs_python "${Python3_EXECUTABLE}")
+if(NOT taxel_docs_python)
+  set(taxel_docs_python python3)
+endif()
+add_test(NAME documentation_commands
+         COMMAND ${taxel_docs_python} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_commands.py ${PROJECT_SOURCE_DIR}
+                 ${PROJECT_BINARY_DIR})
+set_tests_properties(documentation_commands PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
 
 # A sweep through a real one-node Slurm on this machine (skipped without slurm-wlm, munge or
 # root). Serial: it runs its own daemons and fills both CPUs.

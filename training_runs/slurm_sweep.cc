@@ -2,10 +2,10 @@
 
 #include <fcntl.h>
 #include <sys/wait.h>
-
-#include <cerrno>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -175,6 +175,10 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
     submission.tasks.push_back(i);
   }
   if (submission.tasks.empty()) return submission;
+  if (const std::string scontrol = FindOnPath("scontrol"); !scontrol.empty() && !options.dry_run) {
+    const Ran config = Run({scontrol, "show", "config"}, true);
+    if (config.status == 0) TAXEL_RETURN_IF_ERROR(CheckArrayFits(submission.tasks, MaxArraySizeFrom(config.out)));
+  }
   const std::string token = NewToken();
   submission.script = BatchScript(args, options, submission.tasks, token);
   if (options.dry_run) return submission;
@@ -206,6 +210,36 @@ Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOpti
   jobs += job + " " + token + " " + ArrayRanges(submission.tasks) + "\n";
   TAXEL_RETURN_IF_ERROR(WriteFileAtomically((slurm_dir / "jobs.txt").string(), jobs));
   return submission;
+}
+
+uint64_t MaxArraySizeFrom(const std::string& text) {
+  // A line "MaxArraySize            = 1001".
+  for (size_t at = text.find("MaxArraySize"); at != std::string::npos; at = text.find("MaxArraySize", at + 1)) {
+    if (at > 0 && text[at - 1] != '\n') continue;
+    const size_t equals = text.find('=', at), end = text.find('\n', at);
+    if (equals == std::string::npos || (end != std::string::npos && equals > end)) continue;
+    const std::string value = text.substr(equals + 1, end == std::string::npos ? std::string::npos : end - equals - 1);
+    uint64_t n = 0;
+    bool digits = false;
+    for (char c : value) {
+      if (c == ' ' || c == '\t' || c == '\r') continue;
+      if (c < '0' || c > '9' || n > (uint64_t{1} << 40)) return 0;
+      n = 10 * n + static_cast<uint64_t>(c - '0');
+      digits = true;
+    }
+    return digits ? n : 0;
+  }
+  return 0;
+}
+
+Status CheckArrayFits(const std::vector<size_t>& tasks, uint64_t max_array_size) {
+  if (max_array_size == 0 || tasks.empty()) return Status::Ok();
+  const size_t highest = *std::max_element(tasks.begin(), tasks.end());
+  if (highest < max_array_size) return Status::Ok();
+  return Status::Error("Slurm's MaxArraySize is " + std::to_string(max_array_size) + " (task indices 0.." +
+                       std::to_string(max_array_size - 1) + "), and this sweep's array needs index " +
+                       std::to_string(highest) + ": split the sweep over several --out folders (fewer "
+                       "configurations or seeds each), or ask for a larger MaxArraySize");
 }
 
 Status CheckSubmissionMarker(const std::string& out, const std::string& token) {

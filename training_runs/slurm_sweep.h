@@ -46,4 +46,10 @@ Expected<std::map<std::string, std::string>> QueuedRunStates(const std::string& 
 // "0-3,5,7-9": indices as a job array's ranges.
 std::string ArrayRanges(const std::vector<size_t>& indices);
 
+// MaxArraySize from `scontrol show config` output (task indices must stay below it); 0 when the
+// text does not say.
+uint64_t MaxArraySizeFrom(const std::string& scontrol_config);
+// An error, before anything is submitted, when a task index would reach the cluster's limit.
+Status CheckArrayFits(const std::vector<size_t>& tasks, uint64_t max_array_size);
+
 }  // namespace taxel::runs
