@@ -106,7 +106,7 @@ StaticTrainer::~StaticTrainer() = default;
 
 StaticNetwork& StaticTrainer::network() { return *network_; }
 
-Expected<std::unique_ptr<StaticTrainer>> StaticTrainer::Create(const ir::Model& model,
+Expected<std::unique_ptr<StaticTrainer>> StaticTrainer::Create(ir::Model model,
                                                                const StaticTrainOptions& options) {
   if (options.batch_size == 0) return Status::Error("batch size must be at least 1, found 0");
   if (!(options.learning_rate > 0) || !std::isfinite(options.learning_rate)) {
@@ -125,7 +125,16 @@ Expected<std::unique_ptr<StaticTrainer>> StaticTrainer::Create(const ir::Model& 
                          "train with --loss mse");
   }
   std::unique_ptr<StaticTrainer> trainer(new StaticTrainer());
-  trainer->model_ = model;
+  // The network holds the weights now; TrainedModel writes them back into the architecture, so
+  // the weight matrices (all but a few KiB of a large model) are not kept twice.
+  for (ir::Layer& layer : model.layers) {
+    ir::Tensor* weight = nullptr;
+    if (auto* linear = std::get_if<ir::Linear>(&layer.kind)) weight = &linear->weight;
+    if (auto* hypergraph = std::get_if<ir::HypergraphConv>(&layer.kind)) weight = &hypergraph->weight;
+    if (auto* gcn = std::get_if<ir::GcnConv>(&layer.kind)) weight = &gcn->weight;
+    if (weight != nullptr) std::vector<float>().swap(weight->values);
+  }
+  trainer->model_ = std::move(model);
   trainer->options_ = options;
   trainer->network_ = std::move(network).value();
   AdamOptions adam;

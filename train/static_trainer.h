@@ -87,7 +87,9 @@ Status CheckLabeledFrames(const LabeledFrames& frames, const StaticNetwork& netw
 
 class StaticTrainer {
  public:
-  static Expected<std::unique_ptr<StaticTrainer>> Create(const ir::Model& model, const StaticTrainOptions& options);
+  // Takes the model (move a large one in): the trainer keeps its architecture and the network
+  // the weights, not both.
+  static Expected<std::unique_ptr<StaticTrainer>> Create(ir::Model model, const StaticTrainOptions& options);
   ~StaticTrainer();
 
   // With `validation`, the held-out frames are scored after the epoch too.

@@ -170,10 +170,13 @@ class StaticEpochs final : public EpochTrainer {
 
 }  // namespace
 
-Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const data::BoundFrames& train_frames,
+Expected<StaticRunSummary> RunStaticTraining(StaticTrainingRun& run, const data::BoundFrames& train_frames,
                                              const data::BoundFrames& test_frames,
                                              const data::BoundFrames* validation_frames) {
-  auto created = train::StaticTrainer::Create(run.model, run.options);
+  ir::Model model = std::move(run.model);
+  run.model = ir::Model{};
+  run.model.name = model.name;
+  auto created = train::StaticTrainer::Create(std::move(model), run.options);
   if (!created.ok()) return created.status();
   train::StaticTrainer& trainer = **created;
   const train::LabeledFrames train_set = View(train_frames), test_set = View(test_frames);

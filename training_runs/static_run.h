@@ -43,8 +43,9 @@ struct StaticRunSummary {
   uint32_t resumed_after = 0;
 };
 
-// `validation`: frames held out of the training split to choose the epoch, or null.
-Expected<StaticRunSummary> RunStaticTraining(const StaticTrainingRun& run, const data::BoundFrames& train,
+// `validation`: frames held out of the training split to choose the epoch, or null. The trainer
+// takes run.model's weights (a large model is held once); its name and architecture stay.
+Expected<StaticRunSummary> RunStaticTraining(StaticTrainingRun& run, const data::BoundFrames& train,
                                              const data::BoundFrames& test,
                                              const data::BoundFrames* validation = nullptr);
 
