@@ -9,10 +9,10 @@ function(taxel_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-taxel_test(support_tests SOURCES support/tensor_io_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
+taxel_test(support_tests SOURCES support/tensor_io_test.cc support/safetensors_test.cc LIBS taxel_support nlohmann_json::nlohmann_json)
 taxel_test(golden_tests SOURCES golden_parity_test.cc static_golden_test.cc LIBS taxel_compiler taxel_executor nlohmann_json::nlohmann_json)
 taxel_test(ir_tests SOURCES ir/import_test.cc ir/validate_test.cc ir/static_validate_test.cc ir/graph_edit_test.cc LIBS taxel_ir)
-taxel_test(plan_tests SOURCES plan/plan_io_test.cc LIBS taxel_plan)
+taxel_test(plan_tests SOURCES plan/plan_io_test.cc plan/plan_check_test.cc LIBS taxel_plan)
 taxel_test(compiler_tests
   SOURCES
     compiler/materialize_graph_test.cc
