@@ -78,16 +78,26 @@ int InspectPlan(const std::string& path) {
       std::printf("input '%s': %u features\n", in.name.c_str(), in.features);
     }
   }
-  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s  %s\n", "step", "op", "detail", "in", "out", "steps", "bytes",
-              "reads");
+  std::printf("%-20s %-16s %-32s %8s %8s %6s %12s %12s %12s  %s\n", "step", "op", "detail", "in", "out", "steps",
+              "bytes", "w/sample", "act/sample", "reads");
   for (const auto& s : steps) {
     std::string reads;
     for (const auto& name : s["reads"]) reads += (reads.empty() ? "" : ", ") + name.get<std::string>();
-    std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu  %s\n", s["name"].get<std::string>().c_str(),
+    const nlohmann::json& moved = s["bytes_per_sample"];
+    std::printf("%-20s %-16s %-32s %8u %8u %6u %12llu %12llu %12llu  %s\n", s["name"].get<std::string>().c_str(),
                 s["op"].get<std::string>().c_str(), s["detail"].get<std::string>().c_str(),
                 s["in_width"].get<uint32_t>(), s["out_width"].get<uint32_t>(), s["time_steps"].get<uint32_t>(),
-                static_cast<unsigned long long>(s["parameter_bytes"].get<uint64_t>()), reads.c_str());
+                static_cast<unsigned long long>(s["parameter_bytes"].get<uint64_t>()),
+                static_cast<unsigned long long>(moved["weights"].get<uint64_t>()),
+                static_cast<unsigned long long>(moved["activations_read"].get<uint64_t>() +
+                                                moved["activations_written"].get<uint64_t>()),
+                reads.c_str());
   }
+  const tools::BytesPerSample& moved = report->bytes_per_sample;
+  std::printf("bytes per sample, one sample at a time: weights %.1f KiB (a bound: every parameter once per time "
+              "step; event-driven steps read only the rows of inputs that fired), activations %.1f KiB read + "
+              "%.1f KiB written\n",
+              moved.weights / 1024.0, moved.activations_read / 1024.0, moved.activations_written / 1024.0);
   if (plan->is_static) {
     uint64_t buffers = 0;
     for (uint32_t f : plan->buffer_floats) buffers += f;

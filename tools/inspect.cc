@@ -243,10 +243,24 @@ nlohmann::json ModelReportJson(const std::string& path, const ModelReport& r) {
 Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
   auto loaded = executor::Executor::Load(path);  // reads and checks the plan
   if (!loaded.ok()) return loaded.status();
-  PlanReport report{std::move(loaded).value(), nlohmann::json::array(), 0, 0};
+  PlanReport report{std::move(loaded).value(), nlohmann::json::array(), 0, 0, {}};
   const plan::Plan& plan = report.exec.plan();
   for (const plan::Step& step : plan.steps) {
     report.parameter_bytes += OpParameterBytes(step.op);
+    // Time steps in (of the first operand: a join's operands share them, CheckPlan) and computed.
+    uint64_t steps_in = 1, runs = 1;
+    if (!plan.is_static) {
+      const int64_t producer = plan.StepOf(step.operands[0]);
+      steps_in = producer < 0 ? plan.inputs[step.operands[0]].time_bins
+                              : plan.steps[static_cast<size_t>(producer)].time_steps_out;
+      runs = step.time_steps_out > 0 ? step.time_steps_out : steps_in;
+    }
+    const uint64_t steps_out = plan.is_static ? 1 : std::max<uint64_t>(step.time_steps_out, 1);
+    const BytesPerSample moved{OpParameterBytes(step.op) * runs, uint64_t{step.in_width} * 4 * steps_in,
+                               uint64_t{step.out_width} * 4 * steps_out};
+    report.bytes_per_sample.weights += moved.weights;
+    report.bytes_per_sample.activations_read += moved.activations_read;
+    report.bytes_per_sample.activations_written += moved.activations_written;
     // What the step reads, by name: a model input or an earlier step.
     nlohmann::json reads = nlohmann::json::array();
     for (uint32_t v : step.operands) {
@@ -256,7 +270,10 @@ Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
     report.steps.push_back({{"name", step.name}, {"op", plan::OpName(step.op)}, {"detail", OpDetail(step.op)},
                             {"in_width", step.in_width}, {"out_width", step.out_width},
                             {"time_steps", step.time_steps_out}, {"parameter_bytes", OpParameterBytes(step.op)},
-                            {"reads", reads}});
+                            {"reads", reads},
+                            {"bytes_per_sample", {{"weights", moved.weights},
+                                                  {"activations_read", moved.activations_read},
+                                                  {"activations_written", moved.activations_written}}}});
     if (const auto* l = std::get_if<plan::LinearOp>(&step.op)) {
       report.steps.back()["precision"] = plan::WeightPrecisionName(l->precision);
     } else if (const auto* f = std::get_if<plan::FullyConnectedOp>(&step.op)) {
@@ -282,7 +299,10 @@ nlohmann::json PlanReportJson(const std::string& path, const PlanReport& r) {
   return {{"file", path}, {"version", plan.version}, {"model", plan.model_name}, {"producer", plan.producer},
           {"execution", plan.is_static ? "static" : "spiking"}, {"inputs", inputs},
           {"outputs", plan.num_outputs()}, {"steps", r.steps}, {"parameter_bytes", r.parameter_bytes},
-          {"stream_state_bytes", r.state_bytes}};
+          {"stream_state_bytes", r.state_bytes},
+          {"bytes_per_sample", {{"weights", r.bytes_per_sample.weights},
+                                {"activations_read", r.bytes_per_sample.activations_read},
+                                {"activations_written", r.bytes_per_sample.activations_written}}}};
 }
 
 Expected<nlohmann::json> InspectJson(const std::string& path) {

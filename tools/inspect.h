@@ -35,11 +35,20 @@ struct ModelReport {
 Expected<ModelReport> AnalyzeModelFile(const std::string& path);
 nlohmann::json ModelReportJson(const std::string& path, const ModelReport& report);
 
+// Bytes one sample moves through a step as the executor runs it (one sample at a time, every
+// step once per time step it computes): its parameters once per run, each input time step read
+// once and each output time step written once, activations as floats. A bound for the weights:
+// the event-driven kernels read only the rows of inputs that fired.
+struct BytesPerSample {
+  uint64_t weights = 0, activations_read = 0, activations_written = 0;
+};
+
 struct PlanReport {
   executor::Executor exec;
   nlohmann::json steps;
   uint64_t parameter_bytes = 0;  // weights in their stored precision, the rest f32
   size_t state_bytes = 0;
+  BytesPerSample bytes_per_sample;  // the sum over the steps
 };
 
 Expected<PlanReport> AnalyzePlanFile(const std::string& path);

@@ -140,6 +140,31 @@ TEST_F(CliTest, InspectShowsLayersParametersAndPlanSteps) {
   }
 }
 
+// Bytes per sample, worked by hand for the seed plans: the tiny spiking plan's pool+conv reads 10
+// input bins of 8 floats (320 B), runs for 4 pooled steps (4 x 396 B of parameters) and writes 4
+// steps of 12 floats (192 B); its fc runs 4 times (4 x 104 B). The static plan's first step reads
+// 12 floats, writes 8 and its 128 B of parameters once.
+TEST_F(CliTest, InspectReportsBytesPerSampleOfEachStep) {
+  const std::string corpus = testing::SourceDir() + "/fuzz/corpus/plan/";
+  Outcome o = Taxel("inspect " + corpus + "spiking_tiny.plan --json");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  nlohmann::json j = nlohmann::json::parse(o.output);
+  const nlohmann::json& conv = j["steps"][0]["bytes_per_sample"];
+  EXPECT_EQ(conv["weights"], 4 * 396);
+  EXPECT_EQ(conv["activations_read"], 320);
+  EXPECT_EQ(conv["activations_written"], 192);
+  EXPECT_EQ(j["steps"][2]["bytes_per_sample"]["weights"], 4 * 104);
+  EXPECT_EQ(j["steps"][4]["bytes_per_sample"]["activations_written"], 8) << "the rates, once";
+  EXPECT_EQ(j["bytes_per_sample"]["weights"], 4 * 396 + 4 * 104);
+  o = Taxel("inspect " + corpus + "static_tiny.plan --json");
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  j = nlohmann::json::parse(o.output);
+  EXPECT_EQ(j["steps"][0]["bytes_per_sample"], (nlohmann::json{{"weights", 128}, {"activations_read", 48},
+                                                                {"activations_written", 32}}));
+  o = Taxel("inspect " + corpus + "spiking_tiny.plan");
+  EXPECT_NE(o.output.find("bytes per sample, one sample at a time: weights 2.0 KiB"), std::string::npos) << o.output;
+}
+
 TEST_F(CliTest, BenchWritesLatencyPercentiles) {
   TAXEL_SKIP_UNLESS_EXISTS(GoldenWeights());
   const std::string plan = CompilePlan();
