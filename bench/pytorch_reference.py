@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Times TactileSGNet and SGCN in plain PyTorch (1 thread, batch 1) on real EvTouch test samples,
-with the golden weights, for the side-by-side figures in bench/README.md. Optional: needs
+with the golden weights, for the side-by-side figures in docs/performance.md. Optional: needs
 Debian's python3-torch and python3-numpy; nothing in the build or tests uses it.
 
     python3 bench/pytorch_reference.py [--shared ../shared] [--samples 20] [--trained]

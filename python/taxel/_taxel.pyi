@@ -87,6 +87,17 @@ def train(
     loss: str = "bce",
     verbose: bool = False,
     on_epoch: Optional[Callable[[Dict[str, Any]], None]] = None,
+    validation: Optional[str] = None,
+    validation_seed: int = 0,
+    lr_schedule: str = "step",
+    weight_decay: float = 0.0,
+    surrogate_half_width: float = 0.5,
+    augment_shift: int = 0,
+    augment_jitter: int = 0,
+    augment_taxel_dropout: float = 0.0,
+    augment_polarity_flip: float = 0.0,
+    augment_mirror: str = "none",
+    learn_lif: bool = False,
 ) -> Dict[str, Any]:
     """Trains a model file's architecture as `taxel train` does; returns the run's summary."""
 
