@@ -9,6 +9,7 @@
 #   scripts/hand_tables.sh run [OUT]                      # here, two runs at a time
 #   scripts/hand_tables.sh submit [OUT] [sweep options]   # one Slurm job array per model
 #   scripts/hand_tables.sh status|collect [OUT]
+#   scripts/hand_tables.sh report [OUT]                   # Tables III-V beside the paper's (Markdown)
 # OUT defaults to runs/hand (on a filesystem every node mounts, for Slurm). Environment: SEEDS,
 # LONG_EPOCHS (1001), SHORT_EPOCHS (20), FNN_EPOCHS (4), TAXEL_SHARED_DIR (the hand's kinematics).
 set -euo pipefail
@@ -66,8 +67,11 @@ case "$action" in
       echo "$table" | grep "^| $model |"
     done
     ;;
+  report)
+    /usr/bin/python3 "$root/scripts/hand_tables_report.py" "$out"
+    ;;
   *)
-    echo "usage: $0 run|submit|status|collect [OUT] [taxel sweep options]" >&2
+    echo "usage: $0 run|submit|status|collect|report [OUT] [taxel sweep options]" >&2
     exit 2
     ;;
 esac
