@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <sstream>
 
 #include <filesystem>
@@ -101,6 +102,18 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
   const std::vector<executor::InputView>& views = gathered->views;
   const std::vector<float>& label_values = gathered->labels;
   const uint32_t outputs = plan.num_outputs();
+  // Reference scores are read and checked before anything runs or is written.
+  std::optional<FloatTensor> expected;
+  if (!args.expect.empty()) {
+    auto read = ReadNpy(args.expect);
+    if (!read.ok()) return ReportError(read.status().WithContext("--expect"));
+    const std::vector<int64_t> want = {static_cast<int64_t>(samples), static_cast<int64_t>(outputs)};
+    if (read->shape != want) {
+      return ReportError(Status::Error(args.expect + ": expected reference scores of shape " + ShapeToString(want) +
+                                       " (samples, outputs), found " + ShapeToString(read->shape)));
+    }
+    expected = std::move(read).value();
+  }
   executor::BatchOptions options;
   options.threads = args.threads;
   const auto start = std::chrono::steady_clock::now();
@@ -171,19 +184,16 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
   // Against reference scores: the largest difference, and a failure beyond the tolerance (after
   // the report, so that what was computed is still shown).
   std::string mismatch;
-  if (!args.expect.empty()) {
-    auto expected = ReadNpy(args.expect);
-    if (!expected.ok()) return ReportError(expected.status().WithContext("--expect"));
-    const std::vector<int64_t> want = {static_cast<int64_t>(n), static_cast<int64_t>(outputs)};
-    if (expected->shape != want) {
-      return ReportError(Status::Error(args.expect + ": expected reference scores of shape " + ShapeToString(want) +
-                                       " (samples, outputs), found " + ShapeToString(expected->shape)));
-    }
+  if (expected) {
     double largest = 0;
     size_t at = 0;
     for (size_t i = 0; i < expected->data.size(); ++i) {
       const double difference = std::fabs(double{result->scores[i]} - double{expected->data[i]});
-      if (!(difference <= largest)) largest = difference, at = i;  // a NaN counts as the largest
+      if (std::isnan(difference)) {  // a NaN on either side is a mismatch, whatever follows
+        largest = difference, at = i;
+        break;
+      }
+      if (difference > largest) largest = difference, at = i;
     }
     report["expected_scores"] = args.expect;
     report["max_abs_score_difference"] = largest;
@@ -208,7 +218,7 @@ int RunStaticPlan(const executor::Executor& exec, const StaticRunArgs& args) {
     std::printf("detection rate (present properties predicted present): %.2f%%\n",
                 report["detection_rate_percent"].get<double>());
   }
-  if (!args.expect.empty()) {
+  if (expected) {
     if (!mismatch.empty()) return ReportError(Status::Error(mismatch));
     std::printf("scores match %s: largest difference %.3g (atol %.3g)\n", args.expect.c_str(),
                 report["max_abs_score_difference"].get<double>(), args.atol);

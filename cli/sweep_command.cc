@@ -119,7 +119,7 @@ void AddSweepCommand(CLI::App& app, int& exit_code) {
                                               "and seeds, here or as a Slurm job array");
   cmd->add_option("model", request.model,
                   "Model file: spiking with a temporal_max_pool layer (e.g. models/sgcn_objects.pbtxt), or static "
-                  "with --configs model (give its --batch-size: the hand tables use 32)");
+                  "with --configs model");
   cmd->add_option("--data", request.data, "Folder with train/ and test/ sample folders, or a frames folder");
   cmd->add_option("-o,--out", request.out, "Output folder: one subfolder per run, sweep.json and summary.md");
   cmd->add_option("--configs", request.configs, "Window-stride pairs (default: the paper's Table 1), or model: the model as it is, over seeds")->delimiter(',');
@@ -159,6 +159,7 @@ void AddSweepCommand(CLI::App& app, int& exit_code) {
 
   cmd->callback([cmd, args, &exit_code] {
     if (!cmd->get_subcommands().empty()) return;  // status, collect or task ran
+    args->request.batch_size_given = cmd->count("--batch-size") > 0;
     if (args->request.model.empty() || args->request.data.empty()) {
       exit_code = ReportError(taxel::Status::Error("sweep: expected a MODEL and --data (or one of status, collect, task)"));
       return;

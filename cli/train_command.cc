@@ -15,7 +15,7 @@ void AddTrainOptions(CLI::App& cmd, runs::TrainSettings& args) {
   cmd.add_option("--epochs", args.epochs, "Epochs to train (a finished run given more continues)")
       ->check(CLI::Range(1u, 100000u));
   cmd.add_option("--seed", args.seed, "Seed of the initial weights (and of --shuffle)");
-  cmd.add_option("--batch-size", args.batch_size, "Samples per optimizer step (the paper: 1)")
+  cmd.add_option("--batch-size", args.batch_size, "Samples per optimizer step (default: 1 for spiking models, as the papers; 32 for static ones)")
       ->check(CLI::Range(1u, 4096u));
   cmd.add_option("--lr", args.learning_rate, "Adam (AMSGrad) learning rate")->check(CLI::PositiveNumber);
   cmd.add_option("--lr-step", args.lr_step_epochs, "Scale the learning rate every this many epochs (0: never)");

@@ -16,6 +16,15 @@ namespace {
 
 std::string BaseName(const std::string& path) { return std::filesystem::path(path).filename().string(); }
 
+// What a run's validation.txt holds, which --validation reads back: how the part was chosen, then
+// one file name per line.
+std::string NamesFileText(const char* items, const std::vector<std::string>& files, const std::string& how_chosen) {
+  std::string text = std::string("# Validation ") + items + " held out of the training split (" + how_chosen +
+                     "), one per line.\n";
+  for (const std::string& file : files) text += BaseName(file) + "\n";
+  return text;
+}
+
 // A number in (0, 1) when the whole text is one; otherwise not a fraction (a file name).
 bool ParseFraction(const std::string& text, double& fraction) {
   if (text.empty()) return false;
@@ -45,6 +54,10 @@ Expected<std::vector<size_t>> Stratified(const std::vector<int64_t>& class_of, d
     std::mt19937_64 engine(seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(label));
     for (size_t i = members.size(); i > 1; --i) std::swap(members[i - 1], members[engine() % i]);
     held_out.insert(held_out.end(), members.begin(), members.begin() + static_cast<std::ptrdiff_t>(count));
+  }
+  if (held_out.empty()) {
+    return Status::Error(std::string("--validation ") + text + ": expected a class with at least 2 training " + items +
+                         "s to hold one out of, found none (every class has one)");
   }
   std::sort(held_out.begin(), held_out.end());
   return held_out;
@@ -123,9 +136,7 @@ SampleSet SplitOff(SampleSet& train, const std::vector<size_t>& held_out) {
 }
 
 std::string ValidationFileText(const SampleSet& validation, const std::string& how_chosen) {
-  std::string text = "# Validation samples held out of the training split (" + how_chosen + "), one per line.\n";
-  for (const std::string& file : validation.files) text += BaseName(file) + "\n";
-  return text;
+  return NamesFileText("samples", validation.files, how_chosen);
 }
 
 Expected<ValidationChoice> ChooseValidationTrials(const FrameSplit& train, const std::string& spec, uint64_t seed) {
@@ -188,9 +199,7 @@ FrameSplit SplitOffTrials(FrameSplit& train, const std::vector<size_t>& held_out
 }
 
 std::string ValidationFileText(const FrameSplit& validation, const std::string& how_chosen) {
-  std::string text = "# Validation trials held out of the training split (" + how_chosen + "), one per line.\n";
-  for (const std::string& file : validation.files) text += BaseName(file) + "\n";
-  return text;
+  return NamesFileText("trials", validation.files, how_chosen);
 }
 
 }  // namespace taxel::data

@@ -4,9 +4,11 @@
 // '-', '.', at most 3 components, no '..'), so that no input writes outside the scratch folder.
 #pragma once
 
+#include <stdlib.h>
 #include <unistd.h>
 
 #include <cstddef>
+#include <cstdlib>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -29,8 +31,23 @@ inline bool SafeRelativePath(std::string_view path) {
 
 // A scratch folder of this process, emptied; then the buffer's files in it. False (and nothing
 // to read) when the buffer has no file or a file's path is refused.
+// The process's scratch root, made once by mkdtemp (a name nobody else can have taken) and removed
+// at exit; each input's files go into a fresh "input" folder inside it.
+inline const std::filesystem::path& ScratchRoot() {
+  static const std::filesystem::path root = [] {
+    std::string pattern = (std::filesystem::temp_directory_path() / "taxel_fuzz_folder_XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr) std::abort();
+    std::atexit([] {
+      std::error_code ignored;
+      std::filesystem::remove_all(ScratchRoot(), ignored);
+    });
+    return std::filesystem::path(pattern);
+  }();
+  return root;
+}
+
 inline bool WriteFolder(const uint8_t* data, size_t size, std::filesystem::path& dir) {
-  dir = std::filesystem::temp_directory_path() / ("taxel_fuzz_folder_" + std::to_string(::getpid()));
+  dir = ScratchRoot() / "input";
   std::error_code ec;
   std::filesystem::remove_all(dir, ec);
   std::filesystem::create_directories(dir, ec);

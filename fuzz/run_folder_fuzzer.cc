@@ -8,33 +8,19 @@
 
 #include "fuzz/fuzz_folder.h"
 #include "fuzz/fuzz_target.h"
+#include "fuzz/seed_trainer.h"
 #include "ir/model_import.h"
 #include "support/tensor_io.h"
 #include "train/trainer.h"
 #include "training_runs/run_folder.h"
 #include "training_runs/sweep.h"
 
-namespace {
-
-taxel::train::Trainer& SeedTrainer() {
-  static std::unique_ptr<taxel::train::Trainer> trainer = [] {
-    auto model = taxel::ir::ImportModelFile(TAXEL_FUZZ_SEED_MODEL);
-    TAXEL_FUZZ_CHECK(model.ok(), "the seed model imports");
-    auto created = taxel::train::Trainer::Create(*model, taxel::train::TrainOptions{});
-    TAXEL_FUZZ_CHECK(created.ok(), "the seed model trains");
-    return std::move(created).value();
-  }();
-  return *trainer;
-}
-
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::filesystem::path dir;
   if (!taxel_fuzz::WriteFolder(data, size, dir)) return 0;
   // Resuming: the folder's own run.json as the run's identity, so that its state is loaded.
   if (auto config = taxel::ReadFileToString((dir / "run.json").string()); config.ok()) {
-    taxel::train::Trainer& trainer = SeedTrainer();
+    taxel::train::Trainer& trainer = taxel_fuzz::SeedTrainer();
     auto resumed = taxel::runs::OpenRunFolder(dir.string(), *config, false,
                                               [&](const std::string& state) { return trainer.LoadState(state); });
     if (resumed.ok() && *resumed) {

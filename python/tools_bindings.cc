@@ -126,6 +126,7 @@ py::object Sweep(const std::string& model, const std::string& data, const std::s
   request.model = model, request.data = data, request.out = out;
   request.configs = configs, request.tdbn = tdbn, request.seeds = seeds, request.jobs = jobs;
   request.common = SettingsFrom(train_options);
+  request.batch_size_given = train_options.contains("batch_size");
   for (const std::string& bn : tdbn) {
     if (bn != "on" && bn != "off") throw py::value_error("tdbn: expected 'on' or 'off', found '" + bn + "'");
   }

@@ -56,7 +56,7 @@ std::string ConfusionSvg(const std::vector<ConfusionPanel>& panels) {
         if (label_cells && p.counts[r][c] > 0) {
           out += "<text x='" + Number(left + (c + 0.5) * cell) + "' y='" + Number(top + (r + 0.5) * cell + 4) +
                  "' font-size='10' text-anchor='middle' fill='" + (share > 0.6 ? "white" : "black") + "'>" +
-                 Number(p.counts[r][c]) + "</text>\n";
+                 std::to_string(p.counts[r][c]) + "</text>\n";
         }
       }
     }

@@ -256,7 +256,7 @@ Expected<PlanReport> AnalyzePlanFile(const std::string& path) {
       runs = step.time_steps_out > 0 ? step.time_steps_out : steps_in;
     }
     const uint64_t steps_out = plan.is_static ? 1 : std::max<uint64_t>(step.time_steps_out, 1);
-    const BytesPerSample moved{OpParameterBytes(step.op) * runs, uint64_t{step.in_width} * 4 * steps_in,
+    const BytesPerSample moved{OpParameterBytes(step.op) * runs, uint64_t{step.in_width} * 4 * std::max<uint64_t>(steps_in, 1),
                                uint64_t{step.out_width} * 4 * steps_out};
     report.bytes_per_sample.weights += moved.weights;
     report.bytes_per_sample.activations_read += moved.activations_read;

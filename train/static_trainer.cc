@@ -210,6 +210,15 @@ StaticEpochMetrics StaticTrainer::RunEpoch(const LabeledFrames& train, const Lab
     metrics.validation = Evaluate(*validation);
   }
   epochs_done_ = epoch;
+  // Kept as the state file stores them (float), so that the epochs a resumed run read back and
+  // the ones it trains compare as an uninterrupted run's do (the best and chosen epochs).
+  const auto stored = [](MultiLabelMetrics& m) {
+    for (double* v : {&m.loss, &m.exact_match, &m.detection_rate, &m.mean_accuracy}) *v = static_cast<float>(*v);
+    for (double& v : m.property_accuracy) v = static_cast<float>(v);
+  };
+  stored(metrics.train), stored(metrics.test), stored(metrics.validation);
+  metrics.learning_rate = static_cast<float>(metrics.learning_rate);
+  metrics.train_seconds = static_cast<float>(metrics.train_seconds);
   history_.push_back(metrics);
   return metrics;
 }

@@ -81,6 +81,7 @@ std::vector<double> RoundTicks(double top, int count) {
       break;
     }
   }
+  if (!(step > 0) || !std::isfinite(step)) return {0, top};  // a range too small or too large to divide
   std::vector<double> ticks;
   for (int i = 0; ticks.empty() || ticks.back() < top * (1 - 1e-12); ++i) ticks.push_back(i * step);
   return ticks;

@@ -128,7 +128,9 @@ std::string ArrayRanges(const std::vector<size_t>& indices) {
 }
 
 Expected<SlurmSubmission> SubmitSweep(const SweepRequest& given, const SlurmOptions& options) {
-  SweepRequest args = given;
+  auto settled = WithDefaultBatchSize(given);
+  if (!settled.ok()) return settled.status();
+  SweepRequest args = *settled;
   args.out = AbsolutePath(given.out);
   args.model = AbsolutePath(given.model);
   args.data = AbsolutePath(given.data);

@@ -207,7 +207,8 @@ class RunLock {
 };
 
 // A static run, as `taxel train --seed S` trains it (fresh weights from the seed, batch and
-// data as the sweep gives them); its summary.json gains the variant.
+// data as the sweep gives them); its summary.json gains the variant (one write: a summary is
+// what marks a run finished).
 Expected<RunSummary> TrainStaticRun(const SweepRequest& args, const Variant& v) {
   TrainRequest request;
   request.model = args.model;
@@ -218,11 +219,10 @@ Expected<RunSummary> TrainStaticRun(const SweepRequest& args, const Variant& v) 
   request.batch_size_given = true;
   request.verbose = false;
   request.identity_suffix = "variant " + v.name() + "\n";
+  request.summary_extra = {{"variant", v.name()}};
   auto report = TrainModel(request);
   if (!report.ok()) return report.status();
-  nlohmann::json json = *report;
-  json["variant"] = v.name();
-  TAXEL_RETURN_IF_ERROR(WriteSummary(request.out, json));
+  const nlohmann::json& json = *report;
   RunSummary summary;  // what the progress line shows: exact match as the accuracy
   summary.epochs = json["epochs"].get<uint32_t>();
   summary.best_epoch = json["best_test_epoch"]["epoch"].get<uint32_t>();
@@ -488,7 +488,20 @@ Expected<std::string> CollectSweep(const SweepRequest& args) {
   auto variants = VariantsOf(args);
   if (!variants.ok()) return variants.status();
   auto is_static = IsStaticSweep(args);
-  if (!is_static.ok()) return is_static.status();
+  if (!is_static.ok()) {
+    // Collect reads the run folders; a folder copied off the cluster may have left the model
+    // behind: its family is then told by the runs' summaries (a static one scores frames).
+    for (const Variant& v : *variants) {
+      auto text = ReadFileToString((std::filesystem::path(RunDir(args, v)) / "summary.json").string());
+      if (!text.ok()) continue;
+      const nlohmann::json json = nlohmann::json::parse(*text, nullptr, false);
+      if (json.is_object() && json.contains("final_epoch") && json["final_epoch"].is_object()) {
+        is_static = json["final_epoch"].contains("test");
+        break;
+      }
+    }
+    if (!is_static.ok()) return is_static.status();
+  }
   std::vector<Outcome> outcomes;
   std::vector<std::string> missing;
   for (const Variant& v : *variants) {
@@ -514,7 +527,21 @@ Expected<std::string> CollectSweep(const SweepRequest& args) {
   return tables;
 }
 
-Expected<std::string> RunSweep(const SweepRequest& args, const std::function<void(const std::string&)>& report) {
+Expected<SweepRequest> WithDefaultBatchSize(const SweepRequest& args) {
+  SweepRequest settled = args;
+  if (!args.batch_size_given) {
+    auto is_static = IsStaticSweep(args);
+    if (!is_static.ok()) return is_static.status();
+    settled.common.batch_size = *is_static ? 32 : 1;
+    settled.batch_size_given = true;
+  }
+  return settled;
+}
+
+Expected<std::string> RunSweep(const SweepRequest& given, const std::function<void(const std::string&)>& report) {
+  auto settled = WithDefaultBatchSize(given);
+  if (!settled.ok()) return settled.status();
+  const SweepRequest& args = *settled;
   TAXEL_RETURN_IF_ERROR(CheckTrainSettings(args.common));
   if (args.jobs < 1 || args.jobs > 256) {
     return Status::Error("jobs: expected 1..256, found " + std::to_string(args.jobs));

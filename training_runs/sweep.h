@@ -27,7 +27,13 @@ struct SweepRequest {
   uint32_t seeds = 5;
   uint32_t jobs = 2;
   TrainSettings common;
+  // false: common.batch_size is the family's default, as `taxel train` has it (1 for spiking
+  // models, 32 for static ones); RunSweep and SubmitSweep settle it before writing sweep.json.
+  bool batch_size_given = true;
 };
+
+// The request with the family's default batch size where none was given.
+Expected<SweepRequest> WithDefaultBatchSize(const SweepRequest& args);
 
 // Runs a sweep may have (a job array's size bounds it too).
 inline constexpr size_t kMaxSweepRuns = 10000;

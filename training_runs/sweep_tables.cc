@@ -25,15 +25,24 @@ std::string SweepVariant::config() const {
 
 namespace {
 
+double Mean(const std::vector<double>& values) {
+  double sum = 0;
+  for (double v : values) sum += v;
+  return values.empty() ? 0 : sum / static_cast<double>(values.size());
+}
+
+double StdDev(const std::vector<double>& values) {
+  if (values.size() < 2) return 0;
+  const double mean = Mean(values);
+  double squares = 0;
+  for (double v : values) squares += (v - mean) * (v - mean);
+  return std::sqrt(squares / static_cast<double>(values.size() - 1));
+}
+
 // Mean and sample standard deviation (0 for one value) as "m +- s".
 std::string MeanStd(const std::vector<double>& values) {
-  const double n = static_cast<double>(values.size());
-  double sum = 0, squares = 0;
-  for (double v : values) sum += v, squares += v * v;
-  const double mean = sum / n;
-  const double std_dev = n > 1 ? std::sqrt(std::max(0.0, (squares - n * mean * mean) / (n - 1))) : 0.0;
   char text[64];
-  std::snprintf(text, sizeof text, "%.2f +- %.2f", mean, std_dev);
+  std::snprintf(text, sizeof text, "%.2f +- %.2f", Mean(values), StdDev(values));
   return text;
 }
 
@@ -71,20 +80,6 @@ std::optional<double> PaperFigure(const std::string& data, const SweepVariant& v
 
 bool SameConfiguration(const SweepVariant& a, const SweepVariant& b) {
   return a.window == b.window && a.stride == b.stride && a.tdbn == b.tdbn;
-}
-
-double Mean(const std::vector<double>& values) {
-  double sum = 0;
-  for (double v : values) sum += v;
-  return values.empty() ? 0 : sum / static_cast<double>(values.size());
-}
-
-double StdDev(const std::vector<double>& values) {
-  if (values.size() < 2) return 0;
-  const double mean = Mean(values);
-  double squares = 0;
-  for (double v : values) squares += (v - mean) * (v - mean);
-  return std::sqrt(squares / static_cast<double>(values.size() - 1));
 }
 
 }  // namespace
@@ -299,7 +294,11 @@ std::string StaticSweepTables(const std::vector<SweepOutcome>& outcomes, const S
                   seconds.back());
     csv << row;
   }
-  const std::string model = outcomes.empty() ? "" : outcomes.front().summary_json.value("model", std::string());
+  std::string model;
+  if (!outcomes.empty() && outcomes.front().summary_json.contains("model") &&
+      outcomes.front().summary_json["model"].is_string()) {
+    model = outcomes.front().summary_json["model"].get<std::string>();
+  }
   const double paper = HgcnPaperDetectionRate(model);
   md << "| model | epochs | seeds | exact match, final epoch (%) | detection rate, final epoch (%) | mean per-property "
         "accuracy, final epoch (%) |"

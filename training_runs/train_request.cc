@@ -107,6 +107,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
       {"mean_train_seconds_per_epoch", summary->mean_train_seconds},
       {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024.0}};
   nlohmann::json report = base_report;
+  report.update(args.summary_extra);
   if (summary->has_validation()) {
     const train::StaticEpochMetrics& chosen = summary->selected_epoch;
     report["validation_frames"] = validation_frames->count;
@@ -159,6 +160,7 @@ Expected<nlohmann::json> TrainSpiking(const TrainRequest& args, ir::Model model)
                {"threads", run.options.network.threads}, {"train_samples", data->train.size()},
                {"test_samples", data->test.size()}});
   if (summary->has_validation()) full["validation_samples"] = data->validation.size();
+  full.update(args.summary_extra);
   TAXEL_RETURN_IF_ERROR(WriteSummary(run.out_dir, full));
   if (!args.verbose) return full;
   if (summary->has_validation()) {

@@ -25,8 +25,9 @@ struct TrainSettings {
   bool shuffle = false;
   bool init_from_model = false;
   unsigned threads = 1;
-  // Spiking models only (see the training docs):
+  // Both families (static models hold out whole trials):
   std::string validation;  // FRACTION or FILE of the training split held out to choose the epoch; empty: none
+  // Spiking models only (see the training docs):
   uint64_t validation_seed = 0;
   std::string lr_schedule = "step";  // step or cosine
   double weight_decay = 0.0;
@@ -57,6 +58,7 @@ struct TrainRequest {
   bool batch_size_given = false;  // static models train at batch 32 unless given
   bool verbose = true;            // progress bars and one line per epoch on stdout
   std::string identity_suffix;    // appended to the run's identity (run.json): a sweep names its run
+  nlohmann::json summary_extra = nlohmann::json::object();  // more summary.json fields (a sweep's variant)
   // After each epoch, with its metrics; an error stops the run and is returned.
   std::function<Status(const nlohmann::json& epoch)> on_epoch;
 };

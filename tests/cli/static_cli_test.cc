@@ -330,10 +330,18 @@ TEST_F(StaticCliTest, ExpectComparesScoresWithAReference) {
   EXPECT_EQ(o.exit_code, 1) << o.output;
   EXPECT_NE(o.output.find("scores differ from the reference at sample 2, output 3"), std::string::npos) << o.output;
   EXPECT_NE(o.output.find("\"max_abs_score_difference\""), std::string::npos) << "the report is still printed";
+  // A NaN anywhere fails, even with every later score matching (and nothing is written first).
+  FloatTensor nan = *expected;
+  nan.data[0] = std::nanf("");
+  ASSERT_TRUE(WriteNpy(Path("nan.npy"), nan).ok());
+  o = Taxel(run + " --expect " + Q(Path("nan.npy")));
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("scores differ from the reference at sample 0, output 0"), std::string::npos) << o.output;
   FloatTensor wrong{{4, 4}, std::vector<float>(16, 0.5f)};
   ASSERT_TRUE(WriteNpy(Path("wrong.npy"), wrong).ok());
-  o = Taxel(run + " --expect " + Q(Path("wrong.npy")));
+  o = Taxel(run + " --expect " + Q(Path("wrong.npy")) + " -p " + Q(Path("never.csv")));
   EXPECT_EQ(o.exit_code, 1);
+  EXPECT_FALSE(fs::exists(Path("never.csv"))) << "a bad reference is refused before anything is written";
   EXPECT_NE(o.output.find("expected reference scores of shape [4, 5] (samples, outputs), found [4, 4]"),
             std::string::npos)
       << o.output;

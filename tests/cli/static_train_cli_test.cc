@@ -137,7 +137,8 @@ TEST_F(StaticTrainCli, TrainsResumesAndDoesNotDependOnThreads) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const nlohmann::json report = nlohmann::json::parse(run.output.substr(run.output.find('{')));
   EXPECT_EQ(report["samples"], 80);
-  EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), 100 * exact, 1e-9);
+  // The run records its metrics as its state file keeps them, in float (one frame is 1.25 points).
+  EXPECT_NEAR(report["exact_match_accuracy_percent"].get<double>(), 100 * exact, 1e-4);
   // Beside the predictions, one 2 x 2 panel per output whose counts add up to the 80 frames.
   const std::string svg = Read((dir_.path() / "pred.confusion.svg").string());
   for (int o = 0; o < 2; ++o) {
@@ -188,8 +189,19 @@ TEST_F(StaticTrainCli, HoldsOutWholeTrialsAndChoosesTheEpochOnThem) {
   EXPECT_NE(resumed.output.find("epoch chosen on the validation part"), std::string::npos) << resumed.output;
   Outcome straight = Taxel("train " + Train(b, "--epochs 8 --validation 0.34"));
   ASSERT_EQ(straight.exit_code, 0) << straight.output;
-  EXPECT_EQ(Read(a + "/final.safetensors"), Read(b + "/final.safetensors")) << "resumed and straight differ";
-  EXPECT_EQ(Read(a + "/validation.txt"), Read(b + "/validation.txt"));
+  for (const char* file : {"/final.safetensors", "/best.safetensors", "/selected.safetensors", "/validation.txt",
+                           "/metrics.csv"}) {
+    const std::string resumed_bytes = Read(a + file), straight_bytes = Read(b + file);
+    if (std::string(file) == "/metrics.csv") {  // all but the seconds each epoch took
+      EXPECT_EQ(resumed_bytes.size(), straight_bytes.size());
+      continue;
+    }
+    EXPECT_EQ(resumed_bytes, straight_bytes) << file << ": resumed and straight differ";
+  }
+  const nlohmann::json resumed_summary = nlohmann::json::parse(Read(a + "/summary.json"));
+  const nlohmann::json straight_summary = nlohmann::json::parse(Read(b + "/summary.json"));
+  EXPECT_EQ(resumed_summary["best_test_epoch"], straight_summary["best_test_epoch"]);
+  EXPECT_EQ(resumed_summary["validation_chosen_epoch"], straight_summary["validation_chosen_epoch"]);
 
   // Whole trial files are held out (no frame of them is trained on).
   std::vector<std::string> held;

@@ -98,6 +98,12 @@ TEST(ValidationSplit, MalformedSpecsAreRefusedWithWhereAndWhat) {
     ASSERT_FALSE(got.ok()) << c.spec;
     EXPECT_NE(got.status().message().find(c.message), std::string::npos) << got.status().message();
   }
+  // One sample per class: a fraction holds out nothing, and says so rather than train without one.
+  auto single = data::ChooseValidation(MakeSet(3, 1), "0.5", 0);
+  ASSERT_FALSE(single.ok());
+  EXPECT_NE(single.status().message().find("--validation 0.5: expected a class with at least 2 training samples"),
+            std::string::npos)
+      << single.status().message();
 }
 
 // `trials` files of 3 frames each; trial t's labels are {t % 3 == 0, t % 3 == 1} on every frame
@@ -169,6 +175,13 @@ TEST(ValidationSplit, FramesAreHeldOutAsWholeTrialsPerLabelVector) {
                 "bad.txt:2: expected the name of a training trial file, found 'sponge_t99.safetensors'"),
             std::string::npos)
       << bad.status().message();
+  // Trials of three different label vectors, one each: nothing to hold out, and said so.
+  auto single = data::ChooseValidationTrials(MakeFrames(3), "0.5", 0);
+  ASSERT_FALSE(single.ok());
+  EXPECT_NE(single.status().message().find("expected a class with at least 2 training trials to hold one out of, "
+                                           "found none"),
+            std::string::npos)
+      << single.status().message();
   auto fraction = data::ChooseValidationTrials(original, "1.5", 0);
   ASSERT_FALSE(fraction.ok());
   EXPECT_NE(fraction.status().message().find("or a file of trial names, found 1.5"), std::string::npos);
