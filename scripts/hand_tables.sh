@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The HGCN paper's Tables III and IV on SIMULATED grasps (`taxel simulate --seed 0`, 8 objects x
-# 20 grasps x 20 frames, split by grasp), as one `taxel sweep` per model, 3 seeds each, with 2
-# training grasps of every 16 held out to choose an epoch (--validation 0.125):
+# 20 grasps x 20 frames, split by grasp), as one `taxel sweep` per model, 3 seeds each, with an
+# eighth of each label vector's training grasps held out to choose an epoch (--validation 0.125):
 #   HGCN A and GCN with Tac+Pos (the two headline models) for the paper's 1001 epochs;
 #   the other rows (HGCN B-E Tac+Pos, HGCN A and GCN with Tac or Pos) for 20 epochs;
 #   the FNN rows for 4 epochs at batch 128 on 2 threads (their Adam step moves 4.6 GB).

@@ -99,8 +99,10 @@ def table(runs, models):
 
 
 def cost_table(runs):
-    lines = ["| model | taxel s/epoch | taxel peak RSS (MB) | paper: GPU memory (MB) | paper: s/epoch |",
-             "|---|---|---|---|---|"]
+    # Each run's own process on Slurm (one task per run); a local sweep's runs share one process,
+    # whose peak covers them all: scripts/reproduce_hgcn_tables.sh measures cost one run at a time.
+    lines = ["| model | taxel s/epoch | taxel peak RSS of the run's process (MB) | paper: GPU memory (MB) | "
+             "paper: s/epoch |", "|---|---|---|---|---|"]
     for model in TABLE_IV:
         done, _ = load(runs, model)
         if not done:
