@@ -402,6 +402,12 @@ Status CheckSweepInputs(const SweepRequest& args) {
   if (!variants.ok()) return variants.status();
   auto inputs = LoadSweepInputs(args);
   if (!inputs.ok()) return inputs.status();
+  if (inputs->is_static) {  // every run trains the same model on the same data: one check for all
+    TrainRequest request;
+    request.model = args.model, request.data = args.data, request.common = args.common;
+    request.batch_size_given = true;
+    return CheckStaticTrainRequest(request);
+  }
   for (const Variant& v : *variants) {
     auto model = ModelFor(*inputs, v);
     if (!model.ok()) return model.status();

@@ -19,46 +19,70 @@
 namespace taxel::runs {
 namespace {
 
-Expected<uint32_t> StaticOutputCount(const ir::Model& model) {
-  auto analysis = ir::ValidateModel(model);
-  if (!analysis.ok()) return analysis.status();
-  return static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
-}
-
 std::string DefaultOutDir(const TrainRequest& args) {
   return "runs/" + std::filesystem::path(args.model).stem().string() + "-seed" + std::to_string(args.common.seed);
+}
+
+// What a static run trains on: the frames folder, its validation part and the three splits bound
+// to the model's inputs and outputs.
+struct StaticInputs {
+  data::FrameDataset data;
+  data::FrameSplit validation;
+  std::string validation_how;
+  data::BoundFrames train_frames, test_frames;
+  std::optional<data::BoundFrames> validation_frames;
+};
+
+Expected<StaticInputs> PrepareStatic(const TrainRequest& args, const ir::Model& model) {
+  if (args.common.UsesSpikingOnlyOptions()) {
+    return Status::Error(args.model + ": --lr-schedule, --weight-decay, --surrogate-half-width, "
+                         "--learn-lif and --augment-* are for spiking models; this model is static");
+  }
+  auto analysis = ir::ValidateModel(model);
+  if (!analysis.ok()) return analysis.status();
+  if (args.loss == "bce" && !std::holds_alternative<ir::Sigmoid>(model.layers[analysis->output].kind)) {
+    // The trainer refuses it too; said here so that a sweep refuses it before submitting.
+    return Status::Error(args.model + ": binary cross-entropy needs a sigmoid output layer; end the model with "
+                         "sigmoid or train with --loss mse");
+  }
+  const uint32_t outputs = static_cast<uint32_t>(analysis->shapes[analysis->output].elements());
+  StaticInputs in;
+  auto data = data::LoadFrameDataset(args.data);
+  if (!data.ok()) return data.status();
+  in.data = std::move(data).value();
+  if (!args.common.validation.empty()) {
+    auto choice = data::ChooseValidationTrials(in.data.train, args.common.validation, args.common.validation_seed);
+    if (!choice.ok()) return choice.status();
+    in.validation = data::SplitOffTrials(in.data.train, choice->held_out);
+    in.validation_how = choice->how;
+  }
+  const std::vector<data::InputBinding> bindings = data::BindingsOf(model.inputs);
+  auto train_frames = data::BindFrames(in.data.train, bindings, outputs);
+  if (!train_frames.ok()) return train_frames.status();
+  in.train_frames = std::move(train_frames).value();
+  auto test_frames = data::BindFrames(in.data.test, bindings, outputs);
+  if (!test_frames.ok()) return test_frames.status();
+  in.test_frames = std::move(test_frames).value();
+  if (in.validation.num_frames > 0) {
+    auto bound = data::BindFrames(in.validation, bindings, outputs);
+    if (!bound.ok()) return bound.status();
+    in.validation_frames = std::move(bound).value();
+  }
+  return in;
 }
 
 // Static models train on a frames folder (taxel simulate's layout): multi-label BCE or MSE,
 // shuffled mini-batches (32 unless --batch-size says otherwise).
 Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) {
-  if (args.common.UsesSpikingOnlyOptions()) {
-    return Status::Error(args.model + ": --lr-schedule, --weight-decay, --surrogate-half-width, "
-                         "--learn-lif and --augment-* are for spiking models; this model is static");
-  }
-  auto data = data::LoadFrameDataset(args.data);
-  if (!data.ok()) return data.status();
-  data::FrameSplit validation;
-  std::string validation_how;
-  if (!args.common.validation.empty()) {
-    auto choice = data::ChooseValidationTrials(data->train, args.common.validation, args.common.validation_seed);
-    if (!choice.ok()) return choice.status();
-    validation = data::SplitOffTrials(data->train, choice->held_out);
-    validation_how = choice->how;
-  }
-  const std::vector<data::InputBinding> bindings = data::BindingsOf(model.inputs);
-  auto analysis = StaticOutputCount(model);
-  if (!analysis.ok()) return analysis.status();
-  auto train_frames = data::BindFrames(data->train, bindings, *analysis);
-  if (!train_frames.ok()) return train_frames.status();
-  auto test_frames = data::BindFrames(data->test, bindings, *analysis);
-  if (!test_frames.ok()) return test_frames.status();
-  std::optional<data::BoundFrames> validation_frames;
-  if (validation.num_frames > 0) {
-    auto bound = data::BindFrames(validation, bindings, *analysis);
-    if (!bound.ok()) return bound.status();
-    validation_frames = std::move(bound).value();
-  }
+  auto prepared = PrepareStatic(args, model);
+  if (!prepared.ok()) return prepared.status();
+  StaticInputs& in = *prepared;
+  const data::FrameDataset* data = &in.data;
+  const data::FrameSplit& validation = in.validation;
+  const std::string& validation_how = in.validation_how;
+  const data::BoundFrames* train_frames = &in.train_frames;
+  const data::BoundFrames* test_frames = &in.test_frames;
+  const std::optional<data::BoundFrames>& validation_frames = in.validation_frames;
 
   StaticTrainingRun run;
   run.model = std::move(model);
@@ -210,6 +234,17 @@ Expected<nlohmann::json> TrainModel(const TrainRequest& request) {
   if (!model.ok()) return model.status();
   if (model->is_static()) return TrainStatic(request, std::move(model).value());
   return TrainSpiking(request, std::move(model).value());
+}
+
+Status CheckStaticTrainRequest(const TrainRequest& request) {
+  TAXEL_RETURN_IF_ERROR(CheckTrainSettings(request.common));
+  if (request.loss != "bce" && request.loss != "mse") {
+    return Status::Error("loss: expected bce or mse, found '" + request.loss + "'");
+  }
+  auto model = LoadModelForTraining(request.model, request.common);
+  if (!model.ok()) return model.status();
+  if (!model->is_static()) return Status::Error(request.model + ": expected a static model, found a spiking one");
+  return PrepareStatic(request, *model).status();
 }
 
 Expected<ir::Model> LoadModelForTraining(const std::string& path, const TrainSettings& args) {

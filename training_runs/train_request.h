@@ -63,6 +63,10 @@ struct TrainRequest {
   std::function<Status(const nlohmann::json& epoch)> on_epoch;
 };
 Expected<nlohmann::json> TrainModel(const TrainRequest& request);
+// What TrainModel checks of a static model's request before it trains (options, loss, the
+// frames folder, the validation part, binding to the model), without training: a static
+// sweep's submission calls it so that no task is sent that would fail.
+Status CheckStaticTrainRequest(const TrainRequest& request);
 
 // What identifies a run for resuming (JSON text).
 std::string RunConfigJson(const std::string& model, const std::string& data, const TrainSettings& settings);

@@ -258,6 +258,28 @@ TEST_F(StaticTrainCli, SweepsOverSeedsAsTrainDoes) {
   o = Taxel("sweep status " + sweep);
   EXPECT_NE(o.output.find("2 done, 0 running, 0 failed, 0 interrupted, 0 pending"), std::string::npos) << o.output;
 
+  // Without --batch-size a static sweep trains at taxel train's static default, 32.
+  const std::string defaults = (dir_.path() / "defaults").string();
+  o = Taxel("sweep " + model_ + " --data " + data_ + " --configs model --seeds 1 --epochs 1 -o " + defaults);
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  EXPECT_EQ(nlohmann::json::parse(Read(defaults + "/model-seed0/summary.json"))["batch_size"], 32);
+  EXPECT_EQ(nlohmann::json::parse(Read(defaults + "/sweep.json"))["common"]["batch_size"], 32);
+
+  // A sweep whose every task would fail is refused before anything is submitted (no sbatch is
+  // needed for a dry run): frames that do not fit the model, and a loss the model cannot take.
+  const std::string unfit = (dir_.path() / "unfit").string();
+  FrameShapes three_labels;
+  three_labels.labels = 3;
+  WriteFolder(unfit, three_labels);
+  o = Taxel("sweep " + model_ + " --data " + unfit + " --configs model --seeds 2 --backend slurm --dry-run -o " +
+            (dir_.path() / "unfit_sweep").string());
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("labels have 3 values per frame, the model has 2 outputs"), std::string::npos) << o.output;
+  o = Taxel("sweep " + model_ + " --data " + data_ + " --configs model --lr-schedule cosine --backend slurm "
+            "--dry-run -o " + (dir_.path() / "spiking_options").string());
+  EXPECT_EQ(o.exit_code, 1) << o.output;
+  EXPECT_NE(o.output.find("are for spiking models; this model is static"), std::string::npos) << o.output;
+
   const std::string bad = (dir_.path() / "bad").string();
   o = Taxel("sweep " + model_ + options + " --configs 5-2 -o " + bad);
   EXPECT_EQ(o.exit_code, 1) << o.output;
