@@ -114,12 +114,18 @@ Status ValidateHypergraphs(const Sensor& sensor, const Where& where) {
     if (graph.hyperedges.size() > kMaxHyperedges) {
       return where.Field(at + ".hyperedges", "at most " + Str(kMaxHyperedges), Str(graph.hyperedges.size()));
     }
+    // hyperedge_per_patch adds one hyperedge per patch, named after it.
     std::set<std::string> edge_names;
+    if (graph.hyperedge_per_patch) {
+      for (const Patch& patch : sensor.patches) edge_names.insert(patch.name);
+    }
     for (size_t e = 0; e < graph.hyperedges.size(); ++e) {
       const Hyperedge& edge = graph.hyperedges[e];
       const std::string he = at + ", hyperedges[" + Str(e) + "]" + (edge.name.empty() ? "" : " '" + edge.name + "'");
       if (!edge.name.empty() && !edge_names.insert(edge.name).second) {
-        return where.Field(at + ", hyperedges[" + Str(e) + "].name", "a unique hyperedge name (or none)",
+        return where.Field(at + ", hyperedges[" + Str(e) + "].name",
+                           graph.hyperedge_per_patch ? "a unique hyperedge name (or none), other than the patches'"
+                                                     : "a unique hyperedge name (or none)",
                            "'" + edge.name + "' used twice");
       }
       if (!(edge.weight > 0.f) || !std::isfinite(edge.weight)) {

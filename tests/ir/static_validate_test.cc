@@ -206,8 +206,11 @@ std::vector<StaticCase> HypergraphCases() {
       {"hyperedge_patch_twice", {{"taxels: [1, 2] weight", "taxels: [1, 2] patches: [\"p0\", \"p0\"] weight"}},
        {he + ".patches': expected each patch once, found 'p0' twice"}},
       {"hyperedge_name_duplicate", {{kBridge, kBridge + kBridge}},
-       {"sensor, field 'hypergraph 'H', hyperedges[1].name': expected a unique hyperedge name (or none), found "
-        "'bridge' used twice"}},
+       {"sensor, field 'hypergraph 'H', hyperedges[1].name': expected a unique hyperedge name (or none), other "
+        "than the patches', found 'bridge' used twice"}},
+      {"hyperedge_named_as_a_patch", {{"name: \"bridge\"", "name: \"p1\""}},
+       {"sensor, field 'hypergraph 'H', hyperedges[0].name': expected a unique hyperedge name (or none), other "
+        "than the patches', found 'p1' used twice"}},
       {"hyperedge_empty", {{"taxels: [1, 2] weight", "weight"}},
        {he + "': expected at least one taxel or patch, found an empty hyperedge"}},
       {"hyperedge_unknown_patch", {{"taxels: [1, 2] weight", "taxels: [1, 2] patches: [\"p0\", \"p9\"] weight"}},
