@@ -113,14 +113,15 @@ std::string SpikingSweepPlot(const std::vector<SweepOutcome>& outcomes, const Sw
   const double width = kColumn * std::max<size_t>(1, columns.size());
   const auto y_at = [&](double value) { return kTop + kHeight * (100 - value) / (100 - low); };
   using svg::Number;
-  std::string out = "<svg xmlns='http://www.w3.org/2000/svg' width='" + Number(kLeft + width + 190) + "' height='" +
+  std::string out = "<svg xmlns='http://www.w3.org/2000/svg' width='" + Number(std::max(kLeft + width + 190, 560.0)) + "' height='" +
                     Number(kTop + kHeight + 50) + "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='white'/>\n";
   out += "<text x='" + Number(kLeft) + "' y='22' font-size='13'>" +
          svg::Escape(std::filesystem::path(args.data).filename().string()) + ": test accuracy (%) by configuration, " +
          Number(args.common.epochs) + " epochs</text>\n";
   out += "<rect x='" + Number(kLeft) + "' y='" + Number(kTop) + "' width='" + Number(width) + "' height='" +
          Number(kHeight) + "' fill='none' stroke='#888'/>\n";
-  for (double tick = low; tick <= 100 + 1e-9; tick += (100 - low) > 40 ? 20 : 5) {
+  const double tick_step = 100 - low >= 60 ? 20 : 100 - low >= 20 ? 10 : 5;  // divides 100 - low (a multiple of 10)
+  for (double tick = low; tick <= 100 + 1e-9; tick += tick_step) {
     out += "<text x='" + Number(kLeft - 5) + "' y='" + Number(y_at(tick) + 4) + "' font-size='10' text-anchor='end'>" +
            Number(tick) + "</text>\n<line x1='" + Number(kLeft) + "' x2='" + Number(kLeft + width) + "' y1='" +
            Number(y_at(tick)) + "' y2='" + Number(y_at(tick)) + "' stroke='#eee'/>\n";
