@@ -9,7 +9,6 @@ whole training grasps held out) and the test-chosen best exact match, mean +- sa
 deviation over the finished seeds, beside the paper's detection rate. Models whose runs are not
 finished are listed with their progress.
 """
-import glob
 import json
 import math
 import os
@@ -46,8 +45,10 @@ def load(runs, model):
     with open(sweep_path) as f:
         sweep = json.load(f)
     epochs = sweep["common"]["epochs"]
+    first = sweep["common"].get("seed", 0)
     done, progress = [], []
-    for run in sorted(glob.glob(os.path.join(runs, model, "model-seed*"))):
+    for seed in range(first, first + sweep["seeds"]):
+        run = os.path.join(runs, model, "model-seed%d" % seed)
         summary = os.path.join(run, "summary.json")
         record = None
         if os.path.exists(summary):
@@ -61,8 +62,6 @@ def load(runs, model):
                 with open(os.path.join(run, "metrics.csv")) as f:
                     lines = max(0, sum(1 for _ in f) - 1)
             progress.append("%s %d/%d" % (os.path.basename(run), lines, epochs))
-    if not done and not progress:
-        progress.append("not started, %d epochs" % epochs)
     return done, progress
 
 
