@@ -3,7 +3,7 @@
 # float-cast-overflow; any report fails the run) in build-sanitize/, and runs it: the file
 # parsers and writers, the model importer and validator, the plan format and checker, the
 # executor's kernels and streams, and the fuzz regression and seed corpora (npy, safetensors,
-# plans, model text -> compile -> run, training states). The whole suite under the sanitizers
+# plans, model text -> compile -> run, training states, frames folders, run folders). The whole suite under the sanitizers
 # would take CI past 20 minutes on 2 cores. Extra arguments go to cmake.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -12,7 +12,7 @@ build="$root/build-sanitize"
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DTAXEL_SANITIZE=address,undefined \
   -DTAXEL_BUILD_BENCH=OFF -DTAXEL_PYTHON=OFF -DTAXEL_INSTALL=OFF "$@" >/dev/null
 tests=(support_tests ir_tests plan_tests executor_tests)
-fuzz=(npy safetensors plan model training_state)
+fuzz=(npy safetensors plan model training_state frames_folder run_folder)
 targets=("${tests[@]}")
 for f in "${fuzz[@]}"; do targets+=("fuzz_${f}_replay"); done
 log="$build/build.log"
