@@ -76,13 +76,7 @@ Expected<StaticInputs> PrepareStatic(const TrainRequest& args, const ir::Model& 
 Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) {
   auto prepared = PrepareStatic(args, model);
   if (!prepared.ok()) return prepared.status();
-  StaticInputs& in = *prepared;
-  const data::FrameDataset* data = &in.data;
-  const data::FrameSplit& validation = in.validation;
-  const std::string& validation_how = in.validation_how;
-  const data::BoundFrames* train_frames = &in.train_frames;
-  const data::BoundFrames* test_frames = &in.test_frames;
-  const std::optional<data::BoundFrames>& validation_frames = in.validation_frames;
+  const StaticInputs& in = *prepared;
 
   StaticTrainingRun run;
   run.model = std::move(model);
@@ -96,7 +90,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   run.options.shuffle = true;
   run.options.threads = args.common.threads;
   run.options.loss = args.loss == "mse" ? train::StaticLoss::kMeanSquaredError : train::StaticLoss::kBinaryCrossEntropy;
-  run.property_names = data->property_names;
+  run.property_names = in.data.property_names;
   run.out_dir = args.out.empty() ? DefaultOutDir(args) : args.out;
   TrainSettings identity = args.common;
   identity.batch_size = run.options.batch_size;
@@ -105,9 +99,9 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   run.verbose = args.verbose;
   run.on_epoch = args.on_epoch;
   run.label = run.model.name;
-  if (validation_frames) run.validation_file_text = data::ValidationFileText(validation, validation_how);
-  if (args.verbose && data->simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
-  auto summary = RunStaticTraining(run, *train_frames, *test_frames, validation_frames ? &*validation_frames : nullptr);
+  if (in.validation_frames) run.validation_file_text = data::ValidationFileText(in.validation, in.validation_how);
+  if (args.verbose && in.data.simulated.value_or(false)) std::printf("%s: simulated grasp data (see its dataset.json)\n", args.data.c_str());
+  auto summary = RunStaticTraining(run, in.train_frames, in.test_frames, in.validation_frames ? &*in.validation_frames : nullptr);
   if (!summary.ok()) return summary.status();
   const train::StaticEpochMetrics& last = summary->final_epoch;
   // What the comparison tables read: the final epoch (a fixed epoch count, not chosen on the
@@ -123,9 +117,9 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
   const nlohmann::json base_report = {
-      {"model", run.model.name}, {"data", AbsolutePath(args.data)}, {"simulated", data->simulated.value_or(false)},
+      {"model", run.model.name}, {"data", AbsolutePath(args.data)}, {"simulated", in.data.simulated.value_or(false)},
       {"epochs", summary->epochs}, {"batch_size", run.options.batch_size}, {"threads", run.options.threads},
-      {"train_frames", train_frames->count}, {"test_frames", test_frames->count},
+      {"train_frames", in.train_frames.count}, {"test_frames", in.test_frames.count},
       {"final_epoch", {{"epoch", last.epoch}, {"test", metrics_json(last.test)}, {"train", metrics_json(last.train)}}},
       {"best_test_epoch", {{"epoch", summary->best_epoch.epoch}, {"test", metrics_json(summary->best_epoch.test)}}},
       {"mean_train_seconds_per_epoch", summary->mean_train_seconds},
@@ -134,8 +128,8 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
   report.update(args.summary_extra);
   if (summary->has_validation()) {
     const train::StaticEpochMetrics& chosen = summary->selected_epoch;
-    report["validation_frames"] = validation_frames->count;
-    report["validation_trials"] = validation.files.size();
+    report["validation_frames"] = in.validation_frames->count;
+    report["validation_trials"] = in.validation.files.size();
     report["validation_chosen_epoch"] = {{"epoch", chosen.epoch},
                                          {"validation", metrics_json(chosen.validation)},
                                          {"test", metrics_json(chosen.test)}};
@@ -148,7 +142,7 @@ Expected<nlohmann::json> TrainStatic(const TrainRequest& args, ir::Model model) 
     const train::StaticEpochMetrics& chosen = summary->selected_epoch;
     std::printf("epoch chosen on the validation part (%zu trials, %zu frames): %u, validation exact-match %.2f%%, "
                 "test exact-match %.2f%%, detection rate %.2f%%\n",
-                validation.files.size(), validation_frames->count, chosen.epoch, 100 * chosen.validation.exact_match,
+                in.validation.files.size(), in.validation_frames->count, chosen.epoch, 100 * chosen.validation.exact_match,
                 100 * chosen.test.exact_match, 100 * chosen.test.detection_rate);
   }
   std::printf("best test epoch (chosen on the test split) %u: exact-match %.2f%%; %.2f s per training epoch\n",
